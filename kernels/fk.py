@@ -1,0 +1,126 @@
+"""Batched forward kinematics and point Jacobians of kinematic trees (Warp kernels only).
+
+A model is a list of *frames* in topological order (parent index < own index). Frame ``f`` of a
+configuration is ``X_f = X_parent(f) * origin_f * J_f(v_f)`` with ``v_f = scale_f * q[dof_f] + offset_f``
+(mimic joints share a ``dof``), where ``J_f`` is a rotation about ``axis_f`` through ``pivot_f`` or a
+translation along ``axis_f``, both in the frame's own coordinates. Several models can share one
+launch: configurations are grouped in contiguous segments, each segment naming its model.
+"""
+
+import warp as wp
+
+JOINT_FIXED = wp.constant(-1)
+JOINT_REVOLUTE = wp.constant(0)
+JOINT_PRISMATIC = wp.constant(1)
+
+
+@wp.func
+def joint_motion(joint_type: int, axis: wp.vec3, pivot: wp.vec3, value: float) -> wp.transform:
+    if joint_type == JOINT_REVOLUTE:
+        r = wp.quat_from_axis_angle(axis, value)
+        return wp.transform(pivot - wp.quat_rotate(r, pivot), r)
+    if joint_type == JOINT_PRISMATIC:
+        return wp.transform(axis * value, wp.quat_identity())
+    return wp.transform_identity()
+
+
+@wp.func
+def find_segment(segment_start: wp.array(dtype=int), config: int) -> int:
+    s = int(0)
+    while segment_start[s + 1] <= config:
+        s += 1
+    return s
+
+
+@wp.kernel
+def forward_kinematics(
+    # Model:
+    model_frame_start: wp.array(dtype=int),
+    model_point_start: wp.array(dtype=int),
+    frame_parent: wp.array(dtype=int),
+    frame_origin: wp.array(dtype=wp.transform),
+    joint_type: wp.array(dtype=int),
+    joint_axis: wp.array(dtype=wp.vec3),
+    joint_pivot: wp.array(dtype=wp.vec3),
+    joint_dof: wp.array(dtype=int),
+    joint_scale: wp.array(dtype=float),
+    joint_offset: wp.array(dtype=float),
+    point_frame: wp.array(dtype=int),
+    point_offset: wp.array(dtype=wp.vec3),
+    # Data in:
+    segment_start: wp.array(dtype=int),
+    segment_model: wp.array(dtype=int),
+    q: wp.array2d(dtype=float),
+    # Data out:
+    frame_pos: wp.array2d(dtype=wp.vec3),
+    frame_quat: wp.array2d(dtype=wp.quat),
+    points: wp.array2d(dtype=wp.vec3),
+):
+    b = wp.tid()
+    m = segment_model[find_segment(segment_start, b)]
+    first = model_frame_start[m]
+    for f in range(first, model_frame_start[m + 1]):
+        value = float(0.0)
+        if joint_dof[f] >= 0:
+            value = joint_scale[f] * q[b, joint_dof[f]] + joint_offset[f]
+        local = frame_origin[f] * joint_motion(joint_type[f], joint_axis[f], joint_pivot[f], value)
+        parent = frame_parent[f]
+        world = local
+        if parent >= 0:
+            world = wp.transform(frame_pos[b, parent], frame_quat[b, parent]) * local
+        frame_pos[b, f - first] = wp.transform_get_translation(world)
+        frame_quat[b, f - first] = wp.transform_get_rotation(world)
+    first_point = model_point_start[m]
+    for p in range(first_point, model_point_start[m + 1]):
+        k = point_frame[p]
+        points[b, p - first_point] = frame_pos[b, k] + wp.quat_rotate(frame_quat[b, k], point_offset[p])
+
+
+@wp.kernel
+def point_jacobian(
+    # Model (one model, frame indices local):
+    frame_parent: wp.array(dtype=int),
+    joint_type: wp.array(dtype=int),
+    joint_axis: wp.array(dtype=wp.vec3),
+    joint_pivot: wp.array(dtype=wp.vec3),
+    joint_dof: wp.array(dtype=int),
+    joint_scale: wp.array(dtype=float),
+    point_frame: wp.array(dtype=int),
+    point_offset: wp.array(dtype=wp.vec3),
+    # Data in:
+    frame_pos: wp.array2d(dtype=wp.vec3),
+    frame_quat: wp.array2d(dtype=wp.quat),
+    # Data out (zeroed by the caller):
+    jac: wp.array4d(dtype=float),
+):
+    """d x_p / d q for every point: sum over the joints on the path to the root (geometric Jacobian)."""
+    b, p = wp.tid()
+    f = point_frame[p]
+    x = frame_pos[b, f] + wp.quat_rotate(frame_quat[b, f], point_offset[p])
+    while f >= 0:
+        jt = joint_type[f]
+        if jt != JOINT_FIXED:
+            axis = wp.quat_rotate(frame_quat[b, f], joint_axis[f])
+            column = axis
+            if jt == JOINT_REVOLUTE:
+                pivot = frame_pos[b, f] + wp.quat_rotate(frame_quat[b, f], joint_pivot[f])
+                column = wp.cross(axis, x - pivot)
+            d = joint_dof[f]
+            s = joint_scale[f]
+            jac[b, p, 0, d] += s * column[0]
+            jac[b, p, 1, d] += s * column[1]
+            jac[b, p, 2, d] += s * column[2]
+        f = frame_parent[f]
+
+
+@wp.kernel
+def gather_frames(
+    body_frame: wp.array(dtype=int),
+    frame_pos: wp.array2d(dtype=wp.vec3),
+    frame_quat: wp.array2d(dtype=wp.quat),
+    body_pos: wp.array2d(dtype=wp.vec3),
+    body_quat: wp.array2d(dtype=wp.quat),
+):
+    b, i = wp.tid()
+    body_pos[b, i] = frame_pos[b, body_frame[i]]
+    body_quat[b, i] = frame_quat[b, body_frame[i]]

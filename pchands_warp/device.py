@@ -1,0 +1,54 @@
+"""The one place that picks a Warp device and configures Warp (kernel cache, logging)."""
+
+from __future__ import annotations
+
+import os
+from pathlib import Path
+
+import warp as wp
+
+ENV_DEVICE = "PCHANDS_DEVICE"
+ENV_KERNEL_CACHE = "PCHANDS_KERNEL_CACHE"
+
+_initialised = False
+
+
+def kernel_cache_dir() -> Path:
+    """Where Warp caches compiled kernels: ``$PCHANDS_KERNEL_CACHE``, else ``~/.cache/pchands_warp``.
+
+    Warp keeps one subdirectory per Warp version below it.
+    """
+    configured = os.environ.get(ENV_KERNEL_CACHE)
+    return Path(configured).expanduser() if configured else Path.home() / ".cache" / "pchands_warp"
+
+
+def init_warp() -> None:
+    """Initialise Warp once, quietly, with the project's kernel cache."""
+    global _initialised
+    if _initialised:
+        return
+    wp.config.log_level = wp.LOG_WARNING
+    wp.config.kernel_cache_dir = str(kernel_cache_dir())
+    wp.init()
+    _initialised = True
+
+
+def available_devices() -> list[str]:
+    init_warp()
+    return [str(d) for d in wp.get_devices()]
+
+
+def resolve_device(device: str | None = None) -> str:
+    """Device to run on: ``device`` if given, else ``$PCHANDS_DEVICE``, else ``cuda:0`` when present, else ``cpu``.
+
+    Raises ValueError naming the requested device and the ones that exist.
+    """
+    init_warp()
+    requested = device or os.environ.get(ENV_DEVICE) or None
+    if requested is None:
+        return "cuda:0" if wp.is_cuda_available() else "cpu"
+    name = "cuda:0" if requested == "cuda" else str(requested)
+    if name not in available_devices():
+        source = "device argument" if device else f"${ENV_DEVICE}"
+        raise ValueError(f"{source}: device '{requested}' does not exist here; available: {', '.join(available_devices())}")
+    return name

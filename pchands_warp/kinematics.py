@@ -1,0 +1,220 @@
+"""Batched forward kinematics, anchors, keypoints and point Jacobians (kernels in ``kernels/fk.py``)."""
+
+from __future__ import annotations
+
+import functools
+from dataclasses import dataclass
+from typing import Any, Sequence
+
+import numpy as np
+import warp as wp
+
+from .arrays import check_matrix, export, kind_of, to_warp_float, torch_device_to_warp
+from .device import init_warp, resolve_device
+from .kernels import fk as kernels
+from .manipulator import N_ANCHORS, N_KEYPOINTS, Manipulator
+
+
+@dataclass
+class FKResult:
+    """FK outputs in the manipulator's root frame, batch first.
+
+    body_pos ``[B, n_bodies, 3]``, body_quat ``[B, n_bodies, 4]`` (x, y, z, w), anchors ``[B, 22, 3]`` and
+    keypoints ``[B, 9, 3]`` (None when the manipulator has no anchors). Same array kind as ``q``.
+    """
+
+    body_pos: Any
+    body_quat: Any
+    anchors: Any
+    keypoints: Any
+
+
+@dataclass(eq=False)
+class KinematicsModel:
+    """The static arrays of one or more manipulators, concatenated and resident on one device."""
+
+    manipulators: tuple[Manipulator, ...]
+    device: str
+    arrays: dict[str, wp.array]
+    max_frames: int
+    max_points: int
+    max_dof: int
+
+    def inputs(self) -> list[wp.array]:
+        a = self.arrays
+        return [a[k] for k in ("model_frame_start", "model_point_start", "frame_parent", "frame_origin", "joint_type",
+                               "joint_axis", "joint_pivot", "joint_dof", "joint_scale", "joint_offset", "point_frame",
+                               "point_offset")]
+
+
+def model_points(m: Manipulator) -> tuple[np.ndarray, np.ndarray]:
+    """The FK point list of a manipulator: 22 anchors then 9 keypoints (empty without anchors)."""
+    if not m.has_anchors:
+        return np.zeros(0, np.int32), np.zeros((0, 3))
+    return np.concatenate([m.anchor_frame, m.keypoint_frame]), np.concatenate([m.anchor_offset, m.keypoint_offset])
+
+
+@functools.lru_cache(maxsize=64)
+def kinematics_model(manipulators: tuple[Manipulator, ...], device: str) -> KinematicsModel:
+    """Pack ``manipulators`` for ``device`` (cached: a manipulator is uploaded once per device)."""
+    init_warp()
+    frames = np.cumsum([0] + [m.n_frames for m in manipulators]).astype(np.int32)
+    points = [model_points(m) for m in manipulators]
+    point_start = np.cumsum([0] + [len(p[0]) for p in points]).astype(np.int32)
+    cat = lambda attr: np.concatenate([getattr(m, attr) for m in manipulators])  # noqa: E731
+    origin = np.concatenate([cat("frame_origin_pos"), cat("frame_origin_quat")], axis=1)
+    f32 = lambda x, dtype=wp.float32: wp.array(np.asarray(x, np.float32), dtype=dtype, device=device)  # noqa: E731
+    i32 = lambda x: wp.array(np.asarray(x, np.int32), dtype=wp.int32, device=device)  # noqa: E731
+    arrays = {
+        "model_frame_start": i32(frames),
+        "model_point_start": i32(point_start),
+        "frame_parent": i32(cat("frame_parent")),
+        "frame_origin": f32(origin, wp.transform),
+        "joint_type": i32(cat("joint_type")),
+        "joint_axis": f32(cat("joint_axis"), wp.vec3),
+        "joint_pivot": f32(cat("joint_pivot"), wp.vec3),
+        "joint_dof": i32(cat("joint_dof")),
+        "joint_scale": f32(cat("joint_scale")),
+        "joint_offset": f32(cat("joint_offset")),
+        "point_frame": i32(np.concatenate([p[0] for p in points])),
+        "point_offset": f32(np.concatenate([p[1] for p in points]).reshape(-1, 3), wp.vec3),
+        "body_frame": [i32(m.body_frame) for m in manipulators],
+    }
+    return KinematicsModel(manipulators, device, arrays, int(max(m.n_frames for m in manipulators)),
+                           int(point_start[1:].__sub__(point_start[:-1]).max(initial=0)),
+                           int(max(m.dof for m in manipulators)))
+
+
+def _pick_device(q, device: str | None) -> str:
+    if device is None and kind_of(q) == "torch":
+        return torch_device_to_warp(q)
+    if device is None and kind_of(q) == "warp":
+        return str(q.device)
+    return resolve_device(device)
+
+
+def launch_fk(model: KinematicsModel, segments: Sequence[int], q: wp.array, requires_grad: bool):
+    """One launch over all configurations; ``segments[s]`` configurations of model ``s`` in order."""
+    batch = q.shape[0]
+    zeros = functools.partial(wp.zeros, device=model.device, requires_grad=requires_grad)
+    frame_pos = zeros((batch, model.max_frames), dtype=wp.vec3)
+    frame_quat = zeros((batch, model.max_frames), dtype=wp.quat)
+    points = zeros((batch, model.max_points), dtype=wp.vec3)
+    start = wp.array(np.cumsum([0, *segments]).astype(np.int32), dtype=wp.int32, device=model.device)
+    index = wp.array(np.arange(len(segments), dtype=np.int32), dtype=wp.int32, device=model.device)
+    if batch:
+        wp.launch(kernels.forward_kinematics, dim=batch, inputs=[*model.inputs(), start, index, q],
+                  outputs=[frame_pos, frame_quat, points], device=model.device)
+    return frame_pos, frame_quat, points
+
+
+def _bodies(model: KinematicsModel, s: int, frame_pos, frame_quat, requires_grad: bool):
+    """Body poses from frame poses (a gather only when an MJCF body owns several frames)."""
+    m = model.manipulators[s]
+    if np.array_equal(m.body_frame, np.arange(m.n_frames)) and m.n_frames == model.max_frames:
+        return frame_pos, frame_quat
+    batch = frame_pos.shape[0]
+    body_pos = wp.zeros((batch, m.n_bodies), dtype=wp.vec3, device=model.device, requires_grad=requires_grad)
+    body_quat = wp.zeros((batch, m.n_bodies), dtype=wp.quat, device=model.device, requires_grad=requires_grad)
+    if batch:
+        wp.launch(kernels.gather_frames, dim=(batch, m.n_bodies), inputs=[model.arrays["body_frame"][s], frame_pos, frame_quat],
+                  outputs=[body_pos, body_quat], device=model.device)
+    return body_pos, body_quat
+
+
+def _fk_warp(model: KinematicsModel, q: wp.array, requires_grad: bool) -> tuple[wp.array, wp.array, wp.array | None]:
+    """Body poses and the point array (anchors then keypoints; None without anchors) of one manipulator."""
+    frame_pos, frame_quat, points = launch_fk(model, [q.shape[0]], q, requires_grad)
+    body_pos, body_quat = _bodies(model, 0, frame_pos, frame_quat, requires_grad)
+    return body_pos, body_quat, points if model.manipulators[0].has_anchors else None
+
+
+def split_points(points):
+    """(anchors, keypoints) views of an FK point array ``[B, 31, 3]``."""
+    if points is None:
+        return None, None
+    return points[:, :N_ANCHORS], points[:, N_ANCHORS:N_ANCHORS + N_KEYPOINTS]
+
+
+def fk(manipulator: Manipulator, q, device: str | None = None) -> FKResult:
+    """Forward kinematics of ``q [B, dof]`` (numpy, torch or Warp); returns the same kind (see FKResult).
+
+    Differentiable: a Warp ``q`` with ``requires_grad`` records onto the caller's ``wp.Tape``; a torch ``q``
+    that requires grad joins the autograd graph. Runs on ``device`` (default: ``q``'s device for torch and
+    Warp input, else ``resolve_device()``).
+    """
+    check_matrix("q", q, manipulator.dof)
+    device = _pick_device(q, device)
+    model = kinematics_model((manipulator,), device)
+    kind = kind_of(q)
+    if kind == "torch" and q.requires_grad:
+        from .torch_bridge import fk_autograd
+
+        body_pos, body_quat, points = fk_autograd(model, q)
+        return FKResult(body_pos, body_quat, *split_points(points))
+    body_pos, body_quat, points = _fk_warp(model, to_warp_float("q", q, device), kind == "warp" and q.requires_grad)
+    if kind != "warp" and points is not None:
+        points = export(points, kind)
+    return FKResult(export(body_pos, kind), export(body_quat, kind), *split_points(points))
+
+
+def fk_many(batches: Sequence[tuple[Manipulator, Any]], device: str | None = None) -> list[FKResult]:
+    """FK of several manipulators in one kernel launch: ``[(manipulator, q[B_i, dof_i]), …]`` → one FKResult each.
+
+    Arrays in and out are numpy. This is how the PCHands data set (16+ manipulators × 10,000) is computed.
+    """
+    device = resolve_device(device)
+    manipulators = tuple(m for m, _ in batches)
+    model = kinematics_model(manipulators, device)
+    qs = []
+    for i, (m, q) in enumerate(batches):
+        check_matrix(f"batches[{i}] q ({m.name})", q, m.dof)
+        padded = np.zeros((len(q), model.max_dof), np.float32)
+        padded[:, : m.dof] = q
+        qs.append(padded)
+    q_all = to_warp_float("q", np.concatenate(qs) if qs else np.zeros((0, model.max_dof)), device)
+    frame_pos, frame_quat, points = (x.numpy() for x in launch_fk(model, [len(q) for q in qs], q_all, False))
+    results, row = [], 0
+    for m, q in zip(manipulators, qs):
+        rows = slice(row, row + len(q))
+        row += len(q)
+        body = m.body_frame
+        anchors = points[rows, :N_ANCHORS].copy() if m.has_anchors else None
+        keypoints = points[rows, N_ANCHORS:N_ANCHORS + N_KEYPOINTS].copy() if m.has_anchors else None
+        results.append(FKResult(frame_pos[rows][:, body], frame_quat[rows][:, body], anchors, keypoints))
+    return results
+
+
+def point_set(manipulator: Manipulator, points: str) -> tuple[np.ndarray, np.ndarray]:
+    """(frame, offset) arrays of a named point set: "anchors", "keypoints" or "bodies"."""
+    if points == "bodies":
+        return manipulator.body_frame, np.zeros((manipulator.n_bodies, 3))
+    if points in ("anchors", "keypoints"):
+        if not manipulator.has_anchors:
+            raise ValueError(f"manipulator '{manipulator.name}' has no anchors, so no {points}")
+        if points == "anchors":
+            return manipulator.anchor_frame, manipulator.anchor_offset
+        return manipulator.keypoint_frame, manipulator.keypoint_offset
+    raise ValueError(f"points must be 'anchors', 'keypoints' or 'bodies', got '{points}'")
+
+
+def jacobian(manipulator: Manipulator, q, points: str = "anchors", device: str | None = None):
+    """Jacobian ``[B, n_points, 3, dof]`` of a point set (see ``point_set``) w.r.t. ``q [B, dof]``; same kind as q."""
+    check_matrix("q", q, manipulator.dof)
+    device = _pick_device(q, device)
+    model = kinematics_model((manipulator,), device)
+    kind = kind_of(q)
+    frame, offset = point_set(manipulator, points)
+    q_wp = to_warp_float("q", q, device)
+    frame_pos, frame_quat, _ = launch_fk(model, [q_wp.shape[0]], q_wp, False)
+    jac = wp.zeros((q_wp.shape[0], len(frame), 3, manipulator.dof), dtype=wp.float32, device=device)
+    if q_wp.shape[0] and manipulator.dof:
+        a = model.arrays
+        n = manipulator.n_frames
+        wp.launch(kernels.point_jacobian, dim=(q_wp.shape[0], len(frame)),
+                  inputs=[a["frame_parent"][:n], a["joint_type"][:n], a["joint_axis"][:n], a["joint_pivot"][:n],
+                          a["joint_dof"][:n], a["joint_scale"][:n],
+                          wp.array(np.asarray(frame, np.int32), dtype=wp.int32, device=device),
+                          wp.array(np.asarray(offset, np.float32), dtype=wp.vec3, device=device), frame_pos, frame_quat],
+                  outputs=[jac], device=device)
+    return export(jac, kind)

@@ -1,0 +1,1 @@
+"""Bundled USD stages (data only): manipulators, objects and example scenes."""
