@@ -23,7 +23,11 @@ def load_mjcf(path, root: str | None = None) -> Manipulator:
     if not path.is_file():
         raise ManipulatorFileError(path, "file", "does not exist")
     try:
-        model = mujoco.MjModel.from_xml_path(str(path))
+        spec = mujoco.MjSpec.from_file(str(path))
+        # Kinematics needs no inertia: let massless bodies compile.
+        spec.compiler.boundmass = max(spec.compiler.boundmass, 1e-9)
+        spec.compiler.boundinertia = max(spec.compiler.boundinertia, 1e-12)
+        model = spec.compile()
     except ValueError as err:
         raise ManipulatorFileError(path, "MJCF", str(err).strip()) from None
 
@@ -37,9 +41,9 @@ def load_mjcf(path, root: str | None = None) -> Manipulator:
         motions = []
         for j in np.flatnonzero(model.jnt_bodyid == b):
             jname = name_of(mujoco.mjtObj.mjOBJ_JOINT, j, "joint")
-            kind = model.jnt_type[j]
+            kind = mujoco.mjtJoint(int(model.jnt_type[j]))
             if kind not in (hinge, slide):
-                raise ManipulatorFileError(path, f"joint '{jname}'", f"type {mujoco.mjtJoint(kind).name} is not supported (hinge and slide only)")
+                raise ManipulatorFileError(path, f"joint '{jname}'", f"type {kind.name} is not supported (hinge and slide only)")
             lower, upper = model.jnt_range[j] if model.jnt_limited[j] else ((-np.pi, np.pi) if kind == hinge else (-np.inf, np.inf))
             # MuJoCo moves a joint by (qpos - qpos0); qpos0 is the joint's ref.
             ref = float(model.qpos0[model.jnt_qposadr[j]])

@@ -158,3 +158,43 @@ def load_urdf(path, root: str | None = None) -> Manipulator:
         links.append(Link(name, parent, joint_name, pos, quat, motions, mass, com, inertia))
         shapes.extend(_collisions(path, name, elem))
     return build_manipulator(robot.get("name") or path.stem, str(path), links, joint_order, root=root, collision_shapes=shapes)
+
+
+def _rpy(quat: np.ndarray) -> np.ndarray:
+    r = quat_to_matrix(quat)
+    pitch = np.arcsin(-np.clip(r[2, 0], -1.0, 1.0))
+    if abs(r[2, 0]) < 1.0 - 1e-9:
+        return np.array([np.arctan2(r[2, 1], r[2, 2]), pitch, np.arctan2(r[1, 0], r[0, 0])])
+    return np.array([np.arctan2(-r[1, 2], r[1, 1]), pitch, 0.0])
+
+
+def to_urdf(m: Manipulator) -> str:
+    """Kinematics-only URDF text of ``m`` (links, joints, limits, mimics) for tools that read URDF."""
+    from .manipulator import JOINT_FIXED, JOINT_PRISMATIC
+
+    robot = ET.Element("robot", name=m.name)
+    for name in m.body_names:
+        ET.SubElement(robot, "link", name=name)
+    dof_frame = m.dof_frame
+    for i in range(1, m.n_bodies):
+        f = m.body_frame[i]
+        if m.frame_parent[f] != f - 1 and m.frame_names[f - 1].startswith(m.body_names[i] + "/"):
+            raise ValueError(f"{m.name}: body '{m.body_names[i]}' has several joints; URDF holds one per link")
+        if np.any(m.joint_pivot[f] != 0.0):
+            raise ValueError(f"{m.name}: joint '{m.frame_joint_name[f]}' has an off-origin pivot, which URDF cannot hold")
+        kind = {JOINT_FIXED: "fixed", JOINT_PRISMATIC: "prismatic"}.get(int(m.joint_type[f]), "revolute")
+        joint = ET.SubElement(robot, "joint", name=m.frame_joint_name[f] or f"{m.body_names[i]}_joint", type=kind)
+        ET.SubElement(joint, "parent", link=m.frame_names[m.frame_parent[f]])
+        ET.SubElement(joint, "child", link=m.body_names[i])
+        ET.SubElement(joint, "origin", xyz=" ".join(f"{v:.9g}" for v in m.frame_origin_pos[f]),
+                      rpy=" ".join(f"{v:.9g}" for v in _rpy(m.frame_origin_quat[f])))
+        if kind == "fixed":
+            continue
+        d = int(m.joint_dof[f])
+        ET.SubElement(joint, "axis", xyz=" ".join(f"{v:.9g}" for v in m.joint_axis[f]))
+        ET.SubElement(joint, "limit", lower=f"{m.lower[d]:.9g}", upper=f"{m.upper[d]:.9g}", effort="0", velocity="0")
+        if dof_frame[d] != f:
+            ET.SubElement(joint, "mimic", joint=m.frame_joint_name[dof_frame[d]], multiplier=f"{m.joint_scale[f]:.9g}",
+                          offset=f"{m.joint_offset[f]:.9g}")
+    ET.indent(robot)
+    return ET.tostring(robot, encoding="unicode")

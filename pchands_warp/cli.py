@@ -1,0 +1,138 @@
+"""The `pchands` command."""
+
+from __future__ import annotations
+
+import argparse
+import os
+import sys
+import tempfile
+from pathlib import Path
+
+import numpy as np
+
+
+def _atomic_npz(path: Path, **arrays) -> None:
+    """Write an .npz whole or not at all."""
+    path.parent.mkdir(parents=True, exist_ok=True)
+    fd, tmp = tempfile.mkstemp(suffix=".npz", dir=path.parent)
+    os.close(fd)
+    try:
+        np.savez(tmp, **arrays)
+        os.replace(tmp, path)
+    finally:
+        if os.path.exists(tmp):
+            os.unlink(tmp)
+
+
+def cmd_manipulators(args) -> int:
+    from .library import bundled_manipulators, load_manipulator
+
+    print(f"{'name':<22} {'fingers':>7} {'dof':>4} {'bodies':>6} {'anchors':>7}")
+    for name in bundled_manipulators():
+        m = load_manipulator(name)
+        print(f"{name:<22} {m.n_fingers:>7} {m.dof:>4} {m.n_bodies:>6} {'yes' if m.has_anchors else 'no':>7}")
+    return 0
+
+
+def cmd_fk(args) -> int:
+    from .kinematics import fk
+    from .library import load_manipulator
+
+    m = load_manipulator(args.manipulator, root=args.root)
+    if args.q:
+        if Path(args.q).resolve() == Path(args.out).resolve():
+            raise SystemExit(f"--out {args.out}: would overwrite the input --q file")
+        q = np.load(args.q)
+    else:
+        q = m.sample(args.samples, seed=args.seed, method=args.method)
+    result = fk(m, q, device=args.device)
+    arrays = {"q": q, "body_pos": result.body_pos, "body_quat": result.body_quat, "body_names": np.array(m.body_names)}
+    if m.has_anchors:
+        arrays.update(anchors=result.anchors, keypoints=result.keypoints)
+    _atomic_npz(Path(args.out), **arrays)
+    print(f"{m.name}: {len(q)} configurations, {m.n_bodies} bodies{', 22 anchors, 9 keypoints' if m.has_anchors else ''} -> {args.out}")
+    return 0
+
+
+def cmd_profile(args) -> int:
+    from .library import load_manipulator
+    from .profiling import format_rows, profile_fk
+
+    m = load_manipulator(args.manipulator)
+    for device in args.device or [None]:
+        rows = profile_fk(m, batches=args.batches, device=device, repeats=args.repeats, baselines=not args.no_baselines)
+        print(format_rows(m.name, rows))
+    return 0
+
+
+def cmd_import(args) -> int:
+    from .convert import import_manipulator
+
+    out = import_manipulator(args.source, args.out, root=args.root, name=args.name, overwrite=args.overwrite)
+    print(f"wrote {out}")
+    return 0
+
+
+def cmd_demo(args) -> int:
+    from .report import fk_report
+
+    paths = fk_report(args.out, samples=args.samples, device=args.device)
+    print(Path(paths["table"]).read_text())
+    print(f"report: {paths['table']} and {paths['plot']}")
+    return 0
+
+
+def build_parser() -> argparse.ArgumentParser:
+    parser = argparse.ArgumentParser(prog="pchands", description="Batched kinematics and simulation for hands and manipulators.")
+    sub = parser.add_subparsers(dest="command", required=True)
+
+    p = sub.add_parser("manipulators", help="list the bundled manipulators")
+    p.set_defaults(run=cmd_manipulators)
+
+    p = sub.add_parser("fk", help="forward kinematics of sampled or given configurations, written to .npz")
+    p.add_argument("manipulator", help="bundled name, or a URDF / MJCF / USD file")
+    p.add_argument("--root", help="keep only the subtree below this link (e.g. eef_link)")
+    p.add_argument("--q", help=".npy file of configurations [B, dof] (default: sample)")
+    p.add_argument("--samples", type=int, default=1000)
+    p.add_argument("--method", choices=["uniform", "fps"], default="uniform")
+    p.add_argument("--seed", type=int, default=0)
+    p.add_argument("--out", default="fk.npz")
+    p.add_argument("--device", help="cpu, cuda or cuda:N (default: $PCHANDS_DEVICE, else CUDA when present)")
+    p.set_defaults(run=cmd_fk)
+
+    p = sub.add_parser("profile", help="kernel throughput against baselines run in the same process")
+    p.add_argument("family", choices=["fk"])
+    p.add_argument("--manipulator", default="shadow_hand_right")
+    p.add_argument("--batches", type=int, nargs="+", default=[1, 100, 10_000, 100_000, 1_000_000])
+    p.add_argument("--device", action="append", help="repeatable; default: the default device")
+    p.add_argument("--repeats", type=int, default=20)
+    p.add_argument("--no-baselines", action="store_true")
+    p.set_defaults(run=cmd_profile)
+
+    p = sub.add_parser("import", help="convert a URDF / MJCF / USD manipulator into a pchands USD stage")
+    p.add_argument("source")
+    p.add_argument("--out", required=True)
+    p.add_argument("--root", help="keep only the subtree below this link (e.g. eef_link)")
+    p.add_argument("--name")
+    p.add_argument("--overwrite", action="store_true")
+    p.set_defaults(run=cmd_import)
+
+    p = sub.add_parser("demo", help="the main job on the bundled data: FK + anchors report (table and PNG)")
+    p.add_argument("--out", default="out/demo")
+    p.add_argument("--samples", type=int, default=1000)
+    p.add_argument("--device")
+    p.set_defaults(run=cmd_demo)
+    return parser
+
+
+def main(argv: list[str] | None = None) -> int:
+    args = build_parser().parse_args(argv)
+    try:
+        return args.run(args)
+    except (ValueError, FileNotFoundError, FileExistsError) as err:
+        print(f"pchands {args.command}: {err}", file=sys.stderr)
+        return 2
+
+
+if __name__ == "__main__":
+    sys.exit(main())
