@@ -96,10 +96,11 @@ def _pick_device(q, device: str | None) -> str:
 def launch_fk(model: KinematicsModel, segments: Sequence[int], q: wp.array, requires_grad: bool):
     """One launch over all configurations; ``segments[s]`` configurations of model ``s`` in order."""
     batch = q.shape[0]
-    zeros = functools.partial(wp.zeros, device=model.device, requires_grad=requires_grad)
-    frame_pos = zeros((batch, model.max_frames), dtype=wp.vec3)
-    frame_quat = zeros((batch, model.max_frames), dtype=wp.quat)
-    points = zeros((batch, model.max_points), dtype=wp.vec3)
+    # The kernel writes every frame and point of each configuration's own model; gradients need zeroed buffers.
+    alloc = functools.partial(wp.zeros if requires_grad else wp.empty, device=model.device, requires_grad=requires_grad)
+    frame_pos = alloc((batch, model.max_frames), dtype=wp.vec3)
+    frame_quat = alloc((batch, model.max_frames), dtype=wp.quat)
+    points = alloc((batch, model.max_points), dtype=wp.vec3)
     start = wp.array(np.cumsum([0, *segments]).astype(np.int32), dtype=wp.int32, device=model.device)
     index = wp.array(np.arange(len(segments), dtype=np.int32), dtype=wp.int32, device=model.device)
     if batch:
