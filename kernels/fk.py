@@ -60,16 +60,15 @@ def forward_kinematics(
     m = segment_model[find_segment(segment_start, b)]
     first = model_frame_start[m]
     for f in range(first, model_frame_start[m + 1]):
-        value = float(0.0)
+        local = frame_origin[f]
         if joint_dof[f] >= 0:
             value = joint_scale[f] * q[b, joint_dof[f]] + joint_offset[f]
-        local = frame_origin[f] * joint_motion(joint_type[f], joint_axis[f], joint_pivot[f], value)
+            local = local * joint_motion(joint_type[f], joint_axis[f], joint_pivot[f], value)
         parent = frame_parent[f]
-        world = local
         if parent >= 0:
-            world = wp.transform(frame_pos[b, parent], frame_quat[b, parent]) * local
-        frame_pos[b, f - first] = wp.transform_get_translation(world)
-        frame_quat[b, f - first] = wp.transform_get_rotation(world)
+            local = wp.transform(frame_pos[b, parent], frame_quat[b, parent]) * local
+        frame_pos[b, f - first] = wp.transform_get_translation(local)
+        frame_quat[b, f - first] = wp.transform_get_rotation(local)
     first_point = model_point_start[m]
     for p in range(first_point, model_point_start[m + 1]):
         k = point_frame[p]
@@ -124,3 +123,41 @@ def gather_frames(
     b, i = wp.tid()
     body_pos[b, i] = frame_pos[b, body_frame[i]]
     body_quat[b, i] = frame_quat[b, body_frame[i]]
+
+
+@wp.kernel
+def forward_kinematics_chains(
+    # Model (one model, frame indices local):
+    chain_start: wp.array(dtype=int),
+    chain_frame: wp.array(dtype=int),
+    joint_pre: wp.array(dtype=wp.transform),
+    joint_type: wp.array(dtype=int),
+    joint_axis: wp.array(dtype=wp.vec3),
+    joint_pivot: wp.array(dtype=wp.vec3),
+    joint_dof: wp.array(dtype=int),
+    joint_scale: wp.array(dtype=float),
+    joint_offset: wp.array(dtype=float),
+    target_tail: wp.array(dtype=wp.transform),
+    n_frames: int,
+    # Data in:
+    q: wp.array2d(dtype=float),
+    # Data out:
+    frame_pos: wp.array2d(dtype=wp.vec3),
+    frame_quat: wp.array2d(dtype=wp.quat),
+    points: wp.array2d(dtype=wp.vec3),
+):
+    """One thread per (configuration, target): frames first, then points. Each thread composes the moving
+    joints on its target's path from the root, ``pre_j * J_j`` top-down, then the target's fixed tail, so
+    neighbouring threads write neighbouring outputs (coalesced on GPUs). Forward only: see forward_kinematics."""
+    b, t = wp.tid()
+    x = wp.transform_identity()
+    for c in range(chain_start[t], chain_start[t + 1]):
+        j = chain_frame[c]
+        value = joint_scale[j] * q[b, joint_dof[j]] + joint_offset[j]
+        x = x * joint_pre[j] * joint_motion(joint_type[j], joint_axis[j], joint_pivot[j], value)
+    x = x * target_tail[t]
+    if t < n_frames:
+        frame_pos[b, t] = wp.transform_get_translation(x)
+        frame_quat[b, t] = wp.transform_get_rotation(x)
+    else:
+        points[b, t - n_frames] = wp.transform_get_translation(x)

@@ -12,7 +12,8 @@ import warp as wp
 from .arrays import check_matrix, export, kind_of, to_warp_float, torch_device_to_warp
 from .device import init_warp, resolve_device
 from .kernels import fk as kernels
-from .manipulator import N_ANCHORS, N_KEYPOINTS, Manipulator
+from .manipulator import JOINT_FIXED, N_ANCHORS, N_KEYPOINTS, Manipulator
+from .transforms import transform_multiply
 
 
 @dataclass
@@ -85,6 +86,74 @@ def kinematics_model(manipulators: tuple[Manipulator, ...], device: str) -> Kine
                            int(max(m.dof for m in manipulators)))
 
 
+@dataclass(eq=False)
+class ChainModel:
+    """Per-target joint chains of one manipulator for ``forward_kinematics_chains`` (frames, then FK points)."""
+
+    arrays: list[wp.array]
+    n_frames: int
+    n_targets: int
+
+
+def _frame_transform(m: Manipulator, f: int) -> tuple[np.ndarray, np.ndarray]:
+    return m.frame_origin_pos[f], m.frame_origin_quat[f]
+
+
+@functools.lru_cache(maxsize=64)
+def chain_model(m: Manipulator, device: str) -> ChainModel:
+    """For every target: the moving frames on its root path (top-down) and its constant tail transform.
+
+    A moving frame j contributes ``pre_j * J_j(q)`` with ``pre_j`` the fixed transform from the previous moving
+    frame above it to j's joint; a target ends with the fixed transform from its last moving frame to itself.
+    """
+    identity = (np.zeros(3), np.array([0.0, 0.0, 0.0, 1.0]))
+    moving = m.joint_type != JOINT_FIXED
+    anchor_of = np.full(m.n_frames, -1)  # nearest moving frame at or above f
+    tail = [identity] * m.n_frames  # fixed transform from anchor_of[f] (or the root) to f
+    pre = [identity] * m.n_frames
+    for f in range(m.n_frames):
+        parent = m.frame_parent[f]
+        up_pos, up_quat = tail[parent] if parent >= 0 else identity
+        up_anchor = anchor_of[parent] if parent >= 0 else -1
+        step = transform_multiply(up_pos, up_quat, *_frame_transform(m, f))
+        if moving[f]:
+            pre[f], anchor_of[f], tail[f] = step, f, identity
+        else:
+            anchor_of[f], tail[f] = up_anchor, step
+    above = [anchor_of[m.frame_parent[f]] if m.frame_parent[f] >= 0 else -1 for f in range(m.n_frames)]
+    point_frame, point_offset = model_points(m)
+    targets = [(f, np.zeros(3)) for f in range(m.n_frames)] + list(zip(point_frame, point_offset))
+    starts, chains, tails = [0], [], []
+    for f, offset in targets:
+        path, j = [], anchor_of[f]
+        while j >= 0:
+            path.append(j)
+            j = above[j]
+        chains.extend(reversed(path))
+        starts.append(len(chains))
+        tails.append(np.concatenate(transform_multiply(*tail[f], np.asarray(offset, float), identity[1])))
+    f32 = lambda x, dtype=wp.float32: wp.array(np.asarray(x, np.float32), dtype=dtype, device=device)  # noqa: E731
+    i32 = lambda x: wp.array(np.asarray(x, np.int32), dtype=wp.int32, device=device)  # noqa: E731
+    arrays = [i32(starts), i32(chains if chains else [0]), f32([np.concatenate(p) for p in pre], wp.transform),
+              i32(m.joint_type), f32(m.joint_axis, wp.vec3), f32(m.joint_pivot, wp.vec3), i32(m.joint_dof),
+              f32(m.joint_scale), f32(m.joint_offset), f32(tails, wp.transform)]
+    return ChainModel(arrays, m.n_frames, len(targets))
+
+
+def launch_fk_chains(model: KinematicsModel, q: wp.array):
+    """Forward-only FK of one manipulator with one thread per (configuration, frame or point)."""
+    m = model.manipulators[0]
+    chains = chain_model(m, model.device)
+    batch = q.shape[0]
+    frame_pos = wp.empty((batch, m.n_frames), dtype=wp.vec3, device=model.device)
+    frame_quat = wp.empty((batch, m.n_frames), dtype=wp.quat, device=model.device)
+    points = wp.empty((batch, model.max_points), dtype=wp.vec3, device=model.device)
+    if batch:
+        wp.launch(kernels.forward_kinematics_chains, dim=(batch, chains.n_targets), inputs=[*chains.arrays, m.n_frames, q],
+                  outputs=[frame_pos, frame_quat, points], device=model.device)
+    return frame_pos, frame_quat, points
+
+
 def _pick_device(q, device: str | None) -> str:
     if device is None and kind_of(q) == "torch":
         return torch_device_to_warp(q)
@@ -124,8 +193,15 @@ def _bodies(model: KinematicsModel, s: int, frame_pos, frame_quat, requires_grad
 
 
 def _fk_warp(model: KinematicsModel, q: wp.array, requires_grad: bool) -> tuple[wp.array, wp.array, wp.array | None]:
-    """Body poses and the point array (anchors then keypoints; None without anchors) of one manipulator."""
-    frame_pos, frame_quat, points = launch_fk(model, [q.shape[0]], q, requires_grad)
+    """Body poses and the point array (anchors then keypoints; None without anchors) of one manipulator.
+
+    On CUDA without gradients, one thread per output (coalesced writes); else one thread per configuration
+    walking the tree once (fewest operations, and differentiable through wp.Tape).
+    """
+    if requires_grad or not wp.get_device(model.device).is_cuda:
+        frame_pos, frame_quat, points = launch_fk(model, [q.shape[0]], q, requires_grad)
+    else:
+        frame_pos, frame_quat, points = launch_fk_chains(model, q)
     body_pos, body_quat = _bodies(model, 0, frame_pos, frame_quat, requires_grad)
     return body_pos, body_quat, points if model.manipulators[0].has_anchors else None
 

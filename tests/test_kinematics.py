@@ -217,3 +217,16 @@ def test_manipulator_without_anchors(data_dir):
     assert r.anchors is None and r.keypoints is None
     with pytest.raises(ValueError, match="has no anchors"):
         pw.jacobian(m, np.zeros((1, m.dof)))
+
+
+@pytest.mark.parametrize("name", BUNDLED)
+def test_per_output_kernel_matches_per_configuration_kernel(name):
+    """The CUDA fast path (one thread per frame or point) equals the tree walk, checked here on the CPU."""
+    from pchands_warp.kinematics import kinematics_model, launch_fk, launch_fk_chains
+
+    m = pw.load_manipulator(name)
+    model = kinematics_model((m,), "cpu")
+    q = wp.array(m.sample(32, seed=9).astype(np.float32), dtype=wp.float32, device="cpu")
+    walk, chains = launch_fk(model, [32], q, False), launch_fk_chains(model, q)
+    for a, b in zip(walk, chains):
+        np.testing.assert_allclose(b.numpy(), a.numpy(), atol=1e-6)
