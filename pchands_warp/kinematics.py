@@ -3,6 +3,8 @@
 from __future__ import annotations
 
 import functools
+import os
+from concurrent.futures import ThreadPoolExecutor
 from dataclasses import dataclass
 from typing import Any, Sequence
 
@@ -170,12 +172,36 @@ def launch_fk(model: KinematicsModel, segments: Sequence[int], q: wp.array, requ
     frame_pos = alloc((batch, model.max_frames), dtype=wp.vec3)
     frame_quat = alloc((batch, model.max_frames), dtype=wp.quat)
     points = alloc((batch, model.max_points), dtype=wp.vec3)
-    start = wp.array(np.cumsum([0, *segments]).astype(np.int32), dtype=wp.int32, device=model.device)
+    bounds = np.cumsum([0, *segments]).astype(np.int32)
     index = wp.array(np.arange(len(segments), dtype=np.int32), dtype=wp.int32, device=model.device)
-    if batch:
-        wp.launch(kernels.forward_kinematics, dim=batch, inputs=[*model.inputs(), start, index, q],
-                  outputs=[frame_pos, frame_quat, points], device=model.device)
+
+    def launch(lo: int, hi: int) -> None:
+        rows = (lambda a: a) if (lo, hi) == (0, batch) else (lambda a: a[lo:hi] if a.shape[1] else a)
+        start = wp.array(np.clip(bounds - lo, 0, hi - lo).astype(np.int32), dtype=wp.int32, device=model.device)
+        wp.launch(kernels.forward_kinematics, dim=hi - lo, inputs=[*model.inputs(), start, index, rows(q)],
+                  outputs=[rows(frame_pos), rows(frame_quat), rows(points)], device=model.device)
+
+    chunks = cpu_chunks(batch) if model.device == "cpu" and not requires_grad else [(0, batch)]
+    if len(chunks) > 1:
+        list(_cpu_pool().map(lambda c: launch(*c), chunks))
+    elif batch:
+        launch(0, batch)
     return frame_pos, frame_quat, points
+
+
+CPU_CHUNK_MIN = 2048  # below this a batch runs on one thread
+
+
+def cpu_chunks(batch: int) -> list[tuple[int, int]]:
+    """Split a CPU batch over the cores: Warp runs one CPU launch on one thread and releases the GIL."""
+    n = max(1, min(len(os.sched_getaffinity(0)), batch // CPU_CHUNK_MIN))
+    edges = np.linspace(0, batch, n + 1).astype(int)
+    return [(int(a), int(b)) for a, b in zip(edges[:-1], edges[1:])]
+
+
+@functools.lru_cache(maxsize=1)
+def _cpu_pool() -> ThreadPoolExecutor:
+    return ThreadPoolExecutor(max_workers=len(os.sched_getaffinity(0)), thread_name_prefix="pchands-cpu")
 
 
 def _bodies(model: KinematicsModel, s: int, frame_pos, frame_quat, requires_grad: bool):
@@ -255,10 +281,10 @@ def fk_many(batches: Sequence[tuple[Manipulator, Any]], device: str | None = Non
     for m, q in zip(manipulators, qs):
         rows = slice(row, row + len(q))
         row += len(q)
-        body = m.body_frame
+        body = slice(0, m.n_frames) if np.array_equal(m.body_frame, np.arange(m.n_frames)) else m.body_frame
         anchors = points[rows, :N_ANCHORS].copy() if m.has_anchors else None
         keypoints = points[rows, N_ANCHORS:N_ANCHORS + N_KEYPOINTS].copy() if m.has_anchors else None
-        results.append(FKResult(frame_pos[rows][:, body], frame_quat[rows][:, body], anchors, keypoints))
+        results.append(FKResult(frame_pos[rows, body].copy(), frame_quat[rows, body].copy(), anchors, keypoints))
     return results
 
 

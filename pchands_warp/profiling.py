@@ -106,9 +106,9 @@ def profile_fk(m: Manipulator, batches=DEFAULT_BATCHES, device: str | None = Non
         row = {"device": device, "batch": batch, "seconds": seconds, "configs_per_s": batch / seconds,
                "anchors_per_s": 22 * batch / seconds}
         if baselines and batch <= NUMPY_MAX_BATCH:
-            row["numpy_seconds"] = _best_of(lambda: numpy_fk(m, q_np), max(1, repeats // 4))
+            row["numpy_seconds"] = _best_of(lambda: numpy_fk(m, q_np), repeats)
         if pk_factory is not None and batch <= NUMPY_MAX_BATCH * (10 if device != "cpu" else 1):
-            row["pytorch_kinematics_seconds"] = _best_of(pk_factory(q_np), max(1, repeats // 4))
+            row["pytorch_kinematics_seconds"] = _best_of(pk_factory(q_np), repeats)
         rows.append(row)
     return rows
 

@@ -230,3 +230,17 @@ def test_per_output_kernel_matches_per_configuration_kernel(name):
     walk, chains = launch_fk(model, [32], q, False), launch_fk_chains(model, q)
     for a, b in zip(walk, chains):
         np.testing.assert_allclose(b.numpy(), a.numpy(), atol=1e-6)
+
+
+def test_cpu_batches_split_over_cores_give_the_same_result(monkeypatch):
+    import pchands_warp.kinematics as kin
+
+    monkeypatch.setattr(kin.os, "sched_getaffinity", lambda pid: {0, 1, 2})
+    ms = [pw.load_manipulator(n) for n in ("shadow_hand_right", "robotiq_2f85")]
+    batches = [(m, m.sample(n, seed=4)) for m, n in zip(ms, (17, 12))]
+    whole = pw.fk_many(batches)
+    monkeypatch.setattr(kin, "CPU_CHUNK_MIN", 5)  # 29 configurations -> 3 chunks, one crossing the segment edge
+    assert len(kin.cpu_chunks(29)) == 3
+    for a, b in zip(whole, pw.fk_many(batches)):
+        np.testing.assert_array_equal(a.body_pos, b.body_pos)
+        np.testing.assert_array_equal(a.anchors, b.anchors)
