@@ -75,7 +75,7 @@ def forward_kinematics(
         points[b, p - first_point] = frame_pos[b, k] + wp.quat_rotate(frame_quat[b, k], point_offset[p])
 
 
-@wp.kernel
+@wp.kernel(enable_backward=False)
 def point_jacobian(
     # Model (one model, frame indices local):
     frame_parent: wp.array(dtype=int),
@@ -125,7 +125,7 @@ def gather_frames(
     body_quat[b, i] = frame_quat[b, body_frame[i]]
 
 
-@wp.kernel
+@wp.kernel(enable_backward=False)
 def forward_kinematics_chains(
     # Model (one model, frame indices local):
     chain_start: wp.array(dtype=int),

@@ -57,6 +57,14 @@ def model_points(m: Manipulator) -> tuple[np.ndarray, np.ndarray]:
     return np.concatenate([m.anchor_frame, m.keypoint_frame]), np.concatenate([m.anchor_offset, m.keypoint_offset])
 
 
+def _f32(x, dtype=wp.float32, *, device: str) -> wp.array:
+    return wp.array(np.asarray(x, np.float32), dtype=dtype, device=device)
+
+
+def _i32(x, *, device: str) -> wp.array:
+    return wp.array(np.asarray(x, np.int32), dtype=wp.int32, device=device)
+
+
 @functools.lru_cache(maxsize=64)
 def kinematics_model(manipulators: tuple[Manipulator, ...], device: str) -> KinematicsModel:
     """Pack ``manipulators`` for ``device`` (cached: a manipulator is uploaded once per device)."""
@@ -66,8 +74,8 @@ def kinematics_model(manipulators: tuple[Manipulator, ...], device: str) -> Kine
     point_start = np.cumsum([0] + [len(p[0]) for p in points]).astype(np.int32)
     cat = lambda attr: np.concatenate([getattr(m, attr) for m in manipulators])  # noqa: E731
     origin = np.concatenate([cat("frame_origin_pos"), cat("frame_origin_quat")], axis=1)
-    f32 = lambda x, dtype=wp.float32: wp.array(np.asarray(x, np.float32), dtype=dtype, device=device)  # noqa: E731
-    i32 = lambda x: wp.array(np.asarray(x, np.int32), dtype=wp.int32, device=device)  # noqa: E731
+    f32 = functools.partial(_f32, device=device)
+    i32 = functools.partial(_i32, device=device)
     arrays = {
         "model_frame_start": i32(frames),
         "model_point_start": i32(point_start),
@@ -84,7 +92,7 @@ def kinematics_model(manipulators: tuple[Manipulator, ...], device: str) -> Kine
         "body_frame": [i32(m.body_frame) for m in manipulators],
     }
     return KinematicsModel(manipulators, device, arrays, int(max(m.n_frames for m in manipulators)),
-                           int(point_start[1:].__sub__(point_start[:-1]).max(initial=0)),
+                           int(np.diff(point_start).max(initial=0)),
                            int(max(m.dof for m in manipulators)))
 
 
@@ -95,10 +103,6 @@ class ChainModel:
     arrays: list[wp.array]
     n_frames: int
     n_targets: int
-
-
-def _frame_transform(m: Manipulator, f: int) -> tuple[np.ndarray, np.ndarray]:
-    return m.frame_origin_pos[f], m.frame_origin_quat[f]
 
 
 @functools.lru_cache(maxsize=64)
@@ -117,7 +121,7 @@ def chain_model(m: Manipulator, device: str) -> ChainModel:
         parent = m.frame_parent[f]
         up_pos, up_quat = tail[parent] if parent >= 0 else identity
         up_anchor = anchor_of[parent] if parent >= 0 else -1
-        step = transform_multiply(up_pos, up_quat, *_frame_transform(m, f))
+        step = transform_multiply(up_pos, up_quat, m.frame_origin_pos[f], m.frame_origin_quat[f])
         if moving[f]:
             pre[f], anchor_of[f], tail[f] = step, f, identity
         else:
@@ -134,8 +138,8 @@ def chain_model(m: Manipulator, device: str) -> ChainModel:
         chains.extend(reversed(path))
         starts.append(len(chains))
         tails.append(np.concatenate(transform_multiply(*tail[f], np.asarray(offset, float), identity[1])))
-    f32 = lambda x, dtype=wp.float32: wp.array(np.asarray(x, np.float32), dtype=dtype, device=device)  # noqa: E731
-    i32 = lambda x: wp.array(np.asarray(x, np.int32), dtype=wp.int32, device=device)  # noqa: E731
+    f32 = functools.partial(_f32, device=device)
+    i32 = functools.partial(_i32, device=device)
     arrays = [i32(starts), i32(chains if chains else [0]), f32([np.concatenate(p) for p in pre], wp.transform),
               i32(m.joint_type), f32(m.joint_axis, wp.vec3), f32(m.joint_pivot, wp.vec3), i32(m.joint_dof),
               f32(m.joint_scale), f32(m.joint_offset), f32(tails, wp.transform)]
