@@ -2,7 +2,7 @@
 
 from __future__ import annotations
 
-from dataclasses import dataclass, field
+from dataclasses import dataclass, field, replace
 
 import numpy as np
 
@@ -163,6 +163,20 @@ class Manipulator:
             frame, offset = self.rigid_point(int(self.anchor_frame[i]), self.anchor_offset[i])
             tips.add((frame, tuple(np.round(offset, 4))))
         return len(tips)
+
+    def with_anchors(self, anchors: dict[str, tuple[str, np.ndarray]]) -> "Manipulator":
+        """A copy whose 22 anchors are ``{"A_00": (body name, offset [3] in that body's frame), …}``."""
+        missing = [a for a in ANCHOR_NAMES if a not in anchors]
+        if missing:
+            raise ValueError(f"with_anchors: missing {missing} (a manipulator has all 22 anchors or none)")
+        frames = []
+        for a in ANCHOR_NAMES:
+            body, offset = anchors[a]
+            if np.shape(offset) != (3,):
+                raise ValueError(f"with_anchors: {a} offset must have shape [3], got {list(np.shape(offset))}")
+            frames.append(self.body_frame[self.body_index(body)])
+        offsets = np.array([np.asarray(anchors[a][1], dtype=np.float64) for a in ANCHOR_NAMES])
+        return replace(self, anchor_frame=np.array(frames, dtype=np.int32), anchor_offset=offsets)
 
     def sample(self, n: int, seed: int = 0, method: str = "uniform", oversample: int = 4) -> np.ndarray:
         """Configurations ``[n, dof]`` within the joint limits.

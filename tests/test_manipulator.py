@@ -64,3 +64,28 @@ def test_reroot_drops_the_floating_base(data_dir):
                                            ("kinova_3f_right", 3), ("robotiq_2f85", 2)])
 def test_finger_counts(name, fingers):
     assert pw.load_manipulator(name).n_fingers == fingers
+
+
+def test_user_defined_anchors_survive_fk_and_usd(tmp_path, data_dir):
+    from pchands_warp.io_mjcf import load_mjcf
+    from pchands_warp.io_usd import read_manipulator, write_manipulator
+    from pchands_warp.transforms import quat_rotate
+
+    m = load_urdf(data_dir / "urdf" / "leap_hand_right.urdf", root="eef_link")
+    m.collision_shapes = []
+    bodies = [n for n in m.body_names if not n.startswith("A_")]
+    anchors = {f"A_{i:02d}": (bodies[i % len(bodies)], np.array([0.001 * i, 0.0, 0.002])) for i in range(22)}
+    custom = m.with_anchors(anchors)
+    q = m.sample(4, seed=0)
+    r = pw.fk(custom, q)
+    for i in range(22):
+        body, offset = anchors[f"A_{i:02d}"]
+        k = m.body_index(body)
+        np.testing.assert_allclose(r.anchors[:, i], r.body_pos[:, k] + quat_rotate(r.body_quat[:, k], offset), atol=1e-6)
+    back = read_manipulator(write_manipulator(custom, tmp_path / "leap.usda"))
+    np.testing.assert_allclose(pw.fk(back, q).anchors, r.anchors, atol=1e-6)
+    with pytest.raises(ValueError, match="missing"):
+        m.with_anchors({"A_00": ("eef_link", np.zeros(3))})
+    with pytest.raises(KeyError, match="no body 'wrist'"):
+        m.with_anchors({**anchors, "A_05": ("wrist", np.zeros(3))})
+    assert load_mjcf(data_dir / "finger.xml").has_anchors is False
