@@ -8,7 +8,7 @@ import numpy as np
 import warp as wp
 
 from .device import init_warp, resolve_device
-from .kinematics import kinematics_model, launch_fk
+from .kinematics import _fk_warp, kinematics_model
 from .manipulator import Manipulator
 from .transforms import quat_from_axis_angle, quat_multiply, quat_rotate
 
@@ -87,29 +87,34 @@ def _pytorch_kinematics(m: Manipulator, device: str):
 
 def profile_fk(m: Manipulator, batches=DEFAULT_BATCHES, device: str | None = None, repeats: int = 20, seed: int = 0,
                baselines: bool = True) -> list[dict]:
-    """Time one FK launch (bodies, 22 anchors, 9 keypoints) per batch size; returns one row per batch."""
+    """Time one FK call (bodies, 22 anchors, 9 keypoints, outputs allocated) per batch size; one row per batch.
+
+    Uses the kernel ``pw.fk`` picks for the device (tree walk on CPU, per-output kernel on CUDA).
+    """
     init_warp()
     device = resolve_device(device)
     model = kinematics_model((m,), device)
-    pk_factory = _pytorch_kinematics(m, device) if baselines else None
-    rows = []
-    for batch in batches:
+    rows, inputs = [], []
+    for batch in batches:  # all of ours first: torch's idle worker threads would otherwise compete with Warp's
         q_np = m.sample(batch, seed=seed)
         q = wp.array(q_np.astype(np.float32), dtype=wp.float32, device=device)
-        outputs = launch_fk(model, [batch], q, False)  # noqa: F841 (first call allocates and loads the module)
 
         def run():
-            launch_fk(model, [batch], q, False)
+            _fk_warp(model, q, False)
             wp.synchronize_device(device)
 
         seconds = _best_of(run, repeats)
-        row = {"device": device, "batch": batch, "seconds": seconds, "configs_per_s": batch / seconds,
-               "anchors_per_s": 22 * batch / seconds}
-        if baselines and batch <= NUMPY_MAX_BATCH:
+        rows.append({"device": device, "batch": batch, "seconds": seconds, "configs_per_s": batch / seconds,
+                     "anchors_per_s": 22 * batch / seconds})
+        inputs.append(q_np)
+    if not baselines:
+        return rows
+    pk_factory = _pytorch_kinematics(m, device)
+    for row, q_np in zip(rows, inputs):
+        if row["batch"] <= NUMPY_MAX_BATCH:
             row["numpy_seconds"] = _best_of(lambda: numpy_fk(m, q_np), repeats)
-        if pk_factory is not None and batch <= NUMPY_MAX_BATCH * (10 if device != "cpu" else 1):
+        if pk_factory is not None and row["batch"] <= NUMPY_MAX_BATCH * (10 if device != "cpu" else 1):
             row["pytorch_kinematics_seconds"] = _best_of(pk_factory(q_np), repeats)
-        rows.append(row)
     return rows
 
 
