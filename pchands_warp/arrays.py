@@ -31,16 +31,51 @@ def to_warp_float(name: str, x, device: str, requires_grad: bool = False) -> wp.
         if str(x.device) != device:
             raise ValueError(f"{name}: array is on {x.device}, the call runs on {device}")
         return x
+    check_finite(name, x)
     if kind == "torch":
         return wp.from_torch(x.detach().float().contiguous(), requires_grad=requires_grad)
-    values = np.asarray(x, dtype=np.float32)
-    if not np.all(np.isfinite(values)):
+    return wp.array(np.asarray(x, dtype=np.float32), dtype=wp.float32, device=device, requires_grad=requires_grad)
+
+
+def check_finite(name: str, x) -> None:
+    """Raise ValueError naming ``name`` if a numpy or torch array holds NaN or inf (Warp arrays are trusted)."""
+    kind = kind_of(x)
+    if kind == "torch":
+        import torch
+
+        if not bool(torch.isfinite(x).all()):
+            raise ValueError(f"{name}: contains NaN or infinite values")
+    elif kind == "numpy" and not np.all(np.isfinite(np.asarray(x, dtype=np.float64))):
         raise ValueError(f"{name}: contains NaN or infinite values")
-    return wp.array(values, dtype=wp.float32, device=device, requires_grad=requires_grad)
 
 
-def torch_device_to_warp(t) -> str:
-    return "cpu" if t.device.type == "cpu" else f"cuda:{t.device.index or 0}"
+def flatten(x):
+    """A 1-D view (a copy only where the layout needs one) of any array kind."""
+    kind = kind_of(x)
+    if kind == "warp":
+        return x.flatten()
+    return x.reshape(-1) if kind == "torch" else np.asarray(x).reshape(-1)
+
+
+def reshape(x, shape):
+    return x.reshape(tuple(shape))
+
+
+def run_warp(fn, inputs: dict, device: str, kind: str):
+    """``fn(*warp_arrays, requires_grad=bool) -> tuple of Warp arrays`` on named inputs, all of ``kind``.
+
+    torch inputs that require grad run through the tape bridge (differentiable); Warp inputs with
+    ``requires_grad`` record onto the caller's ``wp.Tape``. NaN or inf in numpy/torch input is an error.
+    """
+    if kind == "torch" and any(t.requires_grad for t in inputs.values()):
+        from .torch_bridge import tape_apply
+
+        for name, t in inputs.items():
+            check_finite(name, t)
+        return tape_apply(lambda *arrays: fn(*arrays, requires_grad=True), *inputs.values())
+    arrays = [to_warp_float(name, t, device) for name, t in inputs.items()]
+    requires_grad = kind == "warp" and any(a.requires_grad for a in arrays)
+    return tuple(export(o, kind) for o in fn(*arrays, requires_grad=requires_grad))
 
 
 def export(x: wp.array, kind: str, like=None):

@@ -52,3 +52,13 @@ def resolve_device(device: str | None = None) -> str:
         source = "device argument" if device else f"${ENV_DEVICE}"
         raise ValueError(f"{source}: device '{requested}' does not exist here; available: {', '.join(available_devices())}")
     return name
+
+
+def device_of(x, device: str | None = None) -> str:
+    """The device for a call on array ``x``: torch and Warp arrays keep theirs unless ``device`` says otherwise."""
+    if device is None:
+        if isinstance(x, wp.array):
+            return str(x.device)
+        if type(x).__module__.startswith("torch"):
+            return "cpu" if x.device.type == "cpu" else f"cuda:{x.device.index or 0}"
+    return resolve_device(device)

@@ -11,8 +11,8 @@ from typing import Any, Sequence
 import numpy as np
 import warp as wp
 
-from .arrays import check_matrix, export, kind_of, to_warp_float, torch_device_to_warp
-from .device import init_warp, resolve_device
+from .arrays import check_matrix, export, kind_of, to_warp_float
+from .device import device_of, init_warp, resolve_device
 from .kernels import fk as kernels
 from .manipulator import JOINT_FIXED, N_ANCHORS, N_KEYPOINTS, Manipulator
 from .transforms import transform_multiply
@@ -160,14 +160,6 @@ def launch_fk_chains(model: KinematicsModel, q: wp.array):
     return frame_pos, frame_quat, points
 
 
-def _pick_device(q, device: str | None) -> str:
-    if device is None and kind_of(q) == "torch":
-        return torch_device_to_warp(q)
-    if device is None and kind_of(q) == "warp":
-        return str(q.device)
-    return resolve_device(device)
-
-
 def launch_fk(model: KinematicsModel, segments: Sequence[int], q: wp.array, requires_grad: bool):
     """One launch over all configurations; ``segments[s]`` configurations of model ``s`` in order."""
     batch = q.shape[0]
@@ -251,14 +243,14 @@ def fk(manipulator: Manipulator, q, device: str | None = None) -> FKResult:
     Warp input, else ``resolve_device()``).
     """
     check_matrix("q", q, manipulator.dof)
-    device = _pick_device(q, device)
+    device = device_of(q, device)
     model = kinematics_model((manipulator,), device)
     kind = kind_of(q)
     if kind == "torch" and q.requires_grad:
-        from .torch_bridge import fk_autograd
+        from .torch_bridge import tape_apply
 
-        body_pos, body_quat, points = fk_autograd(model, q)
-        return FKResult(body_pos, body_quat, *split_points(points))
+        outputs = tape_apply(lambda q_wp: _fk_warp(model, q_wp, True), q)
+        return FKResult(outputs[0], outputs[1], *split_points(outputs[2] if len(outputs) == 3 else None))
     body_pos, body_quat, points = _fk_warp(model, to_warp_float("q", q, device), kind == "warp" and q.requires_grad)
     if kind != "warp" and points is not None:
         points = export(points, kind)
@@ -308,7 +300,7 @@ def point_set(manipulator: Manipulator, points: str) -> tuple[np.ndarray, np.nda
 def jacobian(manipulator: Manipulator, q, points: str = "anchors", device: str | None = None):
     """Jacobian ``[B, n_points, 3, dof]`` of a point set (see ``point_set``) w.r.t. ``q [B, dof]``; same kind as q."""
     check_matrix("q", q, manipulator.dof)
-    device = _pick_device(q, device)
+    device = device_of(q, device)
     model = kinematics_model((manipulator,), device)
     kind = kind_of(q)
     frame, offset = point_set(manipulator, points)

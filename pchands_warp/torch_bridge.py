@@ -1,36 +1,35 @@
-"""torch.autograd bridge: FK as a torch Function whose backward replays the Warp tape."""
+"""torch.autograd bridge: run a Warp function on a tape in forward, replay the tape in backward."""
 
 from __future__ import annotations
+
+from typing import Callable
 
 import torch
 import warp as wp
 
-from .kinematics import KinematicsModel, _fk_warp
 
-
-class _FK(torch.autograd.Function):
+class _TapeFunction(torch.autograd.Function):
     @staticmethod
-    def forward(ctx, q: torch.Tensor, model: KinematicsModel):
-        q_wp = wp.from_torch(q.detach().float().contiguous(), requires_grad=True)
+    def forward(ctx, fn: Callable, *tensors: torch.Tensor):
+        inputs = [wp.from_torch(t.detach().float().contiguous(), requires_grad=t.requires_grad) for t in tensors]
         tape = wp.Tape()
         with tape:
-            outputs = _fk_warp(model, q_wp, True)
-        ctx.tape, ctx.q_wp, ctx.outputs = tape, q_wp, [x for x in outputs if x is not None]
-        return tuple(wp.to_torch(x) for x in ctx.outputs)
+            outputs = [o for o in fn(*inputs) if o is not None]
+        ctx.tape, ctx.inputs, ctx.outputs = tape, inputs, outputs
+        return tuple(wp.to_torch(o) for o in outputs)
 
     @staticmethod
     def backward(ctx, *grads):
-        seeds = {}
-        for out, g in zip(ctx.outputs, grads):
-            if g is not None:
-                seeds[out] = wp.from_torch(g.contiguous().float(), dtype=out.dtype)
+        seeds = {o: wp.from_torch(g.contiguous().float(), dtype=o.dtype) for o, g in zip(ctx.outputs, grads) if g is not None}
         ctx.tape.backward(grads=seeds)
-        grad_q = wp.to_torch(ctx.q_wp.grad).clone()
+        result = [wp.to_torch(x.grad).clone() if x.requires_grad else None for x in ctx.inputs]
         ctx.tape.zero()
-        return grad_q, None
+        return (None, *result)
 
 
-def fk_autograd(model: KinematicsModel, q: torch.Tensor):
-    """(body_pos, body_quat, points or None) as torch tensors in q's autograd graph."""
-    outputs = _FK.apply(q, model)
-    return outputs if len(outputs) == 3 else (*outputs, None)
+def tape_apply(fn: Callable, *tensors: torch.Tensor) -> tuple[torch.Tensor, ...]:
+    """``fn(*warp_arrays) -> warp arrays`` (None entries dropped) as a differentiable torch op.
+
+    Every output must be produced by kernels launched with ``requires_grad=True`` arrays.
+    """
+    return _TapeFunction.apply(fn, *tensors)

@@ -1,0 +1,184 @@
+"""Volume-rendering transmittance, weights and compositing along rays (Warp kernels only).
+
+Samples are packed: ray ``r`` owns samples ``offsets[r] : offsets[r + 1]`` in depth order (a dense
+``[R, S]`` layout is the special case ``offsets[r] = r * S``). One thread per ray walks its samples.
+Transmittance is kept in an output array and read back for the next sample, so Warp's generated adjoint
+(which replays the loop in reverse) carries gradients along the ray.
+"""
+
+import warp as wp
+
+FIELD_ADDITIVE = wp.constant(0)
+FIELD_MIXTURE = wp.constant(1)
+PENALTY_NEAR = wp.constant(0)
+PENALTY_FAR = wp.constant(1)
+
+
+@wp.func
+def sample_opacity(value: float, delta: float, use_alpha: int) -> float:
+    """alpha_i = 1 - exp(-sigma_i * delta_i) (seed 004 eq. 3.1), or a given alpha; clamped into [0, 1]."""
+    if use_alpha != 0:
+        return wp.clamp(value, 0.0, 1.0)
+    return 1.0 - wp.exp(-wp.max(value, 0.0) * delta)
+
+
+@wp.kernel
+def volume_weights(
+    # Data in:
+    values: wp.array(dtype=float),  # sigma (or alpha when use_alpha)
+    delta: wp.array(dtype=float),
+    offsets: wp.array(dtype=int),
+    use_alpha: int,
+    min_transmittance: float,
+    # Data out:
+    transmittance: wp.array(dtype=float),
+    weights: wp.array(dtype=float),
+):
+    """T_i = prod_{j<i} (1 - alpha_j) = exp(-sum_{j<i} sigma_j delta_j) (eq. 2.3), w_i = T_i alpha_i (eq. 2.2).
+
+    Samples whose T_i falls below ``min_transmittance`` get w_i = 0 (early termination; 0 disables it).
+    """
+    r = wp.tid()
+    start = offsets[r]
+    for i in range(start, offsets[r + 1]):
+        t = float(1.0)
+        if i > start:
+            t = transmittance[i - 1] * (1.0 - sample_opacity(values[i - 1], delta[i - 1], use_alpha))
+        transmittance[i] = t
+        w = t * sample_opacity(values[i], delta[i], use_alpha)
+        if t < min_transmittance:
+            w = 0.0
+        weights[i] = w
+
+
+@wp.kernel
+def composite(
+    weights: wp.array(dtype=float),
+    values: wp.array2d(dtype=float),
+    offsets: wp.array(dtype=int),
+    # Data out (zeroed by the caller):
+    out: wp.array2d(dtype=float),
+):
+    """out[r, c] = sum_i w_i v_ic over the samples of ray r (colour, depth or any channel)."""
+    r = wp.tid()
+    for i in range(offsets[r], offsets[r + 1]):
+        for c in range(values.shape[1]):
+            out[r, c] += weights[i] * values[i, c]
+
+
+@wp.kernel
+def composite_two_fields(
+    sigma_a: wp.array(dtype=float),
+    color_a: wp.array2d(dtype=float),
+    sigma_b: wp.array(dtype=float),
+    color_b: wp.array2d(dtype=float),
+    delta: wp.array(dtype=float),
+    offsets: wp.array(dtype=int),
+    mode: int,
+    # Data out (``out`` zeroed by the caller):
+    transmittance: wp.array(dtype=float),
+    out: wp.array2d(dtype=float),
+):
+    """Two density fields sharing one transmittance T_i = exp(-sum_{j<i} (sa_j + sb_j) delta_j).
+
+    additive (seed 004 eq. 3.2): C = sum_i T_i ((1 - e^{-sa_i d_i}) ca_i + (1 - e^{-sb_i d_i}) cb_i);
+    mixture: C = sum_i T_i (1 - e^{-(sa_i + sb_i) d_i}) (sa_i ca_i + sb_i cb_i) / (sa_i + sb_i).
+    """
+    r = wp.tid()
+    start = offsets[r]
+    for i in range(start, offsets[r + 1]):
+        t = float(1.0)
+        if i > start:
+            t = transmittance[i - 1] * wp.exp(-(wp.max(sigma_a[i - 1], 0.0) + wp.max(sigma_b[i - 1], 0.0)) * delta[i - 1])
+        transmittance[i] = t
+        sa = wp.max(sigma_a[i], 0.0)
+        sb = wp.max(sigma_b[i], 0.0)
+        wa = t * (1.0 - wp.exp(-sa * delta[i]))
+        wb = t * (1.0 - wp.exp(-sb * delta[i]))
+        if mode == FIELD_MIXTURE:
+            total = sa + sb
+            w = t * (1.0 - wp.exp(-total * delta[i]))
+            wa = 0.0
+            wb = 0.0
+            if total > 0.0:
+                wa = w * sa / total
+                wb = w * sb / total
+        for c in range(color_a.shape[1]):
+            out[r, c] += wa * color_a[i, c] + wb * color_b[i, c]
+
+
+@wp.func
+def penalty_profile(mode: int, t: float, distance: float, scale: float) -> float:
+    """near: max(0, 1 - t / distance), the transport cost of weight out of the near field;
+    far: exp((t - distance) / scale) - 1 beyond ``distance``, 0 before it."""
+    if mode == PENALTY_NEAR:
+        return wp.max(1.0 - t / distance, 0.0)
+    if t > distance:
+        return wp.exp((t - distance) / scale) - 1.0
+    return 0.0
+
+
+@wp.kernel
+def weight_penalty(
+    weights: wp.array(dtype=float),
+    t: wp.array(dtype=float),
+    offsets: wp.array(dtype=int),
+    mode: int,
+    distance: float,
+    scale: float,
+    # Data out (zeroed by the caller):
+    loss: wp.array(dtype=float),
+):
+    """loss[r] = sum_i w_i psi(t_i) with psi from ``penalty_profile`` (seed 000 §6 density regularisers)."""
+    r = wp.tid()
+    for i in range(offsets[r], offsets[r + 1]):
+        loss[r] += weights[i] * penalty_profile(mode, t[i], distance, scale)
+
+
+@wp.func
+def trilinear(grid: wp.array4d(dtype=float), channel: int, p: wp.vec3) -> float:
+    """Grid value at continuous index-space point p (clamped to the grid)."""
+    nx, ny, nz = grid.shape[0], grid.shape[1], grid.shape[2]
+    x = wp.clamp(p[0], 0.0, float(nx - 1))
+    y = wp.clamp(p[1], 0.0, float(ny - 1))
+    z = wp.clamp(p[2], 0.0, float(nz - 1))
+    i = wp.min(int(x), nx - 2)
+    j = wp.min(int(y), ny - 2)
+    k = wp.min(int(z), nz - 2)
+    fx, fy, fz = x - float(i), y - float(j), z - float(k)
+    c00 = wp.lerp(grid[i, j, k, channel], grid[i + 1, j, k, channel], fx)
+    c10 = wp.lerp(grid[i, j + 1, k, channel], grid[i + 1, j + 1, k, channel], fx)
+    c01 = wp.lerp(grid[i, j, k + 1, channel], grid[i + 1, j, k + 1, channel], fx)
+    c11 = wp.lerp(grid[i, j + 1, k + 1, channel], grid[i + 1, j + 1, k + 1, channel], fx)
+    return wp.lerp(wp.lerp(c00, c10, fy), wp.lerp(c01, c11, fy), fz)
+
+
+@wp.kernel(enable_backward=False)
+def proximity_colors(
+    density: wp.array4d(dtype=float),  # [nx, ny, nz, 1]
+    colors: wp.array4d(dtype=float),  # [nx, ny, nz, C]
+    lower: wp.vec3,
+    spacing: wp.vec3,
+    points: wp.array(dtype=wp.vec3),
+    normals: wp.array(dtype=wp.vec3),
+    distance: float,
+    n_samples: int,
+    # Data out (zeroed by the caller):
+    out: wp.array2d(dtype=float),
+    opacity: wp.array(dtype=float),
+):
+    """Colour of each surface point by volume rendering a short ray along -normal, from distance outside to
+    distance inside (seed 000 §6 proximity vertex colours); ``out`` is normalised by the ray's opacity."""
+    v = wp.tid()
+    step = 2.0 * distance / float(n_samples)
+    for k in range(n_samples):
+        x = points[v] + normals[v] * (distance - (float(k) + 0.5) * step)
+        index = wp.cw_div(x - lower, spacing)
+        t = 1.0 - opacity[v]
+        w = t * (1.0 - wp.exp(-wp.max(trilinear(density, 0, index), 0.0) * step))
+        opacity[v] = opacity[v] + w
+        for c in range(colors.shape[3]):
+            out[v, c] += w * trilinear(colors, c, index)
+    if opacity[v] > 0.0:
+        for c in range(colors.shape[3]):
+            out[v, c] = out[v, c] / opacity[v]
