@@ -24,10 +24,10 @@ def sample_opacity(value: float, delta: float, use_alpha: int) -> float:
 
 @wp.kernel
 def volume_weights(
+    offsets: wp.array(dtype=int),
     # Data in:
     values: wp.array(dtype=float),  # sigma (or alpha when use_alpha)
     delta: wp.array(dtype=float),
-    offsets: wp.array(dtype=int),
     use_alpha: int,
     min_transmittance: float,
     # Data out:
@@ -37,25 +37,29 @@ def volume_weights(
     """T_i = prod_{j<i} (1 - alpha_j) = exp(-sum_{j<i} sigma_j delta_j) (eq. 2.3), w_i = T_i alpha_i (eq. 2.2).
 
     Samples whose T_i falls below ``min_transmittance`` get w_i = 0 (early termination; 0 disables it).
+    Each step writes the next sample's T ahead, so every sample evaluates one exponential.
     """
     r = wp.tid()
     start = offsets[r]
-    for i in range(start, offsets[r + 1]):
-        t = float(1.0)
-        if i > start:
-            t = transmittance[i - 1] * (1.0 - sample_opacity(values[i - 1], delta[i - 1], use_alpha))
-        transmittance[i] = t
-        w = t * sample_opacity(values[i], delta[i], use_alpha)
+    end = offsets[r + 1]
+    if end > start:
+        transmittance[start] = 1.0
+    for i in range(start, end):
+        t = transmittance[i]
+        alpha = sample_opacity(values[i], delta[i], use_alpha)
+        w = t * alpha
         if t < min_transmittance:
             w = 0.0
         weights[i] = w
+        if i + 1 < end:
+            transmittance[i + 1] = t * (1.0 - alpha)
 
 
 @wp.kernel
 def composite(
+    offsets: wp.array(dtype=int),
     weights: wp.array(dtype=float),
     values: wp.array2d(dtype=float),
-    offsets: wp.array(dtype=int),
     # Data out (zeroed by the caller):
     out: wp.array2d(dtype=float),
 ):
@@ -68,12 +72,12 @@ def composite(
 
 @wp.kernel
 def composite_two_fields(
+    offsets: wp.array(dtype=int),
     sigma_a: wp.array(dtype=float),
     color_a: wp.array2d(dtype=float),
     sigma_b: wp.array(dtype=float),
     color_b: wp.array2d(dtype=float),
     delta: wp.array(dtype=float),
-    offsets: wp.array(dtype=int),
     mode: int,
     # Data out (``out`` zeroed by the caller):
     transmittance: wp.array(dtype=float),
@@ -86,25 +90,27 @@ def composite_two_fields(
     """
     r = wp.tid()
     start = offsets[r]
-    for i in range(start, offsets[r + 1]):
-        t = float(1.0)
-        if i > start:
-            t = transmittance[i - 1] * wp.exp(-(wp.max(sigma_a[i - 1], 0.0) + wp.max(sigma_b[i - 1], 0.0)) * delta[i - 1])
-        transmittance[i] = t
+    end = offsets[r + 1]
+    if end > start:
+        transmittance[start] = 1.0
+    for i in range(start, end):
+        t = transmittance[i]
         sa = wp.max(sigma_a[i], 0.0)
         sb = wp.max(sigma_b[i], 0.0)
+        keep = wp.exp(-(sa + sb) * delta[i])
         wa = t * (1.0 - wp.exp(-sa * delta[i]))
         wb = t * (1.0 - wp.exp(-sb * delta[i]))
         if mode == FIELD_MIXTURE:
             total = sa + sb
-            w = t * (1.0 - wp.exp(-total * delta[i]))
             wa = 0.0
             wb = 0.0
             if total > 0.0:
-                wa = w * sa / total
-                wb = w * sb / total
+                wa = t * (1.0 - keep) * sa / total
+                wb = t * (1.0 - keep) * sb / total
         for c in range(color_a.shape[1]):
             out[r, c] += wa * color_a[i, c] + wb * color_b[i, c]
+        if i + 1 < end:
+            transmittance[i + 1] = t * keep
 
 
 @wp.func
@@ -120,9 +126,9 @@ def penalty_profile(mode: int, t: float, distance: float, scale: float) -> float
 
 @wp.kernel
 def weight_penalty(
+    offsets: wp.array(dtype=int),
     weights: wp.array(dtype=float),
     t: wp.array(dtype=float),
-    offsets: wp.array(dtype=int),
     mode: int,
     distance: float,
     scale: float,

@@ -2,8 +2,12 @@
 
 from __future__ import annotations
 
+import functools
 import os
+from concurrent.futures import ThreadPoolExecutor
 from pathlib import Path
+
+import numpy as np
 
 import warp as wp
 
@@ -62,3 +66,31 @@ def device_of(x, device: str | None = None) -> str:
         if type(x).__module__.startswith("torch"):
             return "cpu" if x.device.type == "cpu" else f"cuda:{x.device.index or 0}"
     return resolve_device(device)
+
+
+CPU_CHUNK_MIN = 2048  # below this many threads a CPU launch stays on one core
+
+
+def cpu_cores() -> int:
+    return len(os.sched_getaffinity(0))
+
+
+def launch_ranges(device: str, n: int, split: bool = True) -> list[tuple[int, int]]:
+    """Ranges of a launch of ``n`` threads: one per core on the CPU (Warp runs one CPU launch on one thread and
+    releases the GIL, so ranges launched from a thread pool run in parallel), one range on CUDA."""
+    parts = max(1, min(cpu_cores(), n // CPU_CHUNK_MIN)) if device == "cpu" and split else 1
+    edges = np.linspace(0, n, parts + 1).astype(int)
+    return [(int(a), int(b)) for a, b in zip(edges[:-1], edges[1:]) if b > a]
+
+
+@functools.lru_cache(maxsize=1)
+def _pool() -> ThreadPoolExecutor:
+    return ThreadPoolExecutor(max_workers=cpu_cores(), thread_name_prefix="pchands-cpu")
+
+
+def run_ranges(ranges: list[tuple[int, int]], launch) -> None:
+    """``launch(lo, hi)`` for every range, in parallel when there are several."""
+    if len(ranges) > 1:
+        list(_pool().map(lambda r: launch(*r), ranges))
+    elif ranges:
+        launch(*ranges[0])

@@ -3,8 +3,6 @@
 from __future__ import annotations
 
 import functools
-import os
-from concurrent.futures import ThreadPoolExecutor
 from dataclasses import dataclass
 from typing import Any, Sequence
 
@@ -12,7 +10,7 @@ import numpy as np
 import warp as wp
 
 from .arrays import check_matrix, export, kind_of, to_warp_float
-from .device import device_of, init_warp, resolve_device
+from .device import device_of, init_warp, launch_ranges, resolve_device, run_ranges
 from .kernels import fk as kernels
 from .manipulator import JOINT_FIXED, N_ANCHORS, N_KEYPOINTS, Manipulator
 from .transforms import transform_multiply
@@ -177,27 +175,8 @@ def launch_fk(model: KinematicsModel, segments: Sequence[int], q: wp.array, requ
         wp.launch(kernels.forward_kinematics, dim=hi - lo, inputs=[*model.inputs(), start, index, rows(q)],
                   outputs=[rows(frame_pos), rows(frame_quat), rows(points)], device=model.device)
 
-    chunks = cpu_chunks(batch) if model.device == "cpu" and not requires_grad else [(0, batch)]
-    if len(chunks) > 1:
-        list(_cpu_pool().map(lambda c: launch(*c), chunks))
-    elif batch:
-        launch(0, batch)
+    run_ranges(launch_ranges(model.device, batch, split=not requires_grad), launch)
     return frame_pos, frame_quat, points
-
-
-CPU_CHUNK_MIN = 2048  # below this a batch runs on one thread
-
-
-def cpu_chunks(batch: int) -> list[tuple[int, int]]:
-    """Split a CPU batch over the cores: Warp runs one CPU launch on one thread and releases the GIL."""
-    n = max(1, min(len(os.sched_getaffinity(0)), batch // CPU_CHUNK_MIN))
-    edges = np.linspace(0, batch, n + 1).astype(int)
-    return [(int(a), int(b)) for a, b in zip(edges[:-1], edges[1:])]
-
-
-@functools.lru_cache(maxsize=1)
-def _cpu_pool() -> ThreadPoolExecutor:
-    return ThreadPoolExecutor(max_workers=len(os.sched_getaffinity(0)), thread_name_prefix="pchands-cpu")
 
 
 def _bodies(model: KinematicsModel, s: int, frame_pos, frame_quat, requires_grad: bool):

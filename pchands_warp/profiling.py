@@ -40,7 +40,8 @@ def numpy_fk(m: Manipulator, q: np.ndarray) -> np.ndarray:
     return pos
 
 
-def _best_of(fn, repeats: int, budget_s: float = 2.0) -> float:
+def best_of(fn, repeats: int, budget_s: float = 2.0) -> float:
+    """Fastest of up to ``repeats`` timed calls after one warm-up (stops early past ``budget_s``)."""
     fn()
     times = []
     deadline = time.perf_counter() + budget_s
@@ -103,7 +104,7 @@ def profile_fk(m: Manipulator, batches=DEFAULT_BATCHES, device: str | None = Non
             _fk_warp(model, q, False)
             wp.synchronize_device(device)
 
-        seconds = _best_of(run, repeats)
+        seconds = best_of(run, repeats)
         rows.append({"device": device, "batch": batch, "seconds": seconds, "configs_per_s": batch / seconds,
                      "anchors_per_s": 22 * batch / seconds})
         inputs.append(q_np)
@@ -112,9 +113,9 @@ def profile_fk(m: Manipulator, batches=DEFAULT_BATCHES, device: str | None = Non
     pk_factory = _pytorch_kinematics(m, device)
     for row, q_np in zip(rows, inputs):
         if row["batch"] <= NUMPY_MAX_BATCH:
-            row["numpy_seconds"] = _best_of(lambda: numpy_fk(m, q_np), repeats)
+            row["numpy_seconds"] = best_of(lambda: numpy_fk(m, q_np), repeats)
         if pk_factory is not None and row["batch"] <= NUMPY_MAX_BATCH * (10 if device != "cpu" else 1):
-            row["pytorch_kinematics_seconds"] = _best_of(pk_factory(q_np), repeats)
+            row["pytorch_kinematics_seconds"] = best_of(pk_factory(q_np), repeats)
     return rows
 
 

@@ -14,7 +14,7 @@ import numpy as np
 import warp as wp
 
 from .arrays import flatten, kind_of, reshape, run_warp
-from .device import device_of
+from .device import device_of, launch_ranges, run_ranges
 from .kernels import transmittance as kernels
 
 FIELD_MODES = {"additive": 0, "mixture": 1}
@@ -63,6 +63,20 @@ class _Rays:
     def zeros(self, shape, requires_grad: bool):
         return wp.zeros(shape, dtype=wp.float32, device=self.device, requires_grad=requires_grad)
 
+    def per_sample_output(self, requires_grad: bool):
+        """An [N] output the kernel writes whole (zeroed only for a tape, whose adjoints accumulate)."""
+        alloc = wp.zeros if requires_grad else wp.empty
+        return alloc(self.n, dtype=wp.float32, device=self.device, requires_grad=requires_grad)
+
+
+def _launch(kernel, rays: _Rays, inputs: list, outputs: list, requires_grad: bool) -> None:
+    """One thread per ray (ranges of rays on several CPU cores when no tape is recording)."""
+
+    def launch(lo: int, hi: int) -> None:
+        wp.launch(kernel, dim=hi - lo, inputs=[rays.offsets[lo:hi + 1], *inputs], outputs=outputs, device=rays.device)
+
+    run_ranges(launch_ranges(rays.device, rays.count, split=not requires_grad), launch)
+
 
 def _kind(*arrays) -> str:
     kinds = {kind_of(a) for a in arrays}
@@ -87,11 +101,9 @@ def volume_weights(sigma, delta, offsets=None, *, alpha: bool = False, min_trans
         raise ValueError("delta: required unless alpha=True")
 
     def run(s_wp, d_wp, *, requires_grad):
-        t = rays.zeros(rays.n, requires_grad)
-        w = rays.zeros(rays.n, requires_grad)
-        if rays.count:
-            wp.launch(kernels.volume_weights, dim=rays.count, inputs=[s_wp, d_wp, rays.offsets, int(alpha), float(min_transmittance)],
-                      outputs=[t, w], device=device)
+        t = rays.per_sample_output(requires_grad)
+        w = rays.per_sample_output(requires_grad)
+        _launch(kernels.volume_weights, rays, [s_wp, d_wp, int(alpha), float(min_transmittance)], [t, w], requires_grad)
         return w, t
 
     inputs = {"sigma": s} if d is s else {"sigma": s, "delta": d}
@@ -112,8 +124,7 @@ def composite(weights, values, offsets=None, *, device=None):
 
     def run(w_wp, v_wp, *, requires_grad):
         out = rays.zeros((rays.count, channels), requires_grad)
-        if rays.count:
-            wp.launch(kernels.composite, dim=rays.count, inputs=[w_wp, v_wp, rays.offsets], outputs=[out], device=device)
+        _launch(kernels.composite, rays, [w_wp, v_wp], [out], requires_grad)
         return (out,)
 
     return run_warp(run, inputs, device, _kind(*inputs.values()))[0]
@@ -137,11 +148,9 @@ def composite_two_fields(sigma_a, color_a, sigma_b, color_b, delta, offsets=None
         raise ValueError(f"color_b: expected {color_a.shape[-1]} channels like color_a, got {color_b.shape[-1]}")
 
     def run(sa, ca, sb, cb, d, *, requires_grad):
-        t = rays.zeros(rays.n, requires_grad)
+        t = rays.per_sample_output(requires_grad)
         out = rays.zeros((rays.count, ca.shape[1]), requires_grad)
-        if rays.count:
-            wp.launch(kernels.composite_two_fields, dim=rays.count, inputs=[sa, ca, sb, cb, d, rays.offsets, FIELD_MODES[mode]],
-                      outputs=[t, out], device=device)
+        _launch(kernels.composite_two_fields, rays, [sa, ca, sb, cb, d, FIELD_MODES[mode]], [t, out], requires_grad)
         return (out,)
 
     return run_warp(run, inputs, device, _kind(*inputs.values()))[0]
@@ -166,9 +175,7 @@ def _penalty(weights, t, offsets, mode: int, distance: float, scale: float, devi
 
     def run(w_wp, t_wp, *, requires_grad):
         loss = rays.zeros(rays.count, requires_grad)
-        if rays.count:
-            wp.launch(kernels.weight_penalty, dim=rays.count, inputs=[w_wp, t_wp, rays.offsets, mode, float(distance), float(scale)],
-                      outputs=[loss], device=device)
+        _launch(kernels.weight_penalty, rays, [w_wp, t_wp, mode, float(distance), float(scale)], [loss], requires_grad)
         return (loss,)
 
     return run_warp(run, inputs, device, _kind(*inputs.values()))[0]

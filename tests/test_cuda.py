@@ -38,3 +38,54 @@ def test_torch_cuda_gradients_match_cpu():
         pw.fk(m, q).anchors.square().sum().backward()
         grads.append(q.grad.cpu().numpy())
     np.testing.assert_allclose(grads[1], grads[0], atol=1e-5)
+
+
+def test_render_cpu_and_cuda_agree():
+    from pchands_warp import render
+
+    rng = np.random.default_rng(0)
+    lengths = rng.integers(0, 40, 300)
+    offsets = np.concatenate([[0], np.cumsum(lengths)])
+    sigma, delta = rng.uniform(0, 3, offsets[-1]), rng.uniform(0.01, 0.2, offsets[-1])
+    colors = rng.random((offsets[-1], 3))
+    for dev_a, dev_b in (("cpu", "cuda:0"),):
+        wa, ta = render.volume_weights(sigma, delta, offsets, device=dev_a)
+        wb, tb = render.volume_weights(sigma, delta, offsets, device=dev_b)
+        np.testing.assert_allclose(wb, wa, atol=1e-6)
+        np.testing.assert_allclose(tb, ta, atol=1e-6)
+        np.testing.assert_allclose(render.composite(wb, colors, offsets, device=dev_b),
+                                   render.composite(wa, colors, offsets, device=dev_a), atol=1e-5)
+        for mode in ("additive", "mixture"):
+            np.testing.assert_allclose(
+                render.composite_two_fields(sigma, colors, sigma[::-1].copy(), colors[::-1].copy(), delta, offsets, mode=mode, device=dev_b),
+                render.composite_two_fields(sigma, colors, sigma[::-1].copy(), colors[::-1].copy(), delta, offsets, mode=mode, device=dev_a),
+                atol=1e-5)
+
+
+def test_render_gradients_cpu_and_cuda_agree():
+    torch = pytest.importorskip("torch")
+    if not torch.cuda.is_available():
+        pytest.skip("torch has no CUDA")
+    from pchands_warp import render
+
+    rng = np.random.default_rng(1)
+    sigma, delta = rng.uniform(0, 3, (64, 32)), rng.uniform(0.01, 0.2, (64, 32))
+    grads = []
+    for dev in ("cpu", "cuda"):
+        s = torch.tensor(sigma, dtype=torch.float32, device=dev, requires_grad=True)
+        w, t = render.volume_weights(s, torch.tensor(delta, dtype=torch.float32, device=dev))
+        (w.square().sum() + t.sum()).backward()
+        grads.append(s.grad.cpu().numpy())
+    np.testing.assert_allclose(grads[1], grads[0], atol=1e-5)
+
+
+def test_mesh_extraction_on_cuda():
+    from pchands_warp import render
+
+    x = np.linspace(-1, 1, 32)
+    X, Y, Z = np.meshgrid(x, x, x, indexing="ij")
+    density = 50.0 / (1 + np.exp((np.sqrt(X ** 2 + Y ** 2 + Z ** 2) - 0.5) / 0.03))
+    a = render.extract_mesh(density, 25.0, [-1] * 3, [1] * 3, device="cpu")
+    b = render.extract_mesh(density, 25.0, [-1] * 3, [1] * 3, device="cuda:0")
+    assert len(a.faces) == len(b.faces)
+    np.testing.assert_allclose(np.sort(b.vertices, axis=0), np.sort(a.vertices, axis=0), atol=1e-5)

@@ -233,14 +233,14 @@ def test_per_output_kernel_matches_per_configuration_kernel(name):
 
 
 def test_cpu_batches_split_over_cores_give_the_same_result(monkeypatch):
-    import pchands_warp.kinematics as kin
+    import pchands_warp.device as dev
 
-    monkeypatch.setattr(kin.os, "sched_getaffinity", lambda pid: {0, 1, 2})
+    monkeypatch.setattr(dev.os, "sched_getaffinity", lambda pid: {0, 1, 2})
     ms = [pw.load_manipulator(n) for n in ("shadow_hand_right", "robotiq_2f85")]
     batches = [(m, m.sample(n, seed=4)) for m, n in zip(ms, (17, 12))]
     whole = pw.fk_many(batches)
-    monkeypatch.setattr(kin, "CPU_CHUNK_MIN", 5)  # 29 configurations -> 3 chunks, one crossing the segment edge
-    assert len(kin.cpu_chunks(29)) == 3
+    monkeypatch.setattr(dev, "CPU_CHUNK_MIN", 5)  # 29 configurations -> 3 chunks, one crossing the segment edge
+    assert len(dev.launch_ranges("cpu", 29)) == 3
     for a, b in zip(whole, pw.fk_many(batches)):
         np.testing.assert_array_equal(a.body_pos, b.body_pos)
         np.testing.assert_array_equal(a.anchors, b.anchors)
