@@ -2,8 +2,9 @@
 
 Samples are packed: ray ``r`` owns samples ``offsets[r] : offsets[r + 1]`` in depth order (a dense
 ``[R, S]`` layout is the special case ``offsets[r] = r * S``). One thread per ray walks its samples.
-Transmittance is kept in an output array and read back for the next sample, so Warp's generated adjoint
-(which replays the loop in reverse) carries gradients along the ray.
+Weights have an explicit backward kernel (a reverse scan); the compositing kernels keep transmittance in an
+output array read back for the next sample, so Warp's generated adjoint (which replays the loop in reverse)
+carries their gradients along the ray.
 """
 
 import warp as wp
@@ -22,37 +23,77 @@ def sample_opacity(value: float, delta: float, use_alpha: int) -> float:
     return 1.0 - wp.exp(-wp.max(value, 0.0) * delta)
 
 
-@wp.kernel
-def volume_weights(
+@wp.kernel(enable_backward=False)
+def sample_alpha(
+    values: wp.array(dtype=float),
+    delta: wp.array(dtype=float),
+    use_alpha: int,
+    # Data out:
+    alpha: wp.array(dtype=float),
+):
+    """alpha_i of every sample, one thread per sample (first pass of the weights)."""
+    i = wp.tid()
+    alpha[i] = sample_opacity(values[i], delta[i], use_alpha)
+
+
+@wp.kernel(enable_backward=False)
+def transmittance_scan(
     offsets: wp.array(dtype=int),
-    # Data in:
-    values: wp.array(dtype=float),  # sigma (or alpha when use_alpha)
+    min_transmittance: float,
+    # Data in/out: alpha in, weights out (in place)
+    weights: wp.array(dtype=float),
+    # Data out:
+    transmittance: wp.array(dtype=float),
+):
+    """T_i = prod_{j<i} (1 - alpha_j) = exp(-sum_{j<i} sigma_j delta_j) (seed 004 eq. 2.3) and w_i = T_i alpha_i
+    (eq. 2.2), T carried in a register along the ray; samples with T_i below ``min_transmittance`` get w_i = 0
+    (early termination; 0 disables it)."""
+    r = wp.tid()
+    i = offsets[r]
+    end = offsets[r + 1]
+    t = float(1.0)
+    while i < end:
+        alpha = weights[i]
+        transmittance[i] = t
+        weights[i] = wp.where(t < min_transmittance, 0.0, t * alpha)
+        t = t * (1.0 - alpha)
+        i += 1
+
+
+@wp.kernel(enable_backward=False)
+def volume_weights_backward(
+    offsets: wp.array(dtype=int),
+    values: wp.array(dtype=float),
     delta: wp.array(dtype=float),
     use_alpha: int,
     min_transmittance: float,
-    # Data out:
     transmittance: wp.array(dtype=float),
-    weights: wp.array(dtype=float),
+    grad_weights: wp.array(dtype=float),
+    grad_transmittance: wp.array(dtype=float),
+    # Data out (accumulated):
+    grad_values: wp.array(dtype=float),
+    grad_delta: wp.array(dtype=float),
 ):
-    """T_i = prod_{j<i} (1 - alpha_j) = exp(-sum_{j<i} sigma_j delta_j) (eq. 2.3), w_i = T_i alpha_i (eq. 2.2).
-
-    Samples whose T_i falls below ``min_transmittance`` get w_i = 0 (early termination; 0 disables it).
-    Each step writes the next sample's T ahead, so every sample evaluates one exponential.
-    """
+    """Adjoint of ``sample_alpha`` + ``transmittance_scan``, back to front along each ray. With G_i = dL/dT_i:
+    G_i = gT_i + m_i gw_i a_i + G_{i+1} (1 - a_i) and dL/da_i = T_i (m_i gw_i - G_{i+1}), m_i = [T_i >= min];
+    da/dsigma = delta (1 - a), da/ddelta = sigma (1 - a) for sigma > 0; da/dalpha = 1 inside (0, 1)."""
     r = wp.tid()
     start = offsets[r]
-    end = offsets[r + 1]
-    if end > start:
-        transmittance[start] = 1.0
-    for i in range(start, end):
+    i = offsets[r + 1] - 1
+    g_next = float(0.0)
+    while i >= start:
         t = transmittance[i]
-        alpha = sample_opacity(values[i], delta[i], use_alpha)
-        w = t * alpha
-        if t < min_transmittance:
-            w = 0.0
-        weights[i] = w
-        if i + 1 < end:
-            transmittance[i + 1] = t * (1.0 - alpha)
+        a = sample_opacity(values[i], delta[i], use_alpha)
+        gw = wp.where(t < min_transmittance, 0.0, grad_weights[i])
+        g_alpha = t * (gw - g_next)
+        g_next = grad_transmittance[i] + gw * a + g_next * (1.0 - a)
+        if use_alpha != 0:
+            if values[i] > 0.0 and values[i] < 1.0:
+                grad_values[i] += g_alpha
+        elif values[i] > 0.0:
+            grad_values[i] += g_alpha * delta[i] * (1.0 - a)
+            grad_delta[i] += g_alpha * values[i] * (1.0 - a)
+        i -= 1
 
 
 @wp.kernel

@@ -91,10 +91,11 @@ def profile_render(shapes=DEFAULT_SHAPES, device: str | None = None, repeats: in
         offsets = np.arange(rays + 1, dtype=np.int64) * samples
         sigma = wp.array(sigma_np.ravel(), dtype=wp.float32, device=device, requires_grad=True)
         delta = wp.array(delta_np.ravel(), dtype=wp.float32, device=device, requires_grad=True)
+        sigma_fwd, delta_fwd = wp.clone(sigma, requires_grad=False), wp.clone(delta, requires_grad=False)
         seed = wp.ones(n, dtype=wp.float32, device=device)
 
         def fwd():
-            render.volume_weights(sigma, delta, offsets)
+            render.volume_weights(sigma_fwd, delta_fwd, offsets)
             wp.synchronize_device(device)
 
         def fwd_bwd():

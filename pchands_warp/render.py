@@ -69,11 +69,12 @@ class _Rays:
         return alloc(self.n, dtype=wp.float32, device=self.device, requires_grad=requires_grad)
 
 
-def _launch(kernel, rays: _Rays, inputs: list, outputs: list, requires_grad: bool) -> None:
+def _launch(kernel, rays: _Rays, inputs: list, outputs: list, requires_grad: bool, record_tape: bool = True) -> None:
     """One thread per ray (ranges of rays on several CPU cores when no tape is recording)."""
 
     def launch(lo: int, hi: int) -> None:
-        wp.launch(kernel, dim=hi - lo, inputs=[rays.offsets[lo:hi + 1], *inputs], outputs=outputs, device=rays.device)
+        wp.launch(kernel, dim=hi - lo, inputs=[rays.offsets[lo:hi + 1], *inputs], outputs=outputs, device=rays.device,
+                  record_tape=record_tape)
 
     run_ranges(launch_ranges(rays.device, rays.count, split=not requires_grad), launch)
 
@@ -103,7 +104,21 @@ def volume_weights(sigma, delta, offsets=None, *, alpha: bool = False, min_trans
     def run(s_wp, d_wp, *, requires_grad):
         t = rays.per_sample_output(requires_grad)
         w = rays.per_sample_output(requires_grad)
-        _launch(kernels.volume_weights, rays, [s_wp, d_wp, int(alpha), float(min_transmittance)], [t, w], requires_grad)
+
+        def alphas(lo: int, hi: int) -> None:
+            wp.launch(kernels.sample_alpha, dim=hi - lo, inputs=[s_wp[lo:hi], d_wp[lo:hi], int(alpha)], outputs=[w[lo:hi]],
+                      device=device, record_tape=False)
+
+        run_ranges(launch_ranges(device, rays.n), alphas)
+        _launch(kernels.transmittance_scan, rays, [float(min_transmittance), w], [t], False, record_tape=False)
+        tape = wp._src.context.runtime.tape  # the caller's active wp.Tape (Warp has no public accessor)
+        if requires_grad and tape is not None:
+            def backward():
+                _launch(kernels.volume_weights_backward, rays,
+                        [s_wp, d_wp, int(alpha), float(min_transmittance), t, w.grad, t.grad], [s_wp.grad, d_wp.grad],
+                        False, record_tape=False)
+
+            tape.record_func(backward, [a for a in (s_wp, d_wp) if a.requires_grad] + [w, t])
         return w, t
 
     inputs = {"sigma": s} if d is s else {"sigma": s, "delta": d}

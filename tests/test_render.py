@@ -197,18 +197,20 @@ def torch_grads(fn, arrays):
     return [t.grad.numpy() for t in tensors]
 
 
-def test_weight_gradients():
+@pytest.mark.parametrize("min_t", [0.0, 0.3])
+def test_weight_gradients(min_t):
     offsets, sigma, delta = packed_rays(LENGTHS)
+    sigma[1] = -0.5  # a clamped density: zero gradient
     gw, gt = RNG.normal(size=len(sigma)), RNG.normal(size=len(sigma))
 
     def loss():
-        w, t = ref_weights(sigma, delta, offsets)
+        w, t = ref_weights(sigma, delta, offsets, min_t=min_t)
         return (gw * w).sum() + (gt * t).sum()
 
     expected = finite_difference(loss, [sigma, delta])
 
     def fn(s, d):
-        w, t = render.volume_weights(s, d, torch.tensor(offsets))
+        w, t = render.volume_weights(s, d, torch.tensor(offsets), min_transmittance=min_t)
         return (torch.tensor(gw, dtype=torch.float32) * w).sum() + (torch.tensor(gt, dtype=torch.float32) * t).sum()
 
     for got, want in zip(torch_grads(fn, [sigma, delta]), expected):
