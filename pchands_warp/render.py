@@ -114,8 +114,10 @@ def volume_weights(sigma, delta, offsets=None, *, alpha: bool = False, min_trans
         tape = wp._src.context.runtime.tape  # the caller's active wp.Tape (Warp has no public accessor)
         if requires_grad and tape is not None:
             def backward():
+                # An input without gradient still needs a buffer for the kernel to write into.
+                grads = [a.grad if a.requires_grad else wp.zeros_like(a) for a in (s_wp, d_wp)]
                 _launch(kernels.volume_weights_backward, rays,
-                        [s_wp, d_wp, int(alpha), float(min_transmittance), t, w.grad, t.grad], [s_wp.grad, d_wp.grad],
+                        [s_wp, d_wp, int(alpha), float(min_transmittance), t, w.grad, t.grad], grads,
                         False, record_tape=False)
 
             tape.record_func(backward, [a for a in (s_wp, d_wp) if a.requires_grad] + [w, t])

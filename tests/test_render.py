@@ -262,6 +262,14 @@ def test_penalty_gradients_across_switch_points():
             np.testing.assert_allclose(x, e, atol=2e-4, rtol=1e-3)
 
 
+def test_gradient_with_respect_to_sigma_alone():
+    sigma, delta = RNG.uniform(0.1, 2, (4, 6)), np.full((4, 6), 0.2)
+    expected = finite_difference(lambda: ref_weights(sigma.ravel(), delta.ravel(), np.arange(5) * 6)[0].sum(), [sigma])[0]
+    s = torch.tensor(sigma, dtype=torch.float32, requires_grad=True)
+    render.volume_weights(s, torch.tensor(delta, dtype=torch.float32))[0].sum().backward()
+    np.testing.assert_allclose(s.grad.numpy(), expected, atol=2e-4)
+
+
 def test_warp_tape_gradient():
     sigma_np, delta_np = RNG.uniform(0.1, 2, (3, 5)), np.full((3, 5), 0.2)
     sigma = wp.array(sigma_np.astype(np.float32), dtype=wp.float32, requires_grad=True)
