@@ -96,10 +96,10 @@ def volume_weights(sigma, delta, offsets=None, *, alpha: bool = False, min_trans
     """
     device = device_of(sigma, device)
     rays = _Rays("sigma", sigma, offsets, device)
-    s = rays.samples("sigma", sigma)
-    d = s if delta is None and alpha else rays.samples("delta", delta)
     if delta is None and not alpha:
         raise ValueError("delta: required unless alpha=True")
+    s = rays.samples("sigma", sigma)
+    d = s if delta is None else rays.samples("delta", delta)
 
     def run(s_wp, d_wp, *, requires_grad):
         t = rays.per_sample_output(requires_grad)

@@ -108,6 +108,8 @@ def test_bad_layouts_name_the_array():
         render.volume_weights(np.ones(4), np.ones(4), np.array([0, 3]))
     with pytest.raises(ValueError, match=r"values: expected shape \[2, 3, 'C'\]"):
         render.composite(np.ones((2, 3)), np.ones((2, 3)))
+    with pytest.raises(ValueError, match="delta: required unless alpha=True"):
+        render.volume_weights(np.ones((2, 3)), None)
     with pytest.raises(ValueError, match="mix array kinds"):
         render.volume_weights(np.ones((1, 2)), torch.ones(1, 2))
 
