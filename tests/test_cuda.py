@@ -89,3 +89,19 @@ def test_mesh_extraction_on_cuda():
     b = render.extract_mesh(density, 25.0, [-1] * 3, [1] * 3, device="cuda:0")
     assert len(a.faces) == len(b.faces)
     np.testing.assert_allclose(np.sort(b.vertices, axis=0), np.sort(a.vertices, axis=0), atol=1e-5)
+
+
+def test_collision_cpu_and_cuda_agree():
+    import trimesh
+
+    from pchands_warp import collision
+
+    mesh = trimesh.creation.icosphere(subdivisions=3, radius=0.05)
+    points = np.random.default_rng(2).uniform(-0.07, 0.07, (500, 3))
+    cpu = collision.CollisionMesh(mesh.vertices, mesh.faces, device="cpu")
+    gpu = collision.CollisionMesh(mesh.vertices, mesh.faces, device="cuda:0")
+    np.testing.assert_allclose(gpu.signed_distance(points), cpu.signed_distance(points), atol=1e-6)
+    for mode in (collision.PENETRATION, collision.CLEARANCE, collision.SIGMOID):
+        (la, ga), (lb, gb) = cpu.penalty(points, mode), gpu.penalty(points, mode)
+        np.testing.assert_allclose(lb, la, rtol=1e-5)
+        np.testing.assert_allclose(gb, ga, atol=1e-5)

@@ -1,0 +1,102 @@
+"""Collision penalties against triangle meshes (Warp kernels only).
+
+Signed distance is negative inside (winding-number sign: robust for meshes that are not quite watertight).
+Its gradient w.r.t. the query point is the unit vector from the closest surface point (the outward face normal
+for a point exactly on the surface); w.r.t. a vertex of the closest face it is -barycentric weight times that
+(the closest point's barycentric coordinates are stationary to first order).
+"""
+
+import warp as wp
+
+PENALTY_PENETRATION = wp.constant(0)
+PENALTY_CLEARANCE = wp.constant(1)
+PENALTY_SIGMOID = wp.constant(2)
+
+
+@wp.kernel(enable_backward=False)
+def mesh_signed_distance(
+    mesh: wp.uint64,
+    points: wp.array(dtype=wp.vec3),
+    max_distance: float,
+    # Data out:
+    distance: wp.array(dtype=float),
+    gradient: wp.array(dtype=wp.vec3),
+    closest: wp.array(dtype=wp.vec3),
+    face: wp.array(dtype=int),
+    barycentric: wp.array(dtype=wp.vec3),
+):
+    p = wp.tid()
+    x = points[p]
+    query = wp.mesh_query_point_sign_winding_number(mesh, x, max_distance, 2.0, 0.5)
+    if not query.result:
+        distance[p] = max_distance
+        gradient[p] = wp.vec3(0.0)
+        closest[p] = x
+        face[p] = -1
+        barycentric[p] = wp.vec3(0.0)
+        return
+    c = wp.mesh_eval_position(mesh, query.face, query.u, query.v)
+    diff = x - c
+    length = wp.length(diff)
+    direction = wp.mesh_eval_face_normal(mesh, query.face)
+    if length > 1.0e-9:
+        direction = diff / length * query.sign
+    distance[p] = query.sign * length
+    gradient[p] = direction
+    closest[p] = c
+    face[p] = query.face
+    barycentric[p] = wp.vec3(query.u, query.v, 1.0 - query.u - query.v)
+
+
+@wp.func
+def penalty(mode: int, d: float, threshold: float, steepness: float) -> wp.vec2:
+    """(value, d value / d d) of one point's penalty on its signed distance d.
+
+    penetration [-d]_+^2; clearance [threshold - d]_+^2 (seed 003 A.2); sigmoid contact -(1 + exp(-k d))^-1
+    (seed 004 eq. 3.8)."""
+    if mode == PENALTY_PENETRATION:
+        s = wp.min(d, 0.0)
+        return wp.vec2(s * s, 2.0 * s)
+    if mode == PENALTY_CLEARANCE:
+        s = wp.max(threshold - d, 0.0)
+        return wp.vec2(s * s, -2.0 * s)
+    e = wp.exp(-steepness * d)
+    sig = 1.0 / (1.0 + e)
+    return wp.vec2(-sig, -steepness * e * sig * sig)
+
+
+@wp.kernel(enable_backward=False)
+def point_penalty(
+    distance: wp.array(dtype=float),
+    gradient: wp.array(dtype=wp.vec3),
+    mode: int,
+    threshold: float,
+    steepness: float,
+    # Data out:
+    value: wp.array(dtype=float),
+    point_grad: wp.array(dtype=wp.vec3),
+):
+    p = wp.tid()
+    v = penalty(mode, distance[p], threshold, steepness)
+    value[p] = v[0]
+    point_grad[p] = v[1] * gradient[p]
+
+
+@wp.kernel(enable_backward=False)
+def scatter_vertex_grad(
+    faces: wp.array2d(dtype=int),
+    face: wp.array(dtype=int),
+    barycentric: wp.array(dtype=wp.vec3),
+    point_grad: wp.array(dtype=wp.vec3),
+    # Data out (accumulated):
+    vertex_grad: wp.array(dtype=wp.vec3),
+):
+    """dL/dv_k += -b_k dL/dx for the three vertices of each point's closest face."""
+    p = wp.tid()
+    f = face[p]
+    if f < 0:
+        return
+    b = barycentric[p]
+    wp.atomic_add(vertex_grad, faces[f, 0], -b[0] * point_grad[p])
+    wp.atomic_add(vertex_grad, faces[f, 1], -b[1] * point_grad[p])
+    wp.atomic_add(vertex_grad, faces[f, 2], -b[2] * point_grad[p])
