@@ -1,0 +1,232 @@
+"""Tetrahedral elasticity: deformation gradients, stable Neo-Hookean and volumetric ARAP energies, their
+vertex gradients and 12x12 Hessian blocks (Warp kernels only).
+
+Per tet: D_s = [x1 - x0, x2 - x0, x3 - x0], F = D_s D_m^{-1}, rest volume V = |det D_m| / 6, energy V psi(F).
+With B = D_m^{-1} and P = d psi / dF: d E / d x_k = V P B^T e_k (k = 1..3), d E / d x_0 = -sum of those.
+Hessians: H_12 = V C^T (d^2 psi / dF^2) C with C = d vec(F) / d x (rows of B, and minus their sum for x_0).
+"""
+
+import warp as wp
+
+NUMERICAL_FLOOR = wp.constant(1.0e-8)
+
+
+@wp.func
+def tet_shape(x: wp.array(dtype=wp.vec3), tet: wp.vec4i) -> wp.mat33:
+    x0 = x[tet[0]]
+    return wp.matrix_from_cols(x[tet[1]] - x0, x[tet[2]] - x0, x[tet[3]] - x0)
+
+
+@wp.kernel(enable_backward=False)
+def rest_shapes(
+    rest: wp.array(dtype=wp.vec3),
+    tets: wp.array(dtype=wp.vec4i),
+    # Data out:
+    dm_inv: wp.array(dtype=wp.mat33),
+    volume: wp.array(dtype=float),
+):
+    t = wp.tid()
+    dm = tet_shape(rest, tets[t])
+    volume[t] = wp.abs(wp.determinant(dm)) / 6.0
+    dm_inv[t] = wp.inverse(dm)
+
+
+@wp.func
+def rotation_svd(f: wp.mat33):
+    """Rotation-variant SVD F = U diag(s) V^T with det U = det V = +1 (a reflection moves into s[2])."""
+    u, s, v = wp.svd3(f)
+    if wp.determinant(u) < 0.0:
+        u = wp.matrix_from_cols(u[:, 0], u[:, 1], -u[:, 2])
+        s = wp.vec3(s[0], s[1], -s[2])
+    if wp.determinant(v) < 0.0:
+        v = wp.matrix_from_cols(v[:, 0], v[:, 1], -v[:, 2])
+        s = wp.vec3(s[0], s[1], -s[2])
+    return u, s, v
+
+
+@wp.func
+def neo_hookean_psi(f: wp.mat33, mu: float, lam: float) -> float:
+    """Stable Neo-Hookean (Smith et al. 2018): mu/2 (I_C - 3) + lam/2 (J - alpha)^2 - mu/2 log(I_C + 1)."""
+    ic = wp.ddot(f, f)
+    alpha = 1.0 + mu / lam - mu / (4.0 * lam)
+    d = wp.determinant(f) - alpha
+    return 0.5 * mu * (ic - 3.0) + 0.5 * lam * d * d - 0.5 * mu * wp.log(ic + 1.0)
+
+
+@wp.func
+def cofactor(f: wp.mat33) -> wp.mat33:
+    """dJ/dF: columns f1 x f2, f2 x f0, f0 x f1."""
+    return wp.matrix_from_cols(wp.cross(f[:, 1], f[:, 2]), wp.cross(f[:, 2], f[:, 0]), wp.cross(f[:, 0], f[:, 1]))
+
+
+@wp.func
+def neo_hookean_stress(f: wp.mat33, mu: float, lam: float) -> wp.mat33:
+    """P = mu (1 - 1 / (I_C + 1)) F + lam (J - alpha) dJ/dF."""
+    ic = wp.ddot(f, f)
+    alpha = 1.0 + mu / lam - mu / (4.0 * lam)
+    return mu * (1.0 - 1.0 / (ic + 1.0)) * f + lam * (wp.determinant(f) - alpha) * cofactor(f)
+
+
+@wp.func
+def scatter_gradient(grad: wp.array(dtype=wp.vec3), tet: wp.vec4i, p: wp.mat33, dm_inv: wp.mat33, scale: float):
+    h = scale * p * wp.transpose(dm_inv)
+    g1 = h[:, 0]
+    g2 = h[:, 1]
+    g3 = h[:, 2]
+    wp.atomic_add(grad, tet[0], -(g1 + g2 + g3))
+    wp.atomic_add(grad, tet[1], g1)
+    wp.atomic_add(grad, tet[2], g2)
+    wp.atomic_add(grad, tet[3], g3)
+
+
+@wp.kernel(enable_backward=False)
+def neo_hookean_energy(
+    x: wp.array(dtype=wp.vec3),
+    tets: wp.array(dtype=wp.vec4i),
+    dm_inv: wp.array(dtype=wp.mat33),
+    volume: wp.array(dtype=float),
+    mu: wp.array(dtype=float),
+    lam: wp.array(dtype=float),
+    tet_weight: wp.array(dtype=float),
+    # Data out (grad accumulated):
+    energy: wp.array(dtype=float),
+    grad: wp.array(dtype=wp.vec3),
+):
+    """energy[t] = V psi(F); grad += tet_weight[t] * d energy[t] / d x."""
+    t = wp.tid()
+    f = tet_shape(x, tets[t]) * dm_inv[t]
+    energy[t] = volume[t] * neo_hookean_psi(f, mu[t], lam[t])
+    scatter_gradient(grad, tets[t], neo_hookean_stress(f, mu[t], lam[t]), dm_inv[t], tet_weight[t] * volume[t])
+
+
+@wp.kernel(enable_backward=False)
+def arap_energy(
+    x: wp.array(dtype=wp.vec3),
+    tets: wp.array(dtype=wp.vec4i),
+    dm_inv: wp.array(dtype=wp.mat33),
+    volume: wp.array(dtype=float),
+    tet_weight: wp.array(dtype=float),
+    # Data out (grad accumulated):
+    energy: wp.array(dtype=float),
+    grad: wp.array(dtype=wp.vec3),
+):
+    """energy[t] = V ||F - R||_F^2 with R the rotation of F's polar decomposition; P = 2 (F - R)."""
+    t = wp.tid()
+    f = tet_shape(x, tets[t]) * dm_inv[t]
+    u, s, v = rotation_svd(f)
+    r = u * wp.transpose(v)
+    d = f - r
+    energy[t] = volume[t] * wp.ddot(d, d)
+    scatter_gradient(grad, tets[t], 2.0 * d, dm_inv[t], tet_weight[t] * volume[t])
+
+
+@wp.func
+def levi_civita(i: int, j: int, k: int) -> float:
+    return float((i - j) * (j - k) * (k - i)) / 2.0
+
+
+@wp.func
+def shape_column(dm_inv: wp.mat33, k: int, j: int) -> float:
+    """d F[a, j] / d x_k[a]: row k - 1 of B for k >= 1, minus their sum for k = 0."""
+    if k == 0:
+        return -(dm_inv[0, j] + dm_inv[1, j] + dm_inv[2, j])
+    return dm_inv[k - 1, j]
+
+
+@wp.func
+def neo_hookean_d2psi(f: wp.mat33, g: wp.mat33, mu: float, lam: float, a: int, j: int, b: int, m: int) -> float:
+    """d^2 psi / dF_aj dF_bm = mu (1 - 1/(I_C+1)) d_ab d_jm + 2 mu/(I_C+1)^2 F_aj F_bm + lam g_aj g_bm
+    + lam (J - alpha) e_abc e_jmn F_cn (Smith et al. 2018)."""
+    ic = wp.ddot(f, f)
+    alpha = 1.0 + mu / lam - mu / (4.0 * lam)
+    value = 2.0 * mu / ((ic + 1.0) * (ic + 1.0)) * f[a, j] * f[b, m] + lam * g[a, j] * g[b, m]
+    if a == b and j == m:
+        value += mu * (1.0 - 1.0 / (ic + 1.0))
+    second = float(0.0)
+    for c in range(3):
+        for n in range(3):
+            second += levi_civita(a, b, c) * levi_civita(j, m, n) * f[c, n]
+    return value + lam * (wp.determinant(f) - alpha) * second
+
+
+@wp.kernel(enable_backward=False)
+def neo_hookean_hessian(
+    x: wp.array(dtype=wp.vec3),
+    tets: wp.array(dtype=wp.vec4i),
+    dm_inv: wp.array(dtype=wp.mat33),
+    volume: wp.array(dtype=float),
+    mu: wp.array(dtype=float),
+    lam: wp.array(dtype=float),
+    # Data out:
+    hessian: wp.array3d(dtype=float),
+):
+    """hessian[t, 3k + a, 3l + b] = d^2 energy[t] / d x_k[a] d x_l[b]."""
+    t, row, col = wp.tid()
+    k, a = row // 3, row % 3
+    l, b = col // 3, col % 3
+    f = tet_shape(x, tets[t]) * dm_inv[t]
+    g = cofactor(f)
+    total = float(0.0)
+    for j in range(3):
+        for m in range(3):
+            total += neo_hookean_d2psi(f, g, mu[t], lam[t], a, j, b, m) * shape_column(dm_inv[t], k, j) * shape_column(dm_inv[t], l, m)
+    hessian[t, row, col] = volume[t] * total
+
+
+@wp.func
+def twist(u: wp.mat33, v: wp.mat33, axis: int) -> wp.mat33:
+    """Unit twist mode U K_axis V^T / sqrt(2) of the rotation about ``axis`` (Smith et al. 2019)."""
+    k = wp.mat33(0.0)
+    if axis == 0:
+        k = wp.mat33(0.0, 0.0, 0.0, 0.0, 0.0, -1.0, 0.0, 1.0, 0.0)
+    elif axis == 1:
+        k = wp.mat33(0.0, 0.0, 1.0, 0.0, 0.0, 0.0, -1.0, 0.0, 0.0)
+    else:
+        k = wp.mat33(0.0, -1.0, 0.0, 1.0, 0.0, 0.0, 0.0, 0.0, 0.0)
+    return (u * k * wp.transpose(v)) / wp.sqrt(2.0)
+
+
+@wp.func
+def twist_shift(pair_sum: float) -> float:
+    """lambda_k - 2 = -4 / (s_i + s_j); the sum is kept a floor away from 0, where it is singular."""
+    safe = pair_sum
+    if wp.abs(safe) < NUMERICAL_FLOOR:
+        safe = NUMERICAL_FLOOR
+    return -4.0 / safe
+
+
+@wp.kernel(enable_backward=False)
+def arap_hessian(
+    x: wp.array(dtype=wp.vec3),
+    tets: wp.array(dtype=wp.vec4i),
+    dm_inv: wp.array(dtype=wp.mat33),
+    volume: wp.array(dtype=float),
+    project_spd: int,
+    # Data out:
+    hessian: wp.array3d(dtype=float),
+):
+    """d^2 psi / dF^2 = 2 I_9 + sum_k (lambda_k - 2) t_k t_k^T with twist eigenvalues
+    lambda_k = 2 - 4 / (s_i + s_j) (Smith et al. 2019); projection clamps them at 0."""
+    t, row, col = wp.tid()
+    k, a = row // 3, row % 3
+    l, b = col // 3, col % 3
+    f = tet_shape(x, tets[t]) * dm_inv[t]
+    u, s, v = rotation_svd(f)
+    t0 = twist(u, v, 0)
+    t1 = twist(u, v, 1)
+    t2 = twist(u, v, 2)
+    c0 = twist_shift(s[1] + s[2])
+    c1 = twist_shift(s[0] + s[2])
+    c2 = twist_shift(s[0] + s[1])
+    if project_spd != 0:
+        c0 = wp.max(c0, -2.0)
+        c1 = wp.max(c1, -2.0)
+        c2 = wp.max(c2, -2.0)
+    total = float(0.0)
+    for j in range(3):
+        for m in range(3):
+            h = c0 * t0[a, j] * t0[b, m] + c1 * t1[a, j] * t1[b, m] + c2 * t2[a, j] * t2[b, m]
+            if a == b and j == m:
+                h += 2.0
+            total += h * shape_column(dm_inv[t], k, j) * shape_column(dm_inv[t], l, m)
+    hessian[t, row, col] = volume[t] * total
