@@ -230,3 +230,84 @@ def arap_hessian(
                 h += 2.0
             total += h * shape_column(dm_inv[t], k, j) * shape_column(dm_inv[t], l, m)
     hessian[t, row, col] = volume[t] * total
+
+
+@wp.kernel(enable_backward=False)
+def cell_rotations(
+    rest: wp.array(dtype=wp.vec3),
+    x: wp.array(dtype=wp.vec3),
+    adjacency_start: wp.array(dtype=int),
+    adjacency: wp.array(dtype=int),
+    weight: wp.array(dtype=float),
+    # Data out:
+    rotation: wp.array(dtype=wp.mat33),
+):
+    """R_i = argmin_R sum_j w_ij ||(x_i - x_j) - R (r_i - r_j)||^2: the polar rotation of
+    S_i = sum_j w_ij (x_i - x_j)(r_i - r_j)^T (Sorkine and Alexa 2007)."""
+    i = wp.tid()
+    s = wp.mat33(0.0)
+    for k in range(adjacency_start[i], adjacency_start[i + 1]):
+        j = adjacency[k]
+        s += weight[k] * wp.outer(x[i] - x[j], rest[i] - rest[j])
+    u, sigma, v = rotation_svd(s)
+    rotation[i] = u * wp.transpose(v)
+
+
+@wp.kernel(enable_backward=False)
+def surface_arap_energy(
+    rest: wp.array(dtype=wp.vec3),
+    x: wp.array(dtype=wp.vec3),
+    adjacency_start: wp.array(dtype=int),
+    adjacency: wp.array(dtype=int),
+    weight: wp.array(dtype=float),
+    rotation: wp.array(dtype=wp.mat33),
+    # Data out:
+    energy: wp.array(dtype=float),
+    grad: wp.array(dtype=wp.vec3),
+):
+    """Cell energy E_i = sum_j w_ij ||e_ij - R_i e'_ij||^2 (e = x_i - x_j, e' = r_i - r_j); with symmetric
+    weights and the fitted rotations, dE/dx_i = sum_j 2 w_ij (2 e_ij - (R_i + R_j) e'_ij)."""
+    i = wp.tid()
+    e_total = float(0.0)
+    g = wp.vec3(0.0)
+    for k in range(adjacency_start[i], adjacency_start[i + 1]):
+        j = adjacency[k]
+        e = x[i] - x[j]
+        e_rest = rest[i] - rest[j]
+        r = e - rotation[i] * e_rest
+        e_total += weight[k] * wp.dot(r, r)
+        g += 2.0 * weight[k] * (2.0 * e - (rotation[i] + rotation[j]) * e_rest)
+    energy[i] = e_total
+    grad[i] = g
+
+
+@wp.kernel(enable_backward=False)
+def laplacian_residual(
+    rest: wp.array(dtype=wp.vec3),
+    x: wp.array(dtype=wp.vec3),
+    adjacency_start: wp.array(dtype=int),
+    adjacency: wp.array(dtype=int),
+    weight: wp.array(dtype=float),
+    # Data out:
+    energy: wp.array(dtype=float),
+    grad: wp.array(dtype=wp.vec3),
+):
+    """E_i = ||d_i(x) - d_i(rest)||^2 with Laplacian coordinates d_i(p) = p_i - sum_j w_ij p_j / sum_j w_ij;
+    dE/dx_i += 2 res_i, dE/dx_j -= 2 (w_ij / W_i) res_i."""
+    i = wp.tid()
+    total = float(0.0)
+    for k in range(adjacency_start[i], adjacency_start[i + 1]):
+        total += weight[k]
+    mean_x = wp.vec3(0.0)
+    mean_rest = wp.vec3(0.0)
+    for k in range(adjacency_start[i], adjacency_start[i + 1]):
+        mean_x += weight[k] * x[adjacency[k]]
+        mean_rest += weight[k] * rest[adjacency[k]]
+    res = wp.vec3(0.0)
+    if total > 0.0:
+        res = (x[i] - mean_x / total) - (rest[i] - mean_rest / total)
+    energy[i] = wp.dot(res, res)
+    wp.atomic_add(grad, i, 2.0 * res)
+    for k in range(adjacency_start[i], adjacency_start[i + 1]):
+        if total > 0.0:
+            wp.atomic_add(grad, adjacency[k], -2.0 * weight[k] / total * res)
