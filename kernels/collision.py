@@ -100,3 +100,25 @@ def scatter_vertex_grad(
     wp.atomic_add(vertex_grad, faces[f, 0], -b[0] * point_grad[p])
     wp.atomic_add(vertex_grad, faces[f, 1], -b[1] * point_grad[p])
     wp.atomic_add(vertex_grad, faces[f, 2], -b[2] * point_grad[p])
+
+
+@wp.kernel(enable_backward=False)
+def nearest_within(
+    grid: wp.uint64,
+    points: wp.array(dtype=wp.vec3),
+    queries: wp.array(dtype=wp.vec3),
+    radius: float,
+    # Data out:
+    distance: wp.array(dtype=float),
+):
+    """Distance from each query to its nearest point within ``radius`` (a huge value when there is none)."""
+    i = wp.tid()
+    x = queries[i]
+    best = float(3.0e38)
+    neighbours = wp.hash_grid_query(grid, x, radius)
+    j = int(0)
+    while wp.hash_grid_query_next(neighbours, j):
+        d = wp.length(x - points[j])
+        if d <= radius:
+            best = wp.min(best, d)
+    distance[i] = best
