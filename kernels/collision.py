@@ -8,6 +8,8 @@ for a point exactly on the surface); w.r.t. a vertex of the closest face it is -
 
 import warp as wp
 
+from . import fk
+
 PENALTY_PENETRATION = wp.constant(0)
 PENALTY_CLEARANCE = wp.constant(1)
 PENALTY_SIGMOID = wp.constant(2)
@@ -122,3 +124,58 @@ def nearest_within(
         if d <= radius:
             best = wp.min(best, d)
     distance[i] = best
+
+
+@wp.kernel(enable_backward=False)
+def link_pair_penetration(
+    # Model (one manipulator, frame indices local):
+    frame_parent: wp.array(dtype=int),
+    joint_type: wp.array(dtype=int),
+    joint_axis: wp.array(dtype=wp.vec3),
+    joint_pivot: wp.array(dtype=wp.vec3),
+    joint_dof: wp.array(dtype=int),
+    joint_scale: wp.array(dtype=float),
+    # Items: a vertex of link A's hull tested against link B's hull mesh (in B's frame)
+    item_frame_a: wp.array(dtype=int),
+    item_point: wp.array(dtype=wp.vec3),
+    item_frame_b: wp.array(dtype=int),
+    item_mesh_b: wp.array(dtype=wp.uint64),
+    item_group: wp.array(dtype=int),
+    n_groups: int,
+    margin: float,
+    # Data in:
+    frame_pos: wp.array2d(dtype=wp.vec3),
+    frame_quat: wp.array2d(dtype=wp.quat),
+    # Data out (accumulated):
+    loss: wp.array(dtype=float),
+    grad: wp.array2d(dtype=float),
+):
+    """loss[row] += [margin - d]_+^2 with d the signed distance of A's vertex to B's hull and
+    row = b * n_groups + item_group[k]; grad[row] += its derivative w.r.t. q, through both links' motion:
+    dd/dq = n_w . (J_A(x) - J_B(x))."""
+    b, k = wp.tid()
+    fa = item_frame_a[k]
+    fb = item_frame_b[k]
+    x = frame_pos[b, fa] + wp.quat_rotate(frame_quat[b, fa], item_point[k])
+    q_b = frame_quat[b, fb]
+    local = wp.quat_rotate_inv(q_b, x - frame_pos[b, fb])
+    query = wp.mesh_query_point_sign_winding_number(item_mesh_b[k], local, 1.0e6, 2.0, 0.5)
+    if not query.result:
+        return
+    c = wp.mesh_eval_position(item_mesh_b[k], query.face, query.u, query.v)
+    diff = local - c
+    length = wp.length(diff)
+    d = query.sign * length
+    s = margin - d
+    if s <= 0.0:
+        return
+    normal = wp.mesh_eval_face_normal(item_mesh_b[k], query.face)
+    if length > 1.0e-9:
+        normal = diff / length * query.sign
+    row = b * n_groups + item_group[k]
+    wp.atomic_add(loss, row, s * s)
+    direction = -2.0 * s * wp.quat_rotate(q_b, normal)
+    fk.accumulate_point_jacobian(frame_parent, joint_type, joint_axis, joint_pivot, joint_dof, joint_scale,
+                                 frame_pos, frame_quat, b, fa, x, direction, row, grad)
+    fk.accumulate_point_jacobian(frame_parent, joint_type, joint_axis, joint_pivot, joint_dof, joint_scale,
+                                 frame_pos, frame_quat, b, fb, x, -direction, row, grad)

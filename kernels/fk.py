@@ -161,3 +161,35 @@ def forward_kinematics_chains(
         frame_quat[b, t] = wp.transform_get_rotation(x)
     else:
         points[b, t - n_frames] = wp.transform_get_translation(x)
+
+
+@wp.func
+def accumulate_point_jacobian(
+    frame_parent: wp.array(dtype=int),
+    joint_type: wp.array(dtype=int),
+    joint_axis: wp.array(dtype=wp.vec3),
+    joint_pivot: wp.array(dtype=wp.vec3),
+    joint_dof: wp.array(dtype=int),
+    joint_scale: wp.array(dtype=float),
+    frame_pos: wp.array2d(dtype=wp.vec3),
+    frame_quat: wp.array2d(dtype=wp.quat),
+    b: int,
+    frame: int,
+    x: wp.vec3,
+    direction: wp.vec3,
+    row: int,
+    grad: wp.array2d(dtype=float),
+):
+    """grad[row, :] += direction . d x / d q for the point x moving rigidly with ``frame`` in configuration b
+    (geometric Jacobian)."""
+    f = frame
+    while f >= 0:
+        jt = joint_type[f]
+        if jt != JOINT_FIXED:
+            axis = wp.quat_rotate(frame_quat[b, f], joint_axis[f])
+            column = axis
+            if jt == JOINT_REVOLUTE:
+                pivot = frame_pos[b, f] + wp.quat_rotate(frame_quat[b, f], joint_pivot[f])
+                column = wp.cross(axis, x - pivot)
+            wp.atomic_add(grad, row, joint_dof[f], joint_scale[f] * wp.dot(direction, column))
+        f = frame_parent[f]
