@@ -64,11 +64,20 @@ def cmd_profile(args) -> int:
             batches = args.batches or [1, 100, 10_000, 100_000, 1_000_000]
             print(format_rows(m.name, profile_fk(m, batches=batches, device=device, repeats=args.repeats,
                                                  baselines=not args.no_baselines)))
-        else:
+        elif args.family == "render":
             from .profiling_render import DEFAULT_SHAPES, format_render_rows, profile_render
 
             shapes = [tuple(map(int, s.split("x"))) for s in args.rays] if args.rays else DEFAULT_SHAPES
             print(format_render_rows(profile_render(shapes, device=device, repeats=args.repeats, baselines=not args.no_baselines)))
+        else:
+            from . import profiling_physics as physics
+
+            if args.family == "elastic":
+                rows = physics.profile_elastic(args.sizes or physics.DEFAULT_TETS, device, args.repeats, not args.no_baselines)
+                print(physics.format_elastic_rows(rows))
+            else:
+                rows = physics.profile_collision(args.sizes, device, args.repeats, not args.no_baselines)
+                print(physics.format_collision_rows(rows))
     return 0
 
 
@@ -108,10 +117,11 @@ def build_parser() -> argparse.ArgumentParser:
     p.set_defaults(run=cmd_fk)
 
     p = sub.add_parser("profile", help="kernel throughput against baselines run in the same process")
-    p.add_argument("family", choices=["fk", "render"])
+    p.add_argument("family", choices=["fk", "render", "elastic", "collision"])
     p.add_argument("--manipulator", default="shadow_hand_right", help="fk: the manipulator")
     p.add_argument("--batches", type=int, nargs="+", help="fk: batch sizes (default 1 100 10000 100000 1000000)")
     p.add_argument("--rays", nargs="+", help="render: RAYSxSAMPLES shapes, e.g. 4096x128 1000000x100")
+    p.add_argument("--sizes", type=int, nargs="+", help="elastic: tet counts; collision: query point counts")
     p.add_argument("--device", action="append", help="repeatable; default: the default device")
     p.add_argument("--repeats", type=int, default=20)
     p.add_argument("--no-baselines", action="store_true")

@@ -105,3 +105,40 @@ def test_collision_cpu_and_cuda_agree():
         (la, ga), (lb, gb) = cpu.penalty(points, mode), gpu.penalty(points, mode)
         np.testing.assert_allclose(lb, la, rtol=1e-5)
         np.testing.assert_allclose(gb, ga, atol=1e-5)
+
+
+def test_elastic_cpu_and_cuda_agree():
+    from pchands_warp import elastic
+    from pchands_warp.profiling_physics import tet_grid
+
+    rest, tets = tet_grid(300)
+    x = rest + np.random.default_rng(3).normal(scale=0.05, size=rest.shape)
+    for material in ("neo_hookean", "arap"):
+        cpu = elastic.TetModel(rest, tets, "cpu")
+        gpu = elastic.TetModel(rest, tets, "cuda:0")
+        (ea, ga), (eb, gb) = cpu.energy_grad(x, material, 1e4, 4e4), gpu.energy_grad(x, material, 1e4, 4e4)
+        np.testing.assert_allclose(eb.numpy(), ea.numpy(), rtol=1e-4, atol=1e-6)
+        np.testing.assert_allclose(gb.numpy(), ga.numpy(), rtol=1e-3, atol=1e-3 * np.abs(ga.numpy()).max())
+        np.testing.assert_allclose(gpu.hessian(x, material, 1e4, 4e4), cpu.hessian(x, material, 1e4, 4e4),
+                                   rtol=1e-3, atol=1e-3 * np.abs(cpu.hessian(x, material, 1e4, 4e4)).max())
+
+
+def test_surface_contact_and_self_collision_on_cuda():
+    import trimesh
+
+    from pchands_warp import contact, surface
+    from pchands_warp.self_collision import SelfCollision
+
+    mesh = trimesh.creation.icosphere(subdivisions=2, radius=0.05)
+    x = mesh.vertices + np.random.default_rng(4).normal(scale=0.003, size=mesh.vertices.shape)
+    for fn in (surface.surface_arap, surface.laplacian_smoothing):
+        (ea, ga), (eb, gb) = fn(mesh.vertices, mesh.faces, x, device="cpu"), fn(mesh.vertices, mesh.faces, x, device="cuda:0")
+        np.testing.assert_allclose(eb, ea, rtol=1e-3, atol=1e-9)
+        np.testing.assert_allclose(gb, ga, atol=1e-3 * np.abs(ga).max())
+    a, b = np.random.default_rng(5).uniform(0, 0.05, (2, 500, 3))
+    np.testing.assert_array_equal(contact.contact_map(a, b, device="cuda:0"), contact.contact_map(a, b, device="cpu"))
+    m = pw.load_manipulator("allegro_hand_right")
+    q = m.sample(32, seed=1)
+    (la, ga), (lb, gb) = SelfCollision(m, device="cpu").penetration(q), SelfCollision(m, device="cuda:0").penetration(q)
+    np.testing.assert_allclose(lb, la, rtol=1e-3, atol=1e-9)
+    np.testing.assert_allclose(gb, ga, atol=1e-3 * max(np.abs(ga).max(), 1e-9))
