@@ -1,9 +1,9 @@
 """Collision penalties against triangle meshes (Warp kernels only).
 
 Signed distance is negative inside (winding-number sign: robust for meshes that are not quite watertight).
-Its gradient w.r.t. the query point is the unit vector from the closest surface point (the outward face normal
-for a point exactly on the surface); w.r.t. a vertex of the closest face it is -barycentric weight times that
-(the closest point's barycentric coordinates are stationary to first order).
+Its gradient w.r.t. the query point is the outward face normal where the closest point lies inside a face, else
+the unit vector from the closest point (an edge or a vertex); w.r.t. a vertex of the closest face it is
+-barycentric weight times that (the closest point's barycentric coordinates are stationary to first order).
 """
 
 import warp as wp
@@ -13,6 +13,17 @@ from . import fk
 PENALTY_PENETRATION = wp.constant(0)
 PENALTY_CLEARANCE = wp.constant(1)
 PENALTY_SIGMOID = wp.constant(2)
+
+
+@wp.func
+def distance_gradient(mesh: wp.uint64, face: int, u: float, v: float, diff: wp.vec3, sign: float) -> wp.vec3:
+    """d signed distance / d point (see the module docstring); the face normal also covers points on the surface."""
+    normal = wp.mesh_eval_face_normal(mesh, face)
+    length = wp.length(diff)
+    inside_face = u > 1.0e-6 and v > 1.0e-6 and 1.0 - u - v > 1.0e-6
+    if inside_face or length <= 1.0e-9:
+        return normal
+    return diff / length * sign
 
 
 @wp.kernel(enable_backward=False)
@@ -39,12 +50,8 @@ def mesh_signed_distance(
         return
     c = wp.mesh_eval_position(mesh, query.face, query.u, query.v)
     diff = x - c
-    length = wp.length(diff)
-    direction = wp.mesh_eval_face_normal(mesh, query.face)
-    if length > 1.0e-9:
-        direction = diff / length * query.sign
-    distance[p] = query.sign * length
-    gradient[p] = direction
+    distance[p] = query.sign * wp.length(diff)
+    gradient[p] = distance_gradient(mesh, query.face, query.u, query.v, diff, query.sign)
     closest[p] = c
     face[p] = query.face
     barycentric[p] = wp.vec3(query.u, query.v, 1.0 - query.u - query.v)
@@ -65,6 +72,33 @@ def penalty(mode: int, d: float, threshold: float, steepness: float) -> wp.vec2:
     e = wp.exp(-steepness * d)
     sig = 1.0 / (1.0 + e)
     return wp.vec2(-sig, -steepness * e * sig * sig)
+
+
+@wp.func
+def penalty_curvature(mode: int, d: float, threshold: float, steepness: float) -> float:
+    """d^2 value / d d^2 of ``penalty``: 2 [d < 0], 2 [d < threshold], or -k^2 s (1 - s)(1 - 2 s) with s the sigmoid."""
+    if mode == PENALTY_PENETRATION:
+        return wp.where(d < 0.0, 2.0, 0.0)
+    if mode == PENALTY_CLEARANCE:
+        return wp.where(d < threshold, 2.0, 0.0)
+    sig = 1.0 / (1.0 + wp.exp(-steepness * d))
+    return -steepness * steepness * sig * (1.0 - sig) * (1.0 - 2.0 * sig)
+
+
+@wp.kernel(enable_backward=False)
+def point_penalty_hessian(
+    distance: wp.array(dtype=float),
+    gradient: wp.array(dtype=wp.vec3),
+    mode: int,
+    threshold: float,
+    steepness: float,
+    # Data out:
+    hessian: wp.array(dtype=wp.mat33),
+):
+    """Per-point 3x3 Hessian v''(d) grad d grad d^T; the v'(d) Hess(d) term is left out: exact where the closest
+    point lies inside a face (the distance to a plane has no curvature), Gauss-Newton elsewhere."""
+    p = wp.tid()
+    hessian[p] = penalty_curvature(mode, distance[p], threshold, steepness) * wp.outer(gradient[p], gradient[p])
 
 
 @wp.kernel(enable_backward=False)
@@ -169,9 +203,7 @@ def link_pair_penetration(
     s = margin - d
     if s <= 0.0:
         return
-    normal = wp.mesh_eval_face_normal(item_mesh_b[k], query.face)
-    if length > 1.0e-9:
-        normal = diff / length * query.sign
+    normal = distance_gradient(item_mesh_b[k], query.face, query.u, query.v, diff, query.sign)
     row = b * n_groups + item_group[k]
     wp.atomic_add(loss, row, s * s)
     direction = -2.0 * s * wp.quat_rotate(q_b, normal)

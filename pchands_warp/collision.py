@@ -92,6 +92,16 @@ class CollisionMesh:
             return wp.array([loss], dtype=wp.float32, device=self.device), wp.array(grad, dtype=wp.vec3, device=self.device)
         return loss, grad
 
+    def penalty_hessian(self, points, mode: int, threshold: float = DEFAULT_CLEARANCE, steepness: float = DEFAULT_STEEPNESS):
+        """Per-point Hessians ``[P, 3, 3]`` of the penalty (see ``kernels.collision.point_penalty_hessian``)."""
+        q = self.query(points)
+        n = q["distance"].shape[0]
+        out = wp.empty(n, dtype=wp.mat33, device=self.device)
+        if n:
+            wp.launch(kernels.point_penalty_hessian, dim=n, inputs=[q["distance"], q["gradient"], mode, float(threshold),
+                      float(steepness)], outputs=[out], device=self.device)
+        return out.numpy()
+
     def penalty_arrays(self, points, mode: int, threshold: float, steepness: float):
         """(loss as float, point gradient [P, 3] numpy, the query) — the shared core of ``penalty``."""
         q = self.query(points)

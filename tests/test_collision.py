@@ -146,3 +146,25 @@ def test_empty_and_bad_inputs():
         collision.signed_distance(mesh.vertices, mesh.faces, np.full((1, 3), np.nan))
     with pytest.raises(ValueError, match="faces: indices must lie in"):
         collision.signed_distance(mesh.vertices, mesh.faces + 10_000, np.zeros((1, 3)))
+
+
+@pytest.mark.parametrize("mode", [collision.PENETRATION, collision.CLEARANCE, collision.SIGMOID])
+def test_penalty_hessian_matches_finite_differences_of_the_gradient(mode):
+    """Points whose closest feature is a face of a box, on both sides of d = 0 and d = 0.005."""
+    mesh = box()
+    cm = collision.CollisionMesh(mesh.vertices, mesh.faces)
+    offsets = np.array([-0.004, -0.0002, 0.0002, 0.003, 0.0048, 0.0052, 0.008])
+    points = np.stack([np.full_like(offsets, 0.04) + offsets, RNG.uniform(-0.01, 0.01, len(offsets)),
+                       RNG.uniform(-0.005, 0.005, len(offsets))], axis=1)  # along the +x face (x = 0.04)
+    hess = cm.penalty_hessian(points, mode)
+    # float32 gradients want a step well above their rounding; the sigmoid is smooth enough for a larger one,
+    # the other two must stay on one side of their switch points (all points are 2e-4 or more away).
+    eps = 1e-3 if mode == collision.SIGMOID else 1e-4
+    for p in range(len(points)):
+        fd = np.zeros((3, 3))
+        for i in range(3):
+            plus, minus = points[p:p + 1].copy(), points[p:p + 1].copy()
+            plus[0, i] += eps
+            minus[0, i] -= eps
+            fd[:, i] = (cm.penalty(plus, mode)[1][0] - cm.penalty(minus, mode)[1][0]) / (2 * eps)
+        np.testing.assert_allclose(hess[p], fd, atol=2e-2 * max(np.abs(fd).max(), 1e-3))
