@@ -86,22 +86,22 @@ def model_kernel():
     return elasticity.neo_hookean_energy
 
 
-def sphere_mesh(triangles: int = 50_000):
+def benchmark_mesh():
+    """A watertight torus of 50,000 triangles (the size the benchmark targets name)."""
     import trimesh
 
-    sub = int(np.ceil(np.log(triangles / 20) / np.log(4)))
-    return trimesh.creation.icosphere(subdivisions=sub, radius=0.05)
+    return trimesh.creation.torus(major_radius=0.04, minor_radius=0.015, major_sections=250, minor_sections=100)
 
 
 def profile_collision(sizes=None, device: str | None = None, repeats: int = 10, baselines: bool = True) -> list[dict]:
-    """Signed-distance queries against an 81,920-triangle sphere per point count (default: up to 10^7 on CUDA,
+    """Signed-distance queries against a 50,000-triangle torus per point count (default: up to 10^7 on CUDA,
     10^5 on the CPU)."""
     import trimesh
 
     init_warp()
     device = resolve_device(device)
     sizes = sizes or (CPU_DEFAULT_POINTS if device == "cpu" else DEFAULT_POINTS)
-    mesh = sphere_mesh()
+    mesh = benchmark_mesh()
     collision = CollisionMesh(mesh.vertices, mesh.faces, device)
     rows = []
     for n in sizes:
