@@ -75,6 +75,38 @@ def forward_kinematics(
         points[b, p - first_point] = frame_pos[b, k] + wp.quat_rotate(frame_quat[b, k], point_offset[p])
 
 
+@wp.func
+def accumulate_point_jacobian(
+    frame_parent: wp.array(dtype=int),
+    joint_type: wp.array(dtype=int),
+    joint_axis: wp.array(dtype=wp.vec3),
+    joint_pivot: wp.array(dtype=wp.vec3),
+    joint_dof: wp.array(dtype=int),
+    joint_scale: wp.array(dtype=float),
+    frame_pos: wp.array2d(dtype=wp.vec3),
+    frame_quat: wp.array2d(dtype=wp.quat),
+    b: int,
+    frame: int,
+    x: wp.vec3,
+    direction: wp.vec3,
+    row: int,
+    grad: wp.array2d(dtype=float),
+):
+    """grad[row, :] += direction . d x / d q for the point x moving rigidly with ``frame`` in configuration b
+    (geometric Jacobian)."""
+    f = frame
+    while f >= 0:
+        jt = joint_type[f]
+        if jt != JOINT_FIXED:
+            axis = wp.quat_rotate(frame_quat[b, f], joint_axis[f])
+            column = axis
+            if jt == JOINT_REVOLUTE:
+                pivot = frame_pos[b, f] + wp.quat_rotate(frame_quat[b, f], joint_pivot[f])
+                column = wp.cross(axis, x - pivot)
+            wp.atomic_add(grad, row, joint_dof[f], joint_scale[f] * wp.dot(direction, column))
+        f = frame_parent[f]
+
+
 @wp.kernel(enable_backward=False)
 def point_jacobian(
     # Model (one model, frame indices local):
@@ -89,27 +121,19 @@ def point_jacobian(
     # Data in:
     frame_pos: wp.array2d(dtype=wp.vec3),
     frame_quat: wp.array2d(dtype=wp.quat),
-    # Data out (zeroed by the caller):
-    jac: wp.array4d(dtype=float),
+    # Data out (zeroed by the caller): [B * P * 3, dof], a view of the Jacobian [B, P, 3, dof]
+    jac: wp.array2d(dtype=float),
 ):
-    """d x_p / d q for every point: sum over the joints on the path to the root (geometric Jacobian)."""
+    """d x_p / d q for every point, one coordinate row at a time (see ``accumulate_point_jacobian``)."""
     b, p = wp.tid()
     f = point_frame[p]
     x = frame_pos[b, f] + wp.quat_rotate(frame_quat[b, f], point_offset[p])
-    while f >= 0:
-        jt = joint_type[f]
-        if jt != JOINT_FIXED:
-            axis = wp.quat_rotate(frame_quat[b, f], joint_axis[f])
-            column = axis
-            if jt == JOINT_REVOLUTE:
-                pivot = frame_pos[b, f] + wp.quat_rotate(frame_quat[b, f], joint_pivot[f])
-                column = wp.cross(axis, x - pivot)
-            d = joint_dof[f]
-            s = joint_scale[f]
-            jac[b, p, 0, d] += s * column[0]
-            jac[b, p, 1, d] += s * column[1]
-            jac[b, p, 2, d] += s * column[2]
-        f = frame_parent[f]
+    row = (b * point_frame.shape[0] + p) * 3
+    for c in range(3):
+        e = wp.vec3(0.0)
+        e[c] = 1.0
+        accumulate_point_jacobian(frame_parent, joint_type, joint_axis, joint_pivot, joint_dof, joint_scale,
+                                  frame_pos, frame_quat, b, f, x, e, row + c, jac)
 
 
 @wp.kernel
@@ -161,35 +185,3 @@ def forward_kinematics_chains(
         frame_quat[b, t] = wp.transform_get_rotation(x)
     else:
         points[b, t - n_frames] = wp.transform_get_translation(x)
-
-
-@wp.func
-def accumulate_point_jacobian(
-    frame_parent: wp.array(dtype=int),
-    joint_type: wp.array(dtype=int),
-    joint_axis: wp.array(dtype=wp.vec3),
-    joint_pivot: wp.array(dtype=wp.vec3),
-    joint_dof: wp.array(dtype=int),
-    joint_scale: wp.array(dtype=float),
-    frame_pos: wp.array2d(dtype=wp.vec3),
-    frame_quat: wp.array2d(dtype=wp.quat),
-    b: int,
-    frame: int,
-    x: wp.vec3,
-    direction: wp.vec3,
-    row: int,
-    grad: wp.array2d(dtype=float),
-):
-    """grad[row, :] += direction . d x / d q for the point x moving rigidly with ``frame`` in configuration b
-    (geometric Jacobian)."""
-    f = frame
-    while f >= 0:
-        jt = joint_type[f]
-        if jt != JOINT_FIXED:
-            axis = wp.quat_rotate(frame_quat[b, f], joint_axis[f])
-            column = axis
-            if jt == JOINT_REVOLUTE:
-                pivot = frame_pos[b, f] + wp.quat_rotate(frame_quat[b, f], joint_pivot[f])
-                column = wp.cross(axis, x - pivot)
-            wp.atomic_add(grad, row, joint_dof[f], joint_scale[f] * wp.dot(direction, column))
-        f = frame_parent[f]

@@ -49,6 +49,18 @@ def check_finite(name: str, x) -> None:
         raise ValueError(f"{name}: contains NaN or infinite values")
 
 
+def host_rows(name: str, x, columns: int, dtype) -> np.ndarray:
+    """Host copy of an ``[N, columns]`` array of any kind as ``dtype``; raises ValueError naming ``name`` for a
+    wrong shape or, for floats, NaN or inf."""
+    kind = kind_of(x)
+    values = x.detach().cpu().numpy() if kind == "torch" else x.numpy() if kind == "warp" else np.asarray(x)
+    if values.ndim != 2 or values.shape[1] != columns:
+        raise ValueError(f"{name}: expected shape [N, {columns}], got {list(values.shape)}")
+    if np.issubdtype(values.dtype, np.floating) and not np.all(np.isfinite(values)):
+        raise ValueError(f"{name}: contains NaN or infinite values")
+    return values.astype(dtype)
+
+
 def flatten(x):
     """A 1-D view (a copy only where the layout needs one) of any array kind."""
     kind = kind_of(x)

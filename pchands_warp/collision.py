@@ -11,7 +11,7 @@ from __future__ import annotations
 import numpy as np
 import warp as wp
 
-from .arrays import kind_of
+from .arrays import host_rows, kind_of
 from .device import device_of
 from .kernels import collision as kernels
 
@@ -20,25 +20,14 @@ DEFAULT_CLEARANCE = 0.005  # m (seed 003 A.2)
 DEFAULT_STEEPNESS = 20.0  # 1/m (seed 004 eq. 3.8)
 
 
-def _numpy(name: str, x, columns: int, dtype) -> np.ndarray:
-    """Host copy of an ``[N, columns]`` array of any kind, validated (the BVH is built on the host)."""
-    kind = kind_of(x)
-    values = x.detach().cpu().numpy() if kind == "torch" else x.numpy() if kind == "warp" else np.asarray(x)
-    if values.ndim != 2 or values.shape[1] != columns:
-        raise ValueError(f"{name}: expected shape [N, {columns}], got {list(values.shape)}")
-    if np.issubdtype(values.dtype, np.floating) and not np.all(np.isfinite(values)):
-        raise ValueError(f"{name}: contains NaN or infinite values")
-    return values.astype(dtype)
-
-
 class CollisionMesh:
     """A triangle mesh on a device, ready for closest-point and signed-distance queries."""
 
     def __init__(self, vertices, faces, device: str | None = None):
         self.device = device_of(vertices, device)
         self.vertices_input = vertices
-        v = _numpy("vertices", vertices, 3, np.float32)
-        f = _numpy("faces", faces, 3, np.int32)
+        v = host_rows("vertices", vertices, 3, np.float32)
+        f = host_rows("faces", faces, 3, np.int32)
         if len(f) and (f.min() < 0 or f.max() >= len(v)):
             raise ValueError(f"faces: indices must lie in [0, {len(v)}), got [{f.min()}, {f.max()}]")
         if not len(f):
@@ -50,7 +39,7 @@ class CollisionMesh:
 
     def query(self, points, max_distance: float = 1.0e6) -> dict[str, wp.array]:
         """Warp arrays: distance [P], gradient [P, 3] (d distance / d point), closest [P, 3], face [P], barycentric [P, 3]."""
-        p = _numpy("points", points, 3, np.float32)
+        p = host_rows("points", points, 3, np.float32)
         n = len(p)
         out = {"distance": wp.empty(n, dtype=wp.float32, device=self.device),
                "gradient": wp.empty(n, dtype=wp.vec3, device=self.device),
@@ -137,7 +126,7 @@ def sigmoid_contact(vertices, faces, points, steepness: float = DEFAULT_STEEPNES
 def contact_attraction(vertices, faces, points, weights=None, *, device: str | None = None):
     """``(loss, grad [P, 3])`` with loss = sum_k w_k ||p_k - a_k||^2, a_k the nearest surface point (held fixed)."""
     mesh = CollisionMesh(vertices, faces, device or device_of(points))
-    p = _numpy("points", points, 3, np.float64)
+    p = host_rows("points", points, 3, np.float64)
     w = np.ones(len(p)) if weights is None else np.asarray(weights, dtype=np.float64).reshape(-1)
     if w.shape != (len(p),):
         raise ValueError(f"weights: expected shape [{len(p)}], got {list(np.shape(weights))}")

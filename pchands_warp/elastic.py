@@ -10,7 +10,7 @@ from __future__ import annotations
 import numpy as np
 import warp as wp
 
-from .arrays import kind_of
+from .arrays import host_rows, kind_of
 from .device import device_of
 from .kernels import elasticity as kernels
 
@@ -23,23 +23,13 @@ def lame_parameters(young: float, poisson: float) -> tuple[float, float]:
     return young / (2.0 * (1.0 + poisson)), young * poisson / ((1.0 + poisson) * (1.0 - 2.0 * poisson))
 
 
-def _host(name: str, x, columns: int, dtype) -> np.ndarray:
-    kind = kind_of(x)
-    values = x.detach().cpu().numpy() if kind == "torch" else x.numpy() if kind == "warp" else np.asarray(x)
-    if values.ndim != 2 or values.shape[1] != columns:
-        raise ValueError(f"{name}: expected shape [N, {columns}], got {list(values.shape)}")
-    if np.issubdtype(values.dtype, np.floating) and not np.all(np.isfinite(values)):
-        raise ValueError(f"{name}: contains NaN or infinite values")
-    return values.astype(dtype)
-
-
 class TetModel:
     """A rest shape and its tets on a device: D_m^{-1} and rest volumes computed once."""
 
     def __init__(self, rest, tets, device: str | None = None):
         self.device = device_of(rest, device)
-        r = _host("rest", rest, 3, np.float32)
-        t = _host("tets", tets, 4, np.int32)
+        r = host_rows("rest", rest, 3, np.float32)
+        t = host_rows("tets", tets, 4, np.int32)
         if len(t) and (t.min() < 0 or t.max() >= len(r)):
             raise ValueError(f"tets: indices must lie in [0, {len(r)}), got [{t.min()}, {t.max()}]")
         self.n_vertices, self.n_tets = len(r), len(t)
@@ -61,7 +51,7 @@ class TetModel:
 
     def energy_grad(self, x, material: str, mu=None, lam=None, tet_weight=None):
         """(energy [T], grad [V, 3]) as Warp arrays; ``grad = sum_t tet_weight[t] d energy[t] / d x``."""
-        xs = wp.array(_host("x", x, 3, np.float32), dtype=wp.vec3, device=self.device)
+        xs = wp.array(host_rows("x", x, 3, np.float32), dtype=wp.vec3, device=self.device)
         if xs.shape[0] != self.n_vertices:
             raise ValueError(f"x: expected [{self.n_vertices}, 3] like rest, got [{xs.shape[0]}, 3]")
         energy = wp.empty(self.n_tets, dtype=wp.float32, device=self.device)
@@ -77,7 +67,7 @@ class TetModel:
         return energy, grad
 
     def hessian(self, x, material: str, mu=None, lam=None, project_spd: bool = False) -> np.ndarray:
-        xs = wp.array(_host("x", x, 3, np.float32), dtype=wp.vec3, device=self.device)
+        xs = wp.array(host_rows("x", x, 3, np.float32), dtype=wp.vec3, device=self.device)
         out = wp.zeros((self.n_tets, 12, 12), dtype=wp.float32, device=self.device)
         if self.n_tets:
             if material == "neo_hookean":

@@ -285,7 +285,7 @@ def jacobian(manipulator: Manipulator, q, points: str = "anchors", device: str |
     frame, offset = point_set(manipulator, points)
     q_wp = to_warp_float("q", q, device)
     frame_pos, frame_quat, _ = launch_fk(model, [q_wp.shape[0]], q_wp, False)
-    jac = wp.zeros((q_wp.shape[0], len(frame), 3, manipulator.dof), dtype=wp.float32, device=device)
+    jac = wp.zeros((q_wp.shape[0] * len(frame) * 3, manipulator.dof), dtype=wp.float32, device=device)
     if q_wp.shape[0] and manipulator.dof:
         a = model.arrays
         n = manipulator.n_frames
@@ -295,4 +295,4 @@ def jacobian(manipulator: Manipulator, q, points: str = "anchors", device: str |
                           wp.array(np.asarray(frame, np.int32), dtype=wp.int32, device=device),
                           wp.array(np.asarray(offset, np.float32), dtype=wp.vec3, device=device), frame_pos, frame_quat],
                   outputs=[jac], device=device)
-    return export(jac, kind)
+    return export(jac.reshape((q_wp.shape[0], len(frame), 3, manipulator.dof)), kind)

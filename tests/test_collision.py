@@ -5,6 +5,7 @@ import pytest
 import torch
 import trimesh
 
+from numdiff import central_difference
 from pchands_warp import collision
 
 RNG = np.random.default_rng(0)
@@ -49,19 +50,6 @@ def test_sign_is_robust_for_a_mesh_with_holes():
     assert d[0] < 0 and d[1] < 0 and d[2] > 0
 
 
-def fd_gradient(f, x, eps=1e-6):
-    g = np.zeros_like(x)
-    for idx in np.ndindex(x.shape):
-        old = x[idx]
-        x[idx] = old + eps
-        hi = f()
-        x[idx] = old - eps
-        lo = f()
-        x[idx] = old
-        g[idx] = (hi - lo) / (2 * eps)
-    return g
-
-
 def test_distance_gradient_wrt_points_and_vertices():
     mesh = box()
     vertices = mesh.vertices.copy()
@@ -71,8 +59,8 @@ def test_distance_gradient_wrt_points_and_vertices():
     v = torch.tensor(vertices, requires_grad=True)
     (torch.tensor(weights) * collision.CollisionMesh(v, mesh.faces).signed_distance(p)).sum().backward()
     loss = lambda: float(weights @ reference_sdf(trimesh.Trimesh(vertices, mesh.faces, process=False), points))  # noqa: E731
-    np.testing.assert_allclose(p.grad.numpy(), fd_gradient(loss, points), atol=1e-5)
-    np.testing.assert_allclose(v.grad.numpy(), fd_gradient(loss, vertices), atol=1e-5)
+    np.testing.assert_allclose(p.grad.numpy(), central_difference(loss, points), atol=1e-5)
+    np.testing.assert_allclose(v.grad.numpy(), central_difference(loss, vertices), atol=1e-5)
 
 
 def reference_penalty(d, kind, threshold=0.005, k=20.0):

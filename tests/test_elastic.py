@@ -4,6 +4,7 @@ import numpy as np
 import pytest
 import torch
 
+from numdiff import central_difference
 from pchands_warp import elastic
 
 RNG = np.random.default_rng(0)
@@ -39,16 +40,7 @@ def ref_energy(rest, tets, x, material):
 
 
 def fd_grad(fn, x, eps=1e-7):
-    g = np.zeros_like(x)
-    for idx in np.ndindex(x.shape):
-        old = x[idx]
-        x[idx] = old + eps
-        hi = fn(x)
-        x[idx] = old - eps
-        lo = fn(x)
-        x[idx] = old
-        g[idx] = (hi - lo) / (2 * eps)
-    return g
+    return central_difference(lambda: fn(x), x, eps)
 
 
 def deformed(scale=0.15, inverted=False):

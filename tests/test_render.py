@@ -5,6 +5,7 @@ import pytest
 import torch
 import warp as wp
 
+from numdiff import central_difference
 from pchands_warp import render
 
 RNG = np.random.default_rng(0)
@@ -178,19 +179,7 @@ def test_penalties_match_reference():
 # ---- gradients: torch autograd of the float32 kernels vs float64 central differences -------------
 
 def finite_difference(loss, arrays, eps=1e-6):
-    grads = []
-    for a in arrays:
-        g = np.zeros_like(a)
-        for idx in np.ndindex(a.shape):
-            old = a[idx]
-            a[idx] = old + eps
-            hi = loss()
-            a[idx] = old - eps
-            lo = loss()
-            a[idx] = old
-            g[idx] = (hi - lo) / (2 * eps)
-        grads.append(g)
-    return grads
+    return [central_difference(loss, a, eps) for a in arrays]
 
 
 def torch_grads(fn, arrays):

@@ -4,6 +4,7 @@ import numpy as np
 import pytest
 import trimesh
 
+from numdiff import central_difference
 from pchands_warp import surface
 
 RNG = np.random.default_rng(0)
@@ -35,19 +36,6 @@ def ref_laplacian(rest, x, weighting):
     return np.array(out)
 
 
-def fd(fn, x, eps=1e-7):
-    g = np.zeros_like(x)
-    for idx in np.ndindex(x.shape):
-        old = x[idx]
-        x[idx] = old + eps
-        hi = fn(x)
-        x[idx] = old - eps
-        lo = fn(x)
-        x[idx] = old
-        g[idx] = (hi - lo) / (2 * eps)
-    return g
-
-
 CASES = [(surface.surface_arap, ref_arap), (surface.laplacian_smoothing, ref_laplacian)]
 
 
@@ -58,7 +46,8 @@ def test_energy_and_gradient_match_reference(fn, ref, weighting):
     energy, grad = fn(MESH.vertices, MESH.faces, x, weighting)
     expected = ref(MESH.vertices, x, weighting)
     np.testing.assert_allclose(energy, expected, rtol=1e-3, atol=1e-4 * expected.max())
-    want = fd(lambda p: ref(MESH.vertices, p, weighting).sum(), x.copy())
+    moved = x.copy()
+    want = central_difference(lambda: ref(MESH.vertices, moved, weighting).sum(), moved, 1e-7)
     np.testing.assert_allclose(grad, want, rtol=1e-2, atol=2e-3 * np.abs(want).max())
 
 
