@@ -3,25 +3,12 @@
 from __future__ import annotations
 
 import argparse
-import os
 import sys
-import tempfile
 from pathlib import Path
 
 import numpy as np
 
-
-def _atomic_npz(path: Path, **arrays) -> None:
-    """Write an .npz whole or not at all."""
-    path.parent.mkdir(parents=True, exist_ok=True)
-    fd, tmp = tempfile.mkstemp(suffix=".npz", dir=path.parent)
-    os.close(fd)
-    try:
-        np.savez(tmp, **arrays)
-        os.replace(tmp, path)
-    finally:
-        if os.path.exists(tmp):
-            os.unlink(tmp)
+from .stage_io import save_npz_atomically
 
 
 def cmd_manipulators(args) -> int:
@@ -49,7 +36,7 @@ def cmd_fk(args) -> int:
     arrays = {"q": q, "body_pos": result.body_pos, "body_quat": result.body_quat, "body_names": np.array(m.body_names)}
     if m.has_anchors:
         arrays.update(anchors=result.anchors, keypoints=result.keypoints)
-    _atomic_npz(Path(args.out), **arrays)
+    save_npz_atomically(Path(args.out), **arrays)
     print(f"{m.name}: {len(q)} configurations, {m.n_bodies} bodies{', 22 anchors, 9 keypoints' if m.has_anchors else ''} -> {args.out}")
     return 0
 

@@ -9,14 +9,13 @@ Layout of a stage written here (``pchands:format`` on the default prim marks it)
 
 from __future__ import annotations
 
-import os
-import tempfile
 from pathlib import Path
 
 import numpy as np
 from pxr import Gf, Sdf, Tf, Usd, UsdGeom, UsdPhysics
 
 from .errors import ManipulatorFileError
+from .stage_io import save_stage_atomically, valid_identifier
 from .manipulator import JOINT_FIXED, JOINT_PRISMATIC, CollisionShape, Link, Manipulator, Motion, build_manipulator
 from .transforms import (quat_between, quat_from_matrix, quat_multiply, quat_rotate, quat_to_matrix,
                          transform_inverse, transform_multiply)
@@ -32,10 +31,6 @@ def _gf_quat(q) -> Gf.Quatf:
 def _np_quat(q) -> np.ndarray:
     im = q.GetImaginary()
     return np.array([im[0], im[1], im[2], q.GetReal()], dtype=np.float64)
-
-
-def _identifier(name: str) -> str:
-    return Tf.MakeValidIdentifier(name)
 
 
 def _frame_pose(m: Manipulator, q0: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
@@ -93,7 +88,7 @@ def write_manipulator(m: Manipulator, path, overwrite: bool = False) -> Path:
     UsdGeom.SetStageUpAxis(stage, UsdGeom.Tokens.z)
     UsdGeom.SetStageMetersPerUnit(stage, 1.0)
     UsdPhysics.SetStageKilogramsPerUnit(stage, 1.0)
-    root = UsdGeom.Xform.Define(stage, "/" + _identifier(m.name))
+    root = UsdGeom.Xform.Define(stage, "/" + valid_identifier(m.name))
     stage.SetDefaultPrim(root.GetPrim())
     UsdPhysics.ArticulationRootAPI.Apply(root.GetPrim())
     rp = root.GetPrim()
@@ -111,7 +106,7 @@ def write_manipulator(m: Manipulator, path, overwrite: bool = False) -> Path:
     pos, quat = _frame_pose(m, np.clip(np.zeros(m.dof), m.lower, m.upper))
     body_path = {}
     for i, name in enumerate(m.body_names):
-        prim_path = root.GetPath().AppendChild(_identifier(name))
+        prim_path = root.GetPath().AppendChild(valid_identifier(name))
         if prim_path in body_path.values():
             raise ValueError(f"{m.source}: body names collide as USD identifiers: '{name}'")
         body_path[name] = prim_path
@@ -119,7 +114,7 @@ def write_manipulator(m: Manipulator, path, overwrite: bool = False) -> Path:
         xf.AddTranslateOp(UsdGeom.XformOp.PrecisionDouble).Set(Gf.Vec3d(*map(float, pos[i])))
         xf.AddOrientOp(UsdGeom.XformOp.PrecisionDouble).Set(Gf.Quatd(float(quat[i][3]), *map(float, quat[i][:3])))
         prim = xf.GetPrim()
-        if _identifier(name) != name:
+        if valid_identifier(name) != name:
             prim.CreateAttribute("pchands:name", Sdf.ValueTypeNames.String, custom=True).Set(name)
         UsdPhysics.RigidBodyAPI.Apply(prim)
         if m.body_mass[i] > 0:
@@ -141,7 +136,7 @@ def write_manipulator(m: Manipulator, path, overwrite: bool = False) -> Path:
         f = m.body_frame[i]
         parent_body = m.body_names[list(m.body_frame).index(m.frame_parent[f])]
         name = m.frame_joint_name[f] or f"{m.body_names[i]}_joint"
-        jpath = joints.GetPath().AppendChild(_identifier(name))
+        jpath = joints.GetPath().AppendChild(valid_identifier(name))
         joint_path[f] = jpath
         kind = m.joint_type[f]
         align = np.array([0.0, 0.0, 0.0, 1.0]) if kind == JOINT_FIXED else quat_between(X_AXIS, m.joint_axis[f])
@@ -159,7 +154,7 @@ def write_manipulator(m: Manipulator, path, overwrite: bool = False) -> Path:
         joint.CreateLocalRot0Attr(_gf_quat(q0))
         joint.CreateLocalPos1Attr(Gf.Vec3f(*map(float, pivot)))
         joint.CreateLocalRot1Attr(_gf_quat(align))
-        if _identifier(name) != name:
+        if valid_identifier(name) != name:
             joint.GetPrim().CreateAttribute("pchands:name", Sdf.ValueTypeNames.String, custom=True).Set(name)
         if kind == JOINT_FIXED:
             continue
@@ -176,23 +171,11 @@ def write_manipulator(m: Manipulator, path, overwrite: bool = False) -> Path:
             prim.AddAppliedSchema("NewtonMimicAPI")
             leader = dof_frame[d]
             prim.CreateRelationship("newton:mimicJoint", custom=False).SetTargets(
-                [joint_path.get(leader) or joints.GetPath().AppendChild(_identifier(m.frame_joint_name[leader]))])
+                [joint_path.get(leader) or joints.GetPath().AppendChild(valid_identifier(m.frame_joint_name[leader]))])
             prim.CreateAttribute("newton:mimicCoef0", Sdf.ValueTypeNames.Float, custom=False).Set(float(m.joint_offset[f] * unit))
             prim.CreateAttribute("newton:mimicCoef1", Sdf.ValueTypeNames.Float, custom=False).Set(float(m.joint_scale[f]))
 
-    path.parent.mkdir(parents=True, exist_ok=True)
-    fd, tmp = tempfile.mkstemp(suffix=path.suffix or ".usda", dir=path.parent)
-    os.close(fd)
-    try:
-        stage.GetRootLayer().Export(tmp)
-        umask = os.umask(0)
-        os.umask(umask)
-        os.chmod(tmp, 0o666 & ~umask)
-        os.replace(tmp, path)
-    finally:
-        if os.path.exists(tmp):
-            os.unlink(tmp)
-    return path
+    return save_stage_atomically(stage, path)
 
 
 def _prim_name(prim) -> str:
@@ -231,16 +214,24 @@ def _read_shape(path, body: str, prim) -> CollisionShape | None:
     raise ManipulatorFileError(path, str(prim.GetPath()), f"unsupported collision prim type '{prim.GetTypeName()}'")
 
 
-def read_manipulator(path, root: str | None = None) -> Manipulator:
-    """Read a manipulator stage written by ``write_manipulator`` (or authored to the same layout)."""
+def read_manipulator(path, root: str | None = None, prim_path: str | None = None) -> Manipulator:
+    """Read a manipulator stage written by ``write_manipulator`` (or authored to the same layout).
+
+    ``prim_path`` reads the manipulator at that prim (e.g. inside a scene) instead of the default prim.
+    """
     path = Path(path)
     try:
         stage = Usd.Stage.Open(str(path))
     except Tf.ErrorException as err:
         raise ManipulatorFileError(path, "USD", str(err).strip()) from None
-    top = stage.GetDefaultPrim()
+    return manipulator_from_prim(stage, path, stage.GetPrimAtPath(prim_path) if prim_path else stage.GetDefaultPrim(), root)
+
+
+def manipulator_from_prim(stage, path, top, root: str | None = None) -> Manipulator:
+    """The manipulator whose top prim (``pchands:format`` = manipulator) is ``top`` in an open stage read from ``path``."""
     if not top or top.GetAttribute("pchands:format").Get() != FORMAT:
-        raise ManipulatorFileError(path, "default prim", f"is not a manipulator stage (pchands:format = '{FORMAT}' missing)")
+        where = str(top.GetPath()) if top else "default prim"
+        raise ManipulatorFileError(path, where, f"is not a manipulator (pchands:format = '{FORMAT}' missing)")
     links: dict[str, Link] = {}
     prim_body: dict[Sdf.Path, str] = {}
     shapes = []

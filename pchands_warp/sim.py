@@ -1,0 +1,241 @@
+"""Newton contact simulation of a scene stage: one path from USD to ``newton.ModelBuilder``, PD-driven joints.
+
+``simulate(scene, trajectory)`` imports the stage once with ``ModelBuilder.add_usd`` (fixed joints collapsed, so anchor
+links merge into their parents), replicates it into ``worlds`` worlds with a seeded object-pose jitter each, drives the
+base joint and the finger joints with PD position targets from the trajectory, steps the chosen Newton solver and
+records body poses, joint coordinates and per-link contact forces (``SimRecord``).
+"""
+
+from __future__ import annotations
+
+import warnings
+from dataclasses import dataclass, field
+
+import numpy as np
+import warp as wp
+
+from .device import init_warp, resolve_device
+from .scene_stage import SceneStage, open_scene
+from .sim_record import SimRecord
+from .trajectory import Trajectory, base_coordinates
+
+SOLVERS = ("mujoco", "mujoco-c", "mujoco-warp", "featherstone", "xpbd", "semi-implicit")
+MAX_LINEAR_SPEED = 50.0  # m/s; faster than this is a divergence, not a motion
+MAX_ANGULAR_SPEED = 500.0  # rad/s
+
+
+class SimulationDiverged(RuntimeError):
+    """The state became NaN or exploded; ``record`` holds what was recorded up to ``step``."""
+
+    def __init__(self, message: str, step: int, body: str, world: int, record: SimRecord):
+        super().__init__(message)
+        self.step, self.body, self.world, self.record = step, body, world, record
+
+
+@dataclass
+class Jitter:
+    """Per-world uniform randomisation of every object's pose: ±xy metres in x and y, ±yaw radians about z."""
+
+    xy: float = 0.005
+    yaw: float = 0.25
+
+
+@dataclass
+class SimModel:
+    """A finalised Newton model of a scene with the index maps the driver needs."""
+
+    scene: SceneStage
+    model: object  # newton.Model
+    worlds: int
+    base_coords: np.ndarray  # [6] coordinate indices of the base joint in world 0
+    finger_coords: np.ndarray  # [dof] coordinate index of each manipulator joint (joint_names order) in world 0
+    coords_per_world: int
+    bodies_per_world: int
+    body_labels: list[str]  # world-0 body labels (prim paths)
+    link_bodies: np.ndarray  # [n_links] world-0 body indices of the manipulator's moving links
+    object_bodies: np.ndarray  # [n_objects] world-0 body indices of the objects
+    device: str
+    initial_object_poses: np.ndarray = field(default=None)  # [worlds, n_objects, 7]
+
+    @property
+    def link_labels(self) -> list[str]:
+        return [self.body_labels[b] for b in self.link_bodies]
+
+
+def _import_template(scene: SceneStage):
+    import newton
+
+    builder = newton.ModelBuilder()
+    newton.solvers.SolverMuJoCo.register_custom_attributes(builder)
+    builder.add_usd(scene.stage, collapse_fixed_joints=True, enable_self_collisions=False)
+    return builder
+
+
+def build_model(scene, worlds: int = 1, seed: int = 0, jitter: Jitter | None = None, device: str | None = None) -> SimModel:
+    """Import the scene stage once and replicate it into ``worlds`` worlds, objects jittered per world (seeded)."""
+    import newton
+
+    init_warp()
+    if worlds < 1:
+        raise ValueError(f"worlds must be >= 1, got {worlds}")
+    device = resolve_device(device)
+    scene = open_scene(scene)
+    template = _import_template(scene)
+    labels = list(template.body_label)
+    joint_labels = list(template.joint_label)
+    coord_start = list(template.joint_q_start)
+
+    def joint_coord(prim_path: str) -> int:
+        if prim_path not in joint_labels:
+            raise ValueError(f"{scene.source}: Newton's import has no joint {prim_path}")
+        return coord_start[joint_labels.index(prim_path)]
+
+    base = joint_coord(scene.base_joint_path)
+    m = scene.manipulator
+    from .stage_io import valid_identifier
+
+    fingers = np.array([joint_coord(f"{scene.manipulator_path}/joints/{valid_identifier(n)}") for n in m.joint_names],
+                       dtype=np.int64)
+    links = np.array([i for i, lab in enumerate(labels) if lab.startswith(scene.manipulator_path + "/")], dtype=np.int64)
+    objects = np.array([labels.index(p) for p in scene.object_paths], dtype=np.int64)
+
+    builder = newton.ModelBuilder()
+    newton.solvers.SolverMuJoCo.register_custom_attributes(builder)
+    builder.replicate(template, worlds)
+    model = builder.finalize(device=device)
+    sim = SimModel(scene, model, worlds, np.arange(base, base + 6), fingers, template.joint_coord_count,
+                   template.body_count, labels, links, objects, device)
+    sim.initial_object_poses = _jitter_objects(sim, template, seed, jitter or Jitter())
+    return sim
+
+
+def _jitter_objects(sim: SimModel, template, seed: int, jitter: Jitter) -> np.ndarray:
+    """Move each object's free joint by a seeded uniform offset per world; returns the poses ``[W, n_obj, 7]``."""
+    import newton
+
+    from .transforms import quat_from_axis_angle, quat_multiply
+
+    rng = np.random.default_rng(seed)
+    q = sim.model.joint_q.numpy()
+    child = list(template.joint_child)
+    poses = np.zeros((sim.worlds, len(sim.object_bodies), 7))
+    for k, body in enumerate(sim.object_bodies):
+        start = template.joint_q_start[child.index(int(body))]
+        for w in range(sim.worlds):
+            c = w * sim.coords_per_world + start
+            dx, dy = rng.uniform(-jitter.xy, jitter.xy, 2)
+            yaw = rng.uniform(-jitter.yaw, jitter.yaw)
+            q[c:c + 2] += (dx, dy)
+            q[c + 3:c + 7] = quat_multiply(quat_from_axis_angle(np.array([0.0, 0.0, 1.0]), np.array(yaw)), q[c + 3:c + 7])
+            poses[w, k] = q[c:c + 7]
+    sim.model.joint_q.assign(q)
+    newton.eval_fk(sim.model, sim.model.joint_q, sim.model.joint_qd, sim.model)
+    return poses
+
+
+def make_solver(sim: SimModel, solver: str = "mujoco"):
+    """The Newton solver for ``sim``: "mujoco" picks MuJoCo C for one world on the CPU, MuJoCo Warp otherwise."""
+    import newton
+
+    if solver not in SOLVERS:
+        raise ValueError(f"unknown solver '{solver}' (expected one of {', '.join(SOLVERS)})")
+    if solver == "mujoco":
+        solver = "mujoco-c" if sim.worlds == 1 and sim.device == "cpu" else "mujoco-warp"
+    if solver == "mujoco-c" and sim.worlds > 1:
+        raise ValueError("the MuJoCo C backend simulates one world; use mujoco-warp for --worlds > 1")
+    if solver.startswith("mujoco"):  # elliptic cones, impratio and multi-point contacts hold grasps without creep
+        return newton.solvers.SolverMuJoCo(sim.model, use_mujoco_cpu=solver == "mujoco-c", cone="elliptic",
+                                           impratio=10.0, enable_multiccd=True), solver
+    cls = {"featherstone": newton.solvers.SolverFeatherstone, "xpbd": newton.solvers.SolverXPBD,
+           "semi-implicit": newton.solvers.SolverSemiImplicit}[solver]
+    return cls(sim.model), solver
+
+
+def _targets(sim: SimModel, trajectory: Trajectory, t: float, target: np.ndarray) -> None:
+    q, pose = trajectory.at(t)
+    base = base_coordinates(pose, sim.scene.base0)
+    for w in range(sim.worlds):
+        o = w * sim.coords_per_world
+        target[o + sim.base_coords] = base
+        target[o + sim.finger_coords] = q
+
+
+def _check(sim: SimModel, state, step: int, record: SimRecord) -> None:
+    body_q = state.body_q.numpy()
+    body_qd = state.body_qd.numpy()
+    bad = ~np.isfinite(body_q).all(axis=1) | ~np.isfinite(body_qd).all(axis=1)
+    bad |= np.linalg.norm(body_qd[:, :3], axis=1) > MAX_LINEAR_SPEED
+    bad |= np.linalg.norm(body_qd[:, 3:], axis=1) > MAX_ANGULAR_SPEED
+    if bad.any():
+        i = int(np.flatnonzero(bad)[0])
+        world, body = divmod(i, sim.bodies_per_world)
+        name = sim.body_labels[body]
+        raise SimulationDiverged(f"simulation diverged at step {step}: body {name} in world {world} has a NaN or "
+                                 f"exploding state (pose {body_q[i].round(3).tolist()}, velocity "
+                                 f"{body_qd[i].round(2).tolist()})", step, name, world, record)
+
+
+def simulate(scene, trajectory: Trajectory, solver: str = "mujoco", worlds: int = 1, seed: int = 0,
+             jitter: Jitter | None = None, dt: float = 0.002, record_every: int = 10, device: str | None = None,
+             progress: bool = False, sim: SimModel | None = None) -> SimRecord:
+    """Simulate ``scene`` following ``trajectory`` for its duration; returns the ``SimRecord``.
+
+    Every ``record_every`` steps the state is recorded and checked; NaN or speeds over 50 m/s (500 rad/s) raise
+    ``SimulationDiverged`` carrying the record so far. ``sim`` reuses a model from ``build_model``.
+    """
+    import newton
+    from newton.sensors import SensorContact
+    from tqdm import tqdm
+
+    if dt <= 0 or record_every < 1:
+        raise ValueError(f"dt must be > 0 and record_every >= 1, got dt={dt}, record_every={record_every}")
+    sim = sim or build_model(scene, worlds, seed, jitter, device)
+    model = sim.model
+    newton_solver, solver_name = make_solver(sim, solver)
+    state0, state1, control = model.state(), model.state(), model.control()
+    link_bodies = [int(w * sim.bodies_per_world + b) for w in range(sim.worlds) for b in sim.link_bodies]
+    sensor = observables = contacts = pipeline = None
+    if solver_name.startswith("mujoco"):
+        sensor = SensorContact(model, sensing_bodies=link_bodies, request_contact_attributes=False)
+        pipeline = newton.CollisionPipeline(model, rigid_contact_max=newton_solver.get_max_contact_count(),
+                                            soft_contact_max=0)
+        contacts = pipeline.contacts()
+        observables = newton_solver.observables(kinds=sensor.solver_observable_kinds, contacts=contacts)
+    else:
+        warnings.warn(f"solver {solver_name}: contact forces are not exported by this solver; the record holds "
+                      "poses only (contact_force is NaN)", stacklevel=2)
+        pipeline = newton.CollisionPipeline(model)
+        contacts = pipeline.contacts()
+
+    steps = int(round(trajectory.duration / dt))
+    record = SimRecord.empty(sim, solver_name, dt * record_every)
+    target = model.joint_q.numpy().copy()
+    bar = tqdm(total=steps, desc=f"sim {solver_name} x{sim.worlds}", unit="step", disable=not progress)
+    with wp.ScopedDevice(sim.device):
+        for step in range(steps + 1):
+            if step % record_every == 0:
+                forces = sensor_forces(sensor, state0, contacts, observables, len(link_bodies))
+                record.append(step * dt, state0, forces)
+                _check(sim, state0, step, record)
+            if step == steps:
+                break
+            _targets(sim, trajectory, step * dt, target)
+            control.joint_target_q.assign(target)
+            state0.clear_forces()
+            if sensor is None:
+                pipeline.collide(state0, contacts)
+                newton_solver.step(state0, state1, control, contacts, dt)
+            else:
+                newton_solver.step(state0, state1, control, contacts, dt, observables=observables)
+            state0, state1 = state1, state0
+            bar.update(1)
+    bar.close()
+    return record
+
+
+def sensor_forces(sensor, state, contacts, observables, n_links: int) -> np.ndarray:
+    """Total contact force ``[n_links, 3]`` (N, world frame) on each manipulator link; NaN without a sensor."""
+    if sensor is None:
+        return np.full((n_links, 3), np.nan)
+    sensor.update(state, contacts, observables=observables)
+    return sensor.total_force.numpy()

@@ -1,0 +1,52 @@
+"""Writing files whole or not at all: USD stages and .npz archives go to a temporary file, then replace."""
+
+from __future__ import annotations
+
+import os
+import tempfile
+from contextlib import contextmanager
+from pathlib import Path
+
+import newton_usd_schemas  # noqa: F401  registers NewtonMimicAPI & co. before any stage is opened
+import numpy as np
+from pxr import Tf
+
+
+def valid_identifier(name: str) -> str:
+    """``name`` as a USD prim name."""
+    return Tf.MakeValidIdentifier(name)
+
+
+@contextmanager
+def atomic_path(path: Path):
+    """Yield a temporary path next to ``path``; on success it replaces ``path`` (with the usual file mode)."""
+    path = Path(path)
+    path.parent.mkdir(parents=True, exist_ok=True)
+    fd, tmp = tempfile.mkstemp(suffix=path.suffix, dir=path.parent)
+    os.close(fd)
+    try:
+        yield tmp
+        umask = os.umask(0)
+        os.umask(umask)
+        os.chmod(tmp, 0o666 & ~umask)
+        os.replace(tmp, path)
+    finally:
+        if os.path.exists(tmp):
+            os.unlink(tmp)
+
+
+def save_stage_atomically(stage, path) -> Path:
+    """Export the root layer of ``stage`` to ``path`` whole or not at all."""
+    path = Path(path)
+    with atomic_path(path) as tmp:
+        if not stage.GetRootLayer().Export(tmp):
+            raise OSError(f"{path}: USD could not write the stage")
+    return path
+
+
+def save_npz_atomically(path, **arrays) -> Path:
+    """Write an .npz whole or not at all."""
+    path = Path(path)
+    with atomic_path(path) as tmp:
+        np.savez(tmp, **arrays)
+    return path

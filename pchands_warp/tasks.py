@@ -1,0 +1,228 @@
+"""Manipulation tasks on Newton, each a scripted trajectory on a composed scene and a metric over many worlds.
+
+- lift: grasp the object (top-down for grippers, from the side for hands), lift it 10 cm, hold 2 s; a world
+  succeeds if the object is still at least 8 cm above its start at the end.
+- relocate: grasp, lift and carry the object to a target 15 cm away and 10 cm up; a world succeeds if the
+  object's origin ends within 8 cm of the target (seed 003 §E).
+- wipe: fingertips pressed on the table slide back and forth; reports the fraction of wiping frames with every
+  intended fingertip (all but the thumb) touching the table and the mean normal force per fingertip
+  (seed 001 §4.3–4.4).
+
+Every task returns a JSON-ready dict with at least ``success_rate`` and ``worlds``.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+
+from .grasp import INDEX_TIP, PALM, TIPS, GraspFrame, base_pose_for, grasp_frame
+from .kinematics import fk
+from .library import load_manipulator
+from .manipulator import JOINT_FIXED, Manipulator
+from .objects import object_info
+from .scene import PlacedObject, Scene
+from .scene_stage import open_scene
+from .sim import Jitter, simulate
+from .sim_record import CONTACT_THRESHOLD
+from .stage_io import valid_identifier
+from .trajectory import Trajectory, validate
+from .transforms import quat_from_axis_angle, quat_multiply, quat_rotate
+
+TASKS = ("lift", "relocate", "wipe")
+DEFAULTS = {"lift": ("robotiq_2f85", "tomato_soup_can"), "relocate": ("allegro_hand_right", "mustard_bottle"),
+            "wipe": ("shadow_hand_right", None)}
+LIFT_HEIGHT, LIFT_SUCCESS, RELOCATE_RADIUS = 0.10, 0.08, 0.08
+RELOCATE_OFFSET = np.array([0.15, 0.0, LIFT_HEIGHT])
+
+
+@dataclass
+class Keyframes:
+    """Piecewise-linear keyframes: times [K], joint targets [K, dof], base poses [K, 7]."""
+
+    times: list
+    q: list
+    poses: list
+
+    def add(self, dt: float, q, pose) -> None:
+        self.times.append(self.times[-1] + dt if self.times else 0.0)
+        self.q.append(np.asarray(q, float))
+        self.poses.append(np.asarray(pose, float))
+
+    def trajectory(self, m: Manipulator) -> Trajectory:
+        return validate(m, self.times, np.stack(self.q), np.stack(self.poses), where="scripted trajectory")
+
+
+def _grasp_plan(m: Manipulator, info, style: str) -> tuple[GraspFrame, np.ndarray, np.ndarray]:
+    """Grasp pose and approach direction (world) for an object standing at the origin."""
+    frame = grasp_frame(m)
+    if style == "top":  # open fingertips 3 cm (at most half the height) below the top
+        open_tips = fk(m, frame.q_open[None].astype(np.float32), device="cpu").anchors[0][list(TIPS)].mean(axis=0)
+        closing_travel = float(np.dot(frame.point - open_tips, frame.approach))
+        point = np.array([0.0, 0.0, info.height - min(0.03, 0.5 * info.height) - closing_travel])
+        approach, spread = np.array([0.0, 0.0, -1.0]), np.array([0.0, 1.0, 0.0])
+    else:
+        point = np.array([0.0, 0.0, 0.45 * info.height])
+        approach, spread = np.array([1.0, 0.0, 0.0]), np.array([0.0, 0.0, -1.0])
+        point = point - max(0.0, info.radius + 0.01 - frame.palm_depth) * approach
+    return frame, base_pose_for(frame, point, approach, spread), approach
+
+
+def _shifted(pose: np.ndarray, offset) -> np.ndarray:
+    out = pose.copy()
+    out[:3] += offset
+    return out
+
+
+def _grasp_keyframes(m: Manipulator, frame: GraspFrame, grasp: np.ndarray, approach: np.ndarray) -> Keyframes:
+    k = Keyframes([], [], [])
+    pre = _shifted(grasp, -0.08 * approach)
+    k.add(0.0, frame.q_open, pre)
+    k.add(0.3, frame.q_open, pre)
+    k.add(1.0, frame.q_open, grasp)
+    k.add(0.8, frame.q_closed, grasp)
+    return k
+
+
+def _style(m: Manipulator) -> str:
+    return "top" if m.n_fingers <= 3 else "side"
+
+
+def grasp_scene(manipulator: str, obj: str, style: str | None = None) -> tuple[Scene, Keyframes, object]:
+    """The scene and grasp keyframes (approach, close) for ``manipulator`` taking ``obj`` standing at the origin."""
+    m = load_manipulator(manipulator)
+    info = object_info(obj)
+    frame, grasp, approach = _grasp_plan(m, info, style or _style(m))
+    k = _grasp_keyframes(m, frame, grasp, approach)
+    pre = k.poses[0]
+    scene = Scene(manipulator, base_pos=tuple(pre[:3]), base_quat=tuple(pre[3:]),
+                  objects=[PlacedObject(obj, (0.0, 0.0, 0.0))], q0=frame.q_open)
+    return scene, k, info
+
+
+def _summary(name: str, worlds: int, success: np.ndarray, **metrics) -> dict:
+    return {"task": name, "worlds": int(worlds), "success_rate": float(np.mean(success)),
+            "successes": int(np.sum(success)), **metrics}
+
+
+def lift(manipulator=None, obj=None, worlds: int = 16, seed: int = 0, solver: str = "mujoco", device=None,
+         progress: bool = False, out=None) -> dict:
+    """Close on the object, lift it 10 cm, hold 2 s; success if it is still >= 8 cm up (per world)."""
+    manipulator, obj = manipulator or DEFAULTS["lift"][0], obj or DEFAULTS["lift"][1]
+    scene, k, info = grasp_scene(manipulator, obj)
+    m = open_scene(scene).manipulator
+    grasp = k.poses[-1]
+    k.add(1.0, k.q[-1], _shifted(grasp, [0.0, 0.0, LIFT_HEIGHT]))
+    k.add(2.0, k.q[-1], k.poses[-1])
+    record = simulate(scene, k.trajectory(m), solver=solver, worlds=worlds, seed=seed, device=device, progress=progress)
+    if out:
+        record.write(out)
+    z = record.arrays()["object_pose"][:, :, 0, 2]
+    rise = z[-1] - z[0]
+    return _summary("lift", worlds, rise >= LIFT_SUCCESS, manipulator=manipulator, object=obj,
+                    lift_height_m=LIFT_HEIGHT, mean_final_rise_m=float(rise.mean()), min_final_rise_m=float(rise.min()))
+
+
+def relocate(manipulator=None, obj=None, worlds: int = 16, seed: int = 0, solver: str = "mujoco", device=None,
+             progress: bool = False, out=None) -> dict:
+    """Grasp, lift and carry the object to a target; success if its origin ends within 8 cm of the target."""
+    manipulator, obj = manipulator or DEFAULTS["relocate"][0], obj or DEFAULTS["relocate"][1]
+    scene, k, info = grasp_scene(manipulator, obj)
+    m = open_scene(scene).manipulator
+    grasp = k.poses[-1]
+    k.add(1.0, k.q[-1], _shifted(grasp, [0.0, 0.0, LIFT_HEIGHT]))
+    k.add(1.5, k.q[-1], _shifted(grasp, RELOCATE_OFFSET))
+    k.add(1.0, k.q[-1], k.poses[-1])
+    record = simulate(scene, k.trajectory(m), solver=solver, worlds=worlds, seed=seed, device=device, progress=progress)
+    if out:
+        record.write(out)
+    pose = record.arrays()["object_pose"][:, :, 0, :3]
+    target = pose[0] + RELOCATE_OFFSET  # per world: the jittered start plus the carry offset
+    dist = np.linalg.norm(pose[-1] - target, axis=-1)
+    return _summary("relocate", worlds, dist <= RELOCATE_RADIUS, manipulator=manipulator, object=obj,
+                    target_offset_m=RELOCATE_OFFSET.tolist(), success_radius_m=RELOCATE_RADIUS,
+                    mean_distance_m=float(dist.mean()), max_distance_m=float(dist.max()))
+
+
+def _fingertip_links(m: Manipulator, prefix: str) -> list[str]:
+    """Prim path of the simulated (moving) link carrying each fingertip anchor but the thumb's, without repeats."""
+    frame_body = {int(f): i for i, f in enumerate(m.body_frame)}
+    links = []
+    for a in TIPS[1:]:
+        f = int(m.anchor_frame[a])
+        while m.joint_type[f] == JOINT_FIXED and m.frame_parent[f] >= 0:
+            f = int(m.frame_parent[f])
+        path = prefix + valid_identifier(m.body_names[frame_body[f]])
+        if path not in links:
+            links.append(path)
+    return links
+
+
+def wipe_plan(m: Manipulator, press: float = 0.004, stroke: float = 0.08, strokes: int = 2) -> tuple[Scene, Keyframes]:
+    """Palm down, fingers straight along +x and tilted 15° so the tips lead, pressed ``press`` into the table."""
+    q = np.clip(np.zeros(m.dof), m.lower, m.upper)
+    a = fk(m, q[None].astype(np.float32), device="cpu").anchors[0].astype(np.float64)
+    palm = a[list(PALM)].mean(axis=0)
+    finger = a[list(TIPS[1:])].mean(axis=0) - palm
+    finger /= np.linalg.norm(finger)
+    spread = a[TIPS[-1]] - a[INDEX_TIP]
+    normal = np.cross(finger, spread)
+    normal *= np.sign(normal.dot(grasp_frame(m).approach)) / np.linalg.norm(normal)  # out of the palm side
+    frame = GraspFrame(palm, normal, finger, q, q, 0.0)
+    tilt = quat_from_axis_angle(np.array([0.0, 1.0, 0.0]), np.array(np.deg2rad(15.0)))
+    flat = base_pose_for(frame, [0.0, 0.0, 0.0], [0.0, 0.0, -1.0], [1.0, 0.0, 0.0])
+    rot = quat_multiply(tilt, flat[3:])
+    tips_world = quat_rotate(np.broadcast_to(rot, (4, 4)), a[list(TIPS[1:])])
+    lowest = tips_world[:, 2].min()
+    pose = np.concatenate([[-stroke / 2, 0.0, -lowest - press], rot])
+    above = _shifted(pose, [0.0, 0.0, 0.05])
+    k = Keyframes([], [], [])
+    k.add(0.0, q, above)
+    k.add(0.3, q, above)
+    k.add(0.7, q, pose)
+    for _ in range(strokes):
+        k.add(1.0, q, _shifted(pose, [stroke, 0.0, 0.0]))
+        k.add(1.0, q, pose)
+    scene = Scene(m.source if m.source.endswith(".usda") else m.name, base_pos=tuple(above[:3]),
+                  base_quat=tuple(above[3:]), objects=[], q0=q)
+    return scene, k
+
+
+def wipe(manipulator=None, obj=None, worlds: int = 1, seed: int = 0, solver: str = "mujoco", device=None,
+         progress: bool = False, out=None) -> dict:
+    """Slide the fingertips along the table; contact fraction and mean normal force per fingertip."""
+    if obj is not None:
+        raise ValueError("wipe takes no --object: the fingertips wipe the table")
+    manipulator = manipulator or DEFAULTS["wipe"][0]
+    m = load_manipulator(manipulator)
+    if m.n_fingers < 4:
+        raise ValueError(f"wipe needs a hand with at least four fingers; {manipulator} has {m.n_fingers}")
+    scene, k = wipe_plan(m)
+    stage = open_scene(scene)
+    record = simulate(stage, k.trajectory(stage.manipulator), solver=solver, worlds=worlds, seed=seed, device=device,
+                      progress=progress, jitter=Jitter(0.0, 0.0))
+    if out:
+        record.write(out)
+    arrays = record.arrays()
+    labels = list(arrays["link_labels"])
+    tips = _fingertip_links(stage.manipulator, stage.manipulator_path + "/")
+    idx = [labels.index(t) for t in tips]
+    wiping = arrays["time"] >= k.times[2]
+    force = arrays["contact_force"][wiping][:, :, idx]  # [F, W, tips, 3]
+    normal = force[..., 2]
+    touching = normal > CONTACT_THRESHOLD
+    all_touching = touching.all(axis=-1)  # [F, W]
+    fraction = all_touching.mean(axis=0)
+    return _summary("wipe", worlds, fraction >= 0.9, manipulator=manipulator, fingertips=[t.rsplit("/", 1)[1] for t in tips],
+                    contact_fraction=float(fraction.mean()),
+                    mean_normal_force_n={t.rsplit("/", 1)[1]: float(normal[..., i].mean()) for i, t in enumerate(tips)})
+
+
+RUNNERS = {"lift": lift, "relocate": relocate, "wipe": wipe}
+
+
+def run_task(name: str, **kwargs) -> dict:
+    if name not in RUNNERS:
+        raise ValueError(f"unknown task '{name}' (expected one of {', '.join(TASKS)})")
+    return RUNNERS[name](**kwargs)
