@@ -76,6 +76,31 @@ def grasp_frame(m: Manipulator) -> GraspFrame:
     return GraspFrame(point, approach, spread, q_open, q_closed, depth)
 
 
+@dataclass
+class PalmFrame:
+    """A hand's palm in the end-effector frame, at its open configuration (seed 000 anchor schema)."""
+
+    knuckles: np.ndarray  # [3] mean of the finger base anchors (index, middle, ring, little)
+    normal: np.ndarray  # [3] unit, out of the palm side (the side the fingers close towards)
+    finger: np.ndarray  # [3] unit, palm centre towards the open fingertips, orthogonal to the normal
+    thumb_side: float  # +1 if the thumb (index side) lies along normal x finger, else -1
+
+
+def palm_frame(m: Manipulator) -> PalmFrame:
+    """Palm normal, finger direction and knuckle point of ``m`` (anchors: palm 20-21, finger bases 4/8/12/16)."""
+    frame = grasp_frame(m)
+    a = fk(m, frame.q_open[None].astype(np.float32), device="cpu").anchors[0].astype(np.float64)
+    palm = a[list(PALM)].mean(axis=0)
+    finger = a[list(TIPS[1:])].mean(axis=0) - palm
+    spread = a[LITTLE_TIP] - a[INDEX_TIP]
+    normal = np.cross(finger, spread)
+    normal *= np.sign(normal.dot(frame.approach)) / np.linalg.norm(normal)
+    finger -= finger.dot(normal) * normal
+    finger /= np.linalg.norm(finger)
+    thumb_side = -float(np.sign(spread.dot(np.cross(normal, finger))))
+    return PalmFrame(a[[4, 8, 12, 16]].mean(axis=0), normal, finger, thumb_side)
+
+
 def base_pose_for(frame: GraspFrame, point_world, approach_world, spread_world) -> np.ndarray:
     """Root-body pose ``[7]`` putting ``frame.point`` at ``point_world`` with approach/spread along the world axes."""
     aw = np.asarray(approach_world, float) / np.linalg.norm(approach_world)

@@ -8,6 +8,7 @@ records body poses, joint coordinates and per-link contact forces (``SimRecord``
 
 from __future__ import annotations
 
+import time
 import warnings
 from dataclasses import dataclass, field
 
@@ -22,6 +23,7 @@ from .trajectory import Trajectory, base_coordinates
 SOLVERS = ("mujoco", "mujoco-c", "mujoco-warp", "featherstone", "xpbd", "semi-implicit")
 MAX_LINEAR_SPEED = 50.0  # m/s; faster than this is a divergence, not a motion
 MAX_ANGULAR_SPEED = 500.0  # rad/s
+MJW_NJMAX, MJW_NCONMAX = 800, 300  # constraint rows and contacts per world (multi-point elliptic contacts)
 
 
 class SimulationDiverged(RuntimeError):
@@ -144,8 +146,9 @@ def make_solver(sim: SimModel, solver: str = "mujoco"):
     if solver == "mujoco-c" and sim.worlds > 1:
         raise ValueError("the MuJoCo C backend simulates one world; use mujoco-warp for --worlds > 1")
     if solver.startswith("mujoco"):  # elliptic cones, impratio and multi-point contacts hold grasps without creep
+        capacity = {"nconmax": MJW_NCONMAX} if solver == "mujoco-c" else {"njmax": MJW_NJMAX, "nconmax": MJW_NCONMAX}
         return newton.solvers.SolverMuJoCo(sim.model, use_mujoco_cpu=solver == "mujoco-c", cone="elliptic",
-                                           impratio=10.0, enable_multiccd=True), solver
+                                           impratio=10.0, enable_multiccd=True, **capacity), solver
     cls = {"featherstone": newton.solvers.SolverFeatherstone, "xpbd": newton.solvers.SolverXPBD,
            "semi-implicit": newton.solvers.SolverSemiImplicit}[solver]
     return cls(sim.model), solver
@@ -211,6 +214,7 @@ def simulate(scene, trajectory: Trajectory, solver: str = "mujoco", worlds: int 
     record = SimRecord.empty(sim, solver_name, dt * record_every)
     target = model.joint_q.numpy().copy()
     bar = tqdm(total=steps, desc=f"sim {solver_name} x{sim.worlds}", unit="step", disable=not progress)
+    start = time.perf_counter()
     with wp.ScopedDevice(sim.device):
         for step in range(steps + 1):
             if step % record_every == 0:
@@ -229,6 +233,8 @@ def simulate(scene, trajectory: Trajectory, solver: str = "mujoco", worlds: int 
                 newton_solver.step(state0, state1, control, contacts, dt, observables=observables)
             state0, state1 = state1, state0
             bar.update(1)
+        wp.synchronize_device(sim.device)
+    record.loop_seconds = time.perf_counter() - start
     bar.close()
     return record
 

@@ -10,7 +10,7 @@ Traces (``.npz``; F recorded frames, W worlds, B bodies per world, L manipulator
     link_labels    [L]           prim paths of the manipulator's moving links
     contact_force  [F, W, L, 3]  total contact force on each link, N, world frame (NaN where the solver has none)
     in_contact     [F, W, L]     |contact_force| > 1e-3 N
-    object_labels  [O], object_pose [F, W, O, 7]
+    object_labels  [O], object_pose [F, W, O, 7], object_com [F, W, O, 3] (centre of mass, world)
     joint_names    [dof], solver, dt_record
 """
 
@@ -37,6 +37,7 @@ class SimRecord:
     body_q: list = field(default_factory=list)
     joint_coords: list = field(default_factory=list)
     contact_force: list = field(default_factory=list)
+    loop_seconds: float = 0.0  # wall time of the stepping loop (targets, steps, recording), set by simulate
 
     @classmethod
     def empty(cls, sim, solver: str, dt_record: float) -> "SimRecord":
@@ -69,6 +70,7 @@ class SimRecord:
             "in_contact": np.linalg.norm(np.nan_to_num(force), axis=-1) > CONTACT_THRESHOLD,
             "object_labels": np.array(sim.scene.object_paths),
             "object_pose": body_q[:, :, sim.object_bodies],
+            "object_com": _points(body_q[:, :, sim.object_bodies], sim.model.body_com.numpy()[sim.object_bodies]),
             "joint_names": np.array(sim.scene.manipulator.joint_names),
             "solver": np.array(self.solver),
             "dt_record": np.array(self.dt_record),
@@ -115,6 +117,13 @@ class SimRecord:
                     p, q = transform_multiply(body_q[frame, parent, :3], body_q[frame, parent, 3:], rel_p, rel_q)
                 op.Set(_matrix(p, q) * inv_parent, Usd.TimeCode(frame))
         return stage
+
+
+def _points(poses: np.ndarray, local: np.ndarray) -> np.ndarray:
+    """World positions ``[..., O, 3]`` of body-frame points ``local [O, 3]`` under poses ``[..., O, 7]``."""
+    from .transforms import quat_rotate
+
+    return poses[..., :3] + quat_rotate(poses[..., 3:], np.broadcast_to(local, poses[..., :3].shape))
 
 
 def _matrix(p, q) -> Gf.Matrix4d:

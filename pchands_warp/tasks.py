@@ -1,9 +1,9 @@
 """Manipulation tasks on Newton, each a scripted trajectory on a composed scene and a metric over many worlds.
 
 - lift: grasp the object (top-down for grippers, from the side for hands), lift it 10 cm, hold 2 s; a world
-  succeeds if the object is still at least 8 cm above its start at the end.
+  succeeds if the object's centre of mass is still at least 8 cm above its start at the end.
 - relocate: grasp, lift and carry the object to a target 15 cm away and 10 cm up; a world succeeds if the
-  object's origin ends within 8 cm of the target (seed 003 §E).
+  object's centre of mass ends within 8 cm of the target (seed 003 §E).
 - wipe: fingertips pressed on the table slide back and forth; reports the fraction of wiping frames with every
   intended fingertip (all but the thumb) touching the table and the mean normal force per fingertip
   (seed 001 §4.3–4.4).
@@ -17,7 +17,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from .grasp import INDEX_TIP, PALM, TIPS, GraspFrame, base_pose_for, grasp_frame
+from .grasp import INDEX_TIP, PALM, TIPS, GraspFrame, base_pose_for, grasp_frame, palm_frame
 from .kinematics import fk
 from .library import load_manipulator
 from .manipulator import JOINT_FIXED, Manipulator
@@ -35,6 +35,7 @@ DEFAULTS = {"lift": ("robotiq_2f85", "tomato_soup_can"), "relocate": ("allegro_h
             "wipe": ("shadow_hand_right", None)}
 LIFT_HEIGHT, LIFT_SUCCESS, RELOCATE_RADIUS = 0.10, 0.08, 0.08
 RELOCATE_OFFSET = np.array([0.15, 0.0, LIFT_HEIGHT])
+SIDE_GAP, SIDE_ALONG_FINGERS, SIDE_HEIGHT = 0.008, -0.03, 0.45  # side grasp: palm gap, axis offset, height fraction
 
 
 @dataclass
@@ -55,18 +56,26 @@ class Keyframes:
 
 
 def _grasp_plan(m: Manipulator, info, style: str) -> tuple[GraspFrame, np.ndarray, np.ndarray]:
-    """Grasp pose and approach direction (world) for an object standing at the origin."""
+    """Grasp pose and approach direction (world) for an object standing at the origin.
+
+    top (grippers): approach straight down, open fingertips 3 cm (at most half the height) below the top.
+    side (hands): palm facing the object along +x at 45 % of its height, fingers horizontal with the thumb on top
+    (clear of the table), the object's surface 8 mm in front of the knuckles and its axis 3 cm back from them towards the wrist,
+    so closing wraps the fingers round it.
+    """
     frame = grasp_frame(m)
-    if style == "top":  # open fingertips 3 cm (at most half the height) below the top
+    if style == "top":
         open_tips = fk(m, frame.q_open[None].astype(np.float32), device="cpu").anchors[0][list(TIPS)].mean(axis=0)
         closing_travel = float(np.dot(frame.point - open_tips, frame.approach))
         point = np.array([0.0, 0.0, info.height - min(0.03, 0.5 * info.height) - closing_travel])
-        approach, spread = np.array([0.0, 0.0, -1.0]), np.array([0.0, 1.0, 0.0])
-    else:
-        point = np.array([0.0, 0.0, 0.45 * info.height])
-        approach, spread = np.array([1.0, 0.0, 0.0]), np.array([0.0, 0.0, -1.0])
-        point = point - max(0.0, info.radius + 0.01 - frame.palm_depth) * approach
-    return frame, base_pose_for(frame, point, approach, spread), approach
+        approach = np.array([0.0, 0.0, -1.0])
+        return frame, base_pose_for(frame, point, approach, [0.0, 1.0, 0.0]), approach
+    palm = palm_frame(m)
+    centre = palm.knuckles + palm.normal * (info.radius + SIDE_GAP) + SIDE_ALONG_FINGERS * palm.finger
+    local = GraspFrame(centre, palm.normal, palm.finger, frame.q_open, frame.q_closed, 0.0)
+    approach = np.array([1.0, 0.0, 0.0])
+    fingers_world = [0.0, palm.thumb_side, 0.0]  # approach x fingers = +z on the thumb side
+    return frame, base_pose_for(local, [0.0, 0.0, SIDE_HEIGHT * info.height], approach, fingers_world), approach
 
 
 def _shifted(pose: np.ndarray, offset) -> np.ndarray:
@@ -118,7 +127,7 @@ def lift(manipulator=None, obj=None, worlds: int = 16, seed: int = 0, solver: st
     record = simulate(scene, k.trajectory(m), solver=solver, worlds=worlds, seed=seed, device=device, progress=progress)
     if out:
         record.write(out)
-    z = record.arrays()["object_pose"][:, :, 0, 2]
+    z = record.arrays()["object_com"][:, :, 0, 2]
     rise = z[-1] - z[0]
     return _summary("lift", worlds, rise >= LIFT_SUCCESS, manipulator=manipulator, object=obj,
                     lift_height_m=LIFT_HEIGHT, mean_final_rise_m=float(rise.mean()), min_final_rise_m=float(rise.min()))
@@ -137,8 +146,8 @@ def relocate(manipulator=None, obj=None, worlds: int = 16, seed: int = 0, solver
     record = simulate(scene, k.trajectory(m), solver=solver, worlds=worlds, seed=seed, device=device, progress=progress)
     if out:
         record.write(out)
-    pose = record.arrays()["object_pose"][:, :, 0, :3]
-    target = pose[0] + RELOCATE_OFFSET  # per world: the jittered start plus the carry offset
+    pose = record.arrays()["object_com"][:, :, 0]
+    target = pose[0] + RELOCATE_OFFSET  # per world: the jittered start of the centre of mass plus the carry offset
     dist = np.linalg.norm(pose[-1] - target, axis=-1)
     return _summary("relocate", worlds, dist <= RELOCATE_RADIUS, manipulator=manipulator, object=obj,
                     target_offset_m=RELOCATE_OFFSET.tolist(), success_radius_m=RELOCATE_RADIUS,
@@ -159,8 +168,11 @@ def _fingertip_links(m: Manipulator, prefix: str) -> list[str]:
     return links
 
 
-def wipe_plan(m: Manipulator, press: float = 0.004, stroke: float = 0.08, strokes: int = 2) -> tuple[Scene, Keyframes]:
+def wipe_plan(manipulator: str, press: float = 0.01, stroke: float = 0.08, strokes: int = 2) -> tuple[Scene, Keyframes]:
     """Palm down, fingers straight along +x and tilted 15° so the tips lead, pressed ``press`` into the table."""
+    m = load_manipulator(manipulator)
+    if m.n_fingers < 4:
+        raise ValueError(f"wipe needs a hand with at least four fingers; {manipulator} has {m.n_fingers}")
     q = np.clip(np.zeros(m.dof), m.lower, m.upper)
     a = fk(m, q[None].astype(np.float32), device="cpu").anchors[0].astype(np.float64)
     palm = a[list(PALM)].mean(axis=0)
@@ -184,7 +196,7 @@ def wipe_plan(m: Manipulator, press: float = 0.004, stroke: float = 0.08, stroke
     for _ in range(strokes):
         k.add(1.0, q, _shifted(pose, [stroke, 0.0, 0.0]))
         k.add(1.0, q, pose)
-    scene = Scene(m.source if m.source.endswith(".usda") else m.name, base_pos=tuple(above[:3]),
+    scene = Scene(manipulator, base_pos=tuple(above[:3]),
                   base_quat=tuple(above[3:]), objects=[], q0=q)
     return scene, k
 
@@ -195,10 +207,7 @@ def wipe(manipulator=None, obj=None, worlds: int = 1, seed: int = 0, solver: str
     if obj is not None:
         raise ValueError("wipe takes no --object: the fingertips wipe the table")
     manipulator = manipulator or DEFAULTS["wipe"][0]
-    m = load_manipulator(manipulator)
-    if m.n_fingers < 4:
-        raise ValueError(f"wipe needs a hand with at least four fingers; {manipulator} has {m.n_fingers}")
-    scene, k = wipe_plan(m)
+    scene, k = wipe_plan(manipulator)
     stage = open_scene(scene)
     record = simulate(stage, k.trajectory(stage.manipulator), solver=solver, worlds=worlds, seed=seed, device=device,
                       progress=progress, jitter=Jitter(0.0, 0.0))
@@ -217,6 +226,17 @@ def wipe(manipulator=None, obj=None, worlds: int = 1, seed: int = 0, solver: str
     return _summary("wipe", worlds, fraction >= 0.9, manipulator=manipulator, fingertips=[t.rsplit("/", 1)[1] for t in tips],
                     contact_fraction=float(fraction.mean()),
                     mean_normal_force_n={t.rsplit("/", 1)[1]: float(normal[..., i].mean()) for i, t in enumerate(tips)})
+
+
+def example_scene(task: str) -> Scene:
+    """The scene a task composes for its default manipulator and object (bundled in ``stages_usd/scenes``)."""
+    manipulator, obj = DEFAULTS[task]
+    return wipe_plan(manipulator)[0] if task == "wipe" else grasp_scene(manipulator, obj)[0]
+
+
+def example_scene_name(task: str) -> str:
+    manipulator, obj = DEFAULTS[task]
+    return f"{task}_{manipulator}_{obj or 'table'}"
 
 
 RUNNERS = {"lift": lift, "relocate": relocate, "wipe": wipe}

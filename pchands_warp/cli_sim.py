@@ -1,0 +1,130 @@
+"""The `pchands scene`, `pchands sim` and `pchands task` commands."""
+
+from __future__ import annotations
+
+import json
+from pathlib import Path
+
+
+def _floats(text: str, n: int, what: str) -> tuple[float, ...]:
+    values = tuple(float(v) for v in text.split(","))
+    if len(values) != n:
+        raise ValueError(f"{what}: expected {n} comma-separated numbers, got '{text}'")
+    return values
+
+
+def _placed(spec: str):
+    from .scene import PlacedObject
+
+    name, _, at = spec.partition("@")
+    return PlacedObject(name, _floats(at, 3, f"--object {spec}") if at else (0.0, 0.0, 0.0))
+
+
+def cmd_scene_new(args) -> int:
+    from .scene import Scene
+
+    scene = Scene(args.manipulator, base_pos=_floats(args.base_pos, 3, "--base-pos"),
+                  base_quat=_floats(args.base_quat, 4, "--base-quat"), objects=[_placed(o) for o in args.object],
+                  table_size=None if args.no_table else (0.8, 0.8, 0.04))
+    out = scene.write(args.out, overwrite=args.force)
+    print(f"wrote {out}")
+    return 0
+
+
+def cmd_scene_show(args) -> int:
+    from .scene_stage import describe_stage, open_scene, validate_stage
+
+    scene = open_scene(args.scene)
+    print(f"{scene.source}: manipulator {scene.manipulator.name} ({scene.manipulator.dof} dof) at {scene.manipulator_path}")
+    print(describe_stage(scene.stage))
+    problems = validate_stage(scene.stage)
+    for problem in problems:
+        print(f"problem: {problem}")
+    print("valid" if not problems else f"{len(problems)} problem(s)")
+    return 0 if not problems else 1
+
+
+def cmd_scene_import_object(args) -> int:
+    from .objects import import_mesh_object
+
+    out = import_mesh_object(args.mesh, args.out, mass=args.mass, name=args.name)
+    print(f"wrote {out}")
+    return 0
+
+
+def cmd_sim(args) -> int:
+    from .scene_stage import open_scene
+    from .sim import SimulationDiverged, simulate
+    from .trajectory import load_trajectory
+
+    scene = open_scene(args.scene)
+    trajectory = load_trajectory(args.trajectory, scene.manipulator)
+    try:
+        record = simulate(scene, trajectory, solver=args.solver, worlds=args.worlds, seed=args.seed, dt=args.dt,
+                          device=args.device, progress=True)
+    except SimulationDiverged as err:
+        written = err.record.write(args.out)
+        print(f"pchands sim: {err}; recorded so far -> {', '.join(map(str, written))}")
+        return 3
+    written = record.write(args.out)
+    print(f"{len(record)} frames, {args.worlds} world(s), solver {record.solver} -> {', '.join(map(str, written))}")
+    return 0
+
+
+def cmd_task(args) -> int:
+    from .tasks import run_task
+
+    result = run_task(args.name, manipulator=args.manipulator, obj=args.object, worlds=args.worlds, seed=args.seed,
+                      solver=args.solver, device=args.device, progress=not args.json, out=args.out)
+    print(json.dumps(result) if args.json else "\n".join(f"{k}: {v}" for k, v in result.items()))
+    return 0
+
+
+def add_commands(sub) -> None:
+    from .sim import SOLVERS
+    from .tasks import TASKS
+
+    scene = sub.add_parser("scene", help="compose, inspect and validate USD scenes")
+    scene_sub = scene.add_subparsers(dest="scene_command", required=True)
+    p = scene_sub.add_parser("new", help="compose a table, objects and a manipulator on a 6-DoF base into a .usda")
+    p.add_argument("out", type=Path)
+    p.add_argument("--manipulator", required=True, help="bundled name or manipulator stage")
+    p.add_argument("--object", action="append", default=[], help="NAME[@x,y,z]: bundled object or object stage, "
+                   "bottom centre at x,y,z (repeatable)")
+    p.add_argument("--base-pos", default="0,0,0.3", help="x,y,z of the manipulator's root body (m)")
+    p.add_argument("--base-quat", default="0,0,0,1", help="x,y,z,w of the manipulator's root body")
+    p.add_argument("--no-table", action="store_true")
+    p.add_argument("--force", action="store_true", help="replace an existing file")
+    p.set_defaults(run=cmd_scene_new)
+    p = scene_sub.add_parser("show", help="print what a scene stage holds and validate it (exit 1 on problems)")
+    p.add_argument("scene", help="scene file or bundled scene name")
+    p.set_defaults(run=cmd_scene_show)
+    p = scene_sub.add_parser("import-object", help="mesh file -> object stage with CoACD convex parts (cached)")
+    p.add_argument("mesh", type=Path)
+    p.add_argument("--mass", type=float, required=True, help="kg")
+    p.add_argument("--out", type=Path, required=True, help="folder for <name>.usda and the .coacd cache")
+    p.add_argument("--name")
+    p.set_defaults(run=cmd_scene_import_object)
+
+    p = sub.add_parser("sim", help="simulate a scene along a trajectory with Newton; writes RESULT.npz and RESULT.usda")
+    p.add_argument("scene", help="scene file or bundled scene name")
+    p.add_argument("--trajectory", required=True, help=".npz with time [T], joint_targets [T, dof], base_poses [T, 7]")
+    p.add_argument("--out", required=True, help="result path without suffix (RESULT.npz, RESULT.usda)")
+    p.add_argument("--solver", choices=SOLVERS, default="mujoco")
+    p.add_argument("--worlds", type=int, default=1)
+    p.add_argument("--seed", type=int, default=0)
+    p.add_argument("--dt", type=float, default=0.002)
+    p.add_argument("--device")
+    p.set_defaults(run=cmd_sim)
+
+    p = sub.add_parser("task", help="run a manipulation task over many worlds and print its metrics")
+    p.add_argument("name", choices=TASKS)
+    p.add_argument("--manipulator")
+    p.add_argument("--object")
+    p.add_argument("--worlds", type=int, default=16)
+    p.add_argument("--seed", type=int, default=0)
+    p.add_argument("--solver", choices=SOLVERS, default="mujoco")
+    p.add_argument("--device")
+    p.add_argument("--out", help="also write the simulation result (RESULT.npz, RESULT.usda)")
+    p.add_argument("--json", action="store_true", help="print one JSON object")
+    p.set_defaults(run=cmd_task)
