@@ -83,11 +83,16 @@ def cmd_import(args) -> int:
 
 
 def cmd_demo(args) -> int:
-    from .report import fk_report
+    from .report import fk_report, lift_report
 
     paths = fk_report(args.out, samples=args.samples, device=args.device)
     print(Path(paths["table"]).read_text())
     print(f"report: {paths['table']} and {paths['plot']}")
+    if not args.no_sim:
+        lift = lift_report(args.out)
+        r = lift["result"]
+        print(f"lift ({r['manipulator']}, {r['object']}, 1 world on the CPU): success {r['success_rate']:.0%}, "
+              f"can rose {100 * r['mean_final_rise_m']:.1f} cm -> {lift['stage']} (playback), {lift['plot']}, {lift['json']}")
     return 0
 
 
@@ -131,10 +136,11 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--overwrite", action="store_true")
     p.set_defaults(run=cmd_import)
 
-    p = sub.add_parser("demo", help="the main job on the bundled data: FK + anchors report (table and PNG)")
+    p = sub.add_parser("demo", help="the main job on the bundled data: FK + anchors report, and a lift simulation")
     p.add_argument("--out", default="out/demo")
     p.add_argument("--samples", type=int, default=1000)
     p.add_argument("--device")
+    p.add_argument("--no-sim", action="store_true", help="skip the lift simulation")
     p.set_defaults(run=cmd_demo)
 
     from .cli_sim import add_commands

@@ -67,3 +67,35 @@ def fk_report(out_dir, samples: int = 1000, seed: int = 0, device: str | None = 
     fig.savefig(png, dpi=80)
     plt.close(fig)
     return {"table": table, "plot": png}
+
+
+def lift_report(out_dir, seed: int = 0) -> dict[str, Path]:
+    """The lift task in one CPU world: ``lift.usda`` (playback), ``lift.npz``, ``lift.json`` and ``lift_height.png``."""
+    import json
+
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    from .stage_io import atomic_path
+    from .tasks import lift
+
+    out_dir = Path(out_dir)
+    result = lift(worlds=1, seed=seed, device="cpu", progress=True, out=out_dir / "lift")
+    with atomic_path(out_dir / "lift.json") as tmp:
+        Path(tmp).write_text(json.dumps(result, indent=2) + "\n")
+    with np.load(out_dir / "lift.npz") as traces:
+        t, z, q = traces["time"], traces["object_com"][:, 0, 0, 2], traces["joint_q"][:, 0, 0]
+    fig, ax = plt.subplots(figsize=(6, 3.2))
+    ax.plot(t, 100 * (z - z[0]), label="can centre of mass rise (cm)")
+    ax.plot(t, 10 * q, label="gripper joint (rad x 10)")
+    ax.axhline(100 * 0.08, ls="--", c="grey", lw=0.8, label="success: 8 cm")
+    ax.set_xlabel("time (s)")
+    ax.legend(fontsize=8)
+    fig.tight_layout()
+    with atomic_path(out_dir / "lift_height.png") as tmp:
+        fig.savefig(tmp, dpi=110, format="png")
+    plt.close(fig)
+    return {"json": out_dir / "lift.json", "stage": out_dir / "lift.usda", "plot": out_dir / "lift_height.png",
+            "result": result}

@@ -1,0 +1,128 @@
+"""Newton simulation on the CPU: physics sanity, determinism, divergence handling, result files, tasks."""
+
+import json
+
+import numpy as np
+import pytest
+from pxr import Usd, UsdGeom
+
+from pchands_warp.cli import main
+from pchands_warp.scene import PlacedObject, Scene
+from pchands_warp.scene_stage import open_scene
+from pchands_warp.sim import Jitter, SimulationDiverged, build_model, simulate
+from pchands_warp.trajectory import hold, validate
+
+STILL = Jitter(0.0, 0.0)
+
+
+@pytest.fixture(scope="module")
+def drop_scene():
+    """A soup can 3 cm above the table, the gripper parked well away from it."""
+    return open_scene(Scene("robotiq_2f85", base_pos=(0.3, 0.3, 0.4), objects=[PlacedObject("tomato_soup_can", (0.0, 0.0, 0.03))]))
+
+
+def _hold(scene, seconds):
+    m = scene.manipulator
+    return hold(m, scene.base0, np.clip(np.zeros(m.dof), m.lower, m.upper), seconds)
+
+
+def test_dropped_object_comes_to_rest_on_the_table_without_sinking(drop_scene):
+    record = simulate(drop_scene, _hold(drop_scene, 1.5), jitter=STILL)
+    a = record.arrays()
+    t, pose = a["time"], a["object_pose"][:, 0, 0]
+    assert pose[0, 2] == pytest.approx(0.03, abs=1e-6)
+    settled = t >= 1.0
+    assert np.all(pose[settled, 2] > -0.002), "the can sank more than 2 mm into the table"
+    speed = np.linalg.norm(np.diff(pose[settled, :3], axis=0), axis=1) / np.diff(t[settled])
+    assert speed.max() < 1e-3
+    np.testing.assert_allclose(pose[-1, :2], [0.0, 0.0], atol=2e-3)  # it landed flat, it did not roll away
+
+
+def test_identical_inputs_give_identical_results(drop_scene):
+    first = simulate(drop_scene, _hold(drop_scene, 0.3), seed=3).arrays()
+    second = simulate(drop_scene, _hold(drop_scene, 0.3), seed=3).arrays()
+    for key in ("body_q", "joint_q", "contact_force", "object_pose"):
+        np.testing.assert_array_equal(first[key], second[key])
+
+
+def test_worlds_get_seeded_object_jitter(drop_scene):
+    a = build_model(drop_scene, worlds=3, seed=1, jitter=Jitter(0.01, 0.2))
+    b = build_model(drop_scene, worlds=3, seed=1, jitter=Jitter(0.01, 0.2))
+    c = build_model(drop_scene, worlds=3, seed=2, jitter=Jitter(0.01, 0.2))
+    np.testing.assert_array_equal(a.initial_object_poses, b.initial_object_poses)
+    assert not np.allclose(a.initial_object_poses, c.initial_object_poses)
+    xy = a.initial_object_poses[:, 0, :2]
+    assert np.all(np.abs(xy) <= 0.01) and len(np.unique(xy[:, 0])) == 3
+    body_q = a.model.body_q.numpy().reshape(3, a.bodies_per_world, 7)[:, a.object_bodies[0]]
+    np.testing.assert_allclose(body_q, a.initial_object_poses[:, 0], atol=1e-6)
+
+
+def test_divergence_stops_with_the_step_and_body_and_keeps_the_record(drop_scene, tmp_path):
+    m = drop_scene.manipulator
+    q = np.clip(np.zeros(m.dof), m.lower, m.upper)
+    far = drop_scene.base0.copy()
+    far[2] += 9.0  # a base target 9 m away: the PD drive flings the gripper
+    traj = validate(m, [0.0, 0.004, 0.5], np.stack([q, q, q]), np.stack([drop_scene.base0, far, far]))
+    with pytest.raises(SimulationDiverged, match=r"diverged at step \d+: body /World/robotiq_2f85/\w+ in world 0") as err:
+        simulate(drop_scene, traj, jitter=STILL, record_every=1)
+    record = err.value.record
+    assert 1 <= len(record) <= err.value.step + 1
+    written = record.write(tmp_path / "partial")
+    assert [p.name for p in written] == ["partial.npz", "partial.usda"]
+    assert len(np.load(written[0])["time"]) == len(record)
+
+
+def test_result_files_hold_traces_and_a_playback_stage(drop_scene, tmp_path):
+    record = simulate(drop_scene, _hold(drop_scene, 0.2), jitter=STILL)
+    npz, usda = record.write(tmp_path / "result")
+    a = np.load(npz)
+    frames = len(a["time"])
+    assert a["body_q"].shape == (frames, 1, len(a["body_labels"]), 7)
+    assert a["contact_force"].shape == (frames, 1, len(a["link_labels"]), 3)
+    assert a["joint_q"].shape == (frames, 1, drop_scene.manipulator.dof) and str(a["solver"]) == "mujoco-c"
+    stage = Usd.Stage.Open(str(usda))
+    assert stage.GetEndTimeCode() == frames - 1
+    can = UsdGeom.Xformable(stage.GetPrimAtPath("/World/Objects/tomato_soup_can"))
+    for frame in (0, frames - 1):
+        world = can.ComputeLocalToWorldTransform(Usd.TimeCode(frame)).ExtractTranslation()
+        np.testing.assert_allclose(world, a["object_pose"][frame, 0, 0, :3], atol=1e-5)
+    anchor = UsdGeom.Xformable(stage.GetPrimAtPath("/World/robotiq_2f85/A_20"))  # welded into its parent in Newton
+    assert anchor.GetOrderedXformOps()[0].GetAttr().GetNumTimeSamples() == frames
+
+
+def test_many_worlds_run_on_mujoco_warp_and_agree_with_mujoco_c(drop_scene):
+    single = simulate(drop_scene, _hold(drop_scene, 0.4), jitter=STILL).arrays()
+    many = simulate(drop_scene, _hold(drop_scene, 0.4), worlds=2, jitter=STILL).arrays()
+    assert str(many["solver"]) == "mujoco-warp" and many["object_pose"].shape[1] == 2
+    np.testing.assert_allclose(many["object_pose"][:, 0], many["object_pose"][:, 1], atol=1e-6)
+    np.testing.assert_allclose(many["object_pose"][-1, 0, 0, :3], single["object_pose"][-1, 0, 0, :3], atol=2e-3)
+
+
+def test_sim_command_writes_the_result(drop_scene, tmp_path, capsys):
+    scene = Scene("robotiq_2f85", base_pos=(0.3, 0.3, 0.4), objects=[PlacedObject("mug", (0.0, 0.0, 0.0))])
+    path = scene.write(tmp_path / "scene.usda")
+    _hold(open_scene(path), 0.1).save(tmp_path / "traj.npz")
+    assert main(["sim", str(path), "--trajectory", str(tmp_path / "traj.npz"), "--out", str(tmp_path / "res")]) == 0
+    assert (tmp_path / "res.npz").exists() and (tmp_path / "res.usda").exists()
+    np.savez(tmp_path / "bad.npz", time=[0.0, 1.0], joint_targets=np.zeros((2, 3)), base_poses=np.zeros((2, 7)))
+    assert main(["sim", str(path), "--trajectory", str(tmp_path / "bad.npz"), "--out", str(tmp_path / "x")]) == 2
+    assert "bad.npz: 'joint_targets' must have shape" in capsys.readouterr().err
+    assert not (tmp_path / "x.npz").exists()
+
+
+def test_task_command_prints_one_json_object(capsys, monkeypatch):
+    import pchands_warp.tasks as tasks
+
+    monkeypatch.setitem(tasks.RUNNERS, "lift", lambda **kw: {"task": "lift", "worlds": kw["worlds"], "success_rate": 1.0})
+    assert main(["task", "lift", "--worlds", "2", "--seed", "1", "--json"]) == 0
+    assert json.loads(capsys.readouterr().out) == {"task": "lift", "worlds": 2, "success_rate": 1.0}
+
+
+def test_scene_commands(tmp_path, capsys):
+    out = tmp_path / "s.usda"
+    assert main(["scene", "new", str(out), "--manipulator", "allegro_hand_right", "--object", "mug@0.1,0,0"]) == 0
+    assert main(["scene", "new", str(out), "--manipulator", "allegro_hand_right"]) == 2
+    assert "exists" in capsys.readouterr().err
+    assert main(["scene", "show", str(out)]) == 0
+    text = capsys.readouterr().out
+    assert "object /World/Objects/mug: 0.118 kg at (0.100, 0.000, 0.000) m" in text and text.strip().endswith("valid")
