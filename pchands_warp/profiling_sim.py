@@ -1,8 +1,8 @@
 """`pchands profile sim`: environment-steps per second against the number of worlds, per device and solver.
 
-Each row times the same model twice in one process: a bare Newton loop (``solver.step`` only, the baseline) and
-``simulate`` (targets from the trajectory every step, state recorded and checked every ``record_every`` steps), and
-prints the project's overhead as a ratio.
+Each row times the same model twice in one process: a bare Newton loop (``solver.step`` only, stepped as
+``simulate`` steps, CUDA graphs included: the baseline) and ``simulate`` (targets from the trajectory, state
+recorded, checked and contact forces exported once per control tick), and prints the project's overhead.
 """
 
 from __future__ import annotations
@@ -11,31 +11,31 @@ import time
 
 import numpy as np
 
-from .sim import build_model, make_solver, simulate
+from .sim import _Stepper, build_model, make_solver, simulate
 from .tasks import grasp_scene
 
 DEFAULT_WORLDS = (1, 16)
 
 
-def _bare_steps(sim, solver_name: str, steps: int, dt: float) -> float:
+def _bare_steps(sim, solver_name: str, steps: int, dt: float, control_every: int) -> float:
+    """Seconds for ``steps`` bare solver steps, stepped as ``simulate`` steps them (graphs on CUDA)."""
     import warp as wp
 
     solver, _ = make_solver(sim, solver_name)
     model = sim.model
-    s0, s1, control = model.state(), model.state(), model.control()
-    for _ in range(5):  # warm-up (kernel loads, first MuJoCo data transfer)
-        solver.step(s0, s1, control, None, dt)
-        s0, s1 = s1, s0
-    wp.synchronize_device(sim.device)
-    start = time.perf_counter()
-    for _ in range(steps):
-        solver.step(s0, s1, control, None, dt)
-        s0, s1 = s1, s0
-    wp.synchronize_device(sim.device)
+    with wp.ScopedDevice(sim.device):
+        stepper = _Stepper(sim, solver, model.state(), model.state(), model.control(), dt, control_every)
+        stepper.tick()  # warm-up: kernel loads, the first MuJoCo data transfer
+        wp.synchronize_device(sim.device)
+        start = time.perf_counter()
+        for _ in range(steps // control_every):
+            stepper.tick()
+        wp.synchronize_device(sim.device)
     return time.perf_counter() - start
 
 
 def profile_sim(worlds=DEFAULT_WORLDS, device=None, solver: str = "mujoco", steps: int = 200, dt: float = 0.002,
+                control_every: int = 10,
                 manipulator: str = "allegro_hand_right", obj: str = "mustard_bottle") -> list[dict]:
     """One row per world count: bare and project env-steps/s, and the overhead ratio."""
     scene, keys, _ = grasp_scene(manipulator, obj)
@@ -43,12 +43,11 @@ def profile_sim(worlds=DEFAULT_WORLDS, device=None, solver: str = "mujoco", step
     for n in worlds:
         sim = build_model(scene, worlds=n, device=device)
         m = sim.scene.manipulator
-        trajectory = keys.trajectory(m)
-        warm = simulate(sim.scene, trajectory, solver=solver, dt=dt, sim=sim)
-        name = warm.solver
-        bare = _bare_steps(sim, name, steps, dt)
+        trajectory = keys.trajectory(m)  # its first keyframes hold the hand at the pre-grasp pose
         short = type(trajectory)(np.array([0.0, steps * dt]), trajectory.joint_targets[:2], trajectory.base_poses[:2])
-        ours = simulate(sim.scene, short, solver=solver, dt=dt, sim=sim).loop_seconds
+        name = simulate(sim.scene, short, solver=solver, dt=dt, sim=sim, control_every=control_every).solver  # warm-up
+        bare = _bare_steps(sim, name, steps, dt, control_every)
+        ours = simulate(sim.scene, short, solver=solver, dt=dt, sim=sim, control_every=control_every).loop_seconds
         rows.append({"manipulator": m.name, "worlds": n, "device": sim.device, "solver": name, "steps": steps,
                      "bare_env_steps_per_s": n * steps / bare, "env_steps_per_s": n * steps / ours,
                      "overhead": ours / bare - 1.0})

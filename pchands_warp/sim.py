@@ -154,13 +154,11 @@ def make_solver(sim: SimModel, solver: str = "mujoco"):
     return cls(sim.model), solver
 
 
-def _targets(sim: SimModel, trajectory: Trajectory, t: float, target: np.ndarray) -> None:
+def _set_targets(sim: SimModel, trajectory: Trajectory, t: float, target: np.ndarray) -> None:
+    """Write the trajectory's targets at time ``t`` into ``target [worlds, coords_per_world]`` for every world."""
     q, pose = trajectory.at(t)
-    base = base_coordinates(pose, sim.scene.base0)
-    for w in range(sim.worlds):
-        o = w * sim.coords_per_world
-        target[o + sim.base_coords] = base
-        target[o + sim.finger_coords] = q
+    target[:, sim.base_coords] = base_coordinates(pose, sim.scene.base0)
+    target[:, sim.finger_coords] = q
 
 
 def _check(sim: SimModel, state, step: int, record: SimRecord) -> None:
@@ -178,31 +176,72 @@ def _check(sim: SimModel, state, step: int, record: SimRecord) -> None:
                                  f"{body_qd[i].round(2).tolist()})", step, name, world, record)
 
 
+class _Stepper:
+    """Advances ``steps_per_tick`` solver steps per call, exporting contact forces on the last one.
+
+    On CUDA the tick is captured once as a graph and replayed (an even number of steps, so the state buffers end
+    where they started); on the CPU the steps run one by one.
+    """
+
+    def __init__(self, sim: SimModel, solver, state0, state1, control, dt: float, steps_per_tick: int,
+                 contacts=None, observables=None, pipeline=None):
+        self.args = (solver, state0, state1, control, dt, steps_per_tick, contacts, observables, pipeline)
+        self.graph = None
+        if wp.get_device(sim.device).is_cuda and pipeline is None and steps_per_tick % 2 == 0:
+            with wp.ScopedCapture(device=sim.device) as capture:
+                self._run()
+            self.graph = capture.graph
+
+    def _run(self) -> None:
+        solver, s0, s1, control, dt, n, contacts, observables, pipeline = self.args
+        for k in range(n):
+            if pipeline is not None:  # solvers without their own collision detection
+                pipeline.collide(s0, contacts)
+                solver.step(s0, s1, control, contacts, dt)
+            elif k == n - 1 and observables is not None:
+                solver.step(s0, s1, control, contacts, dt, observables=observables)
+            else:
+                solver.step(s0, s1, control, None, dt)
+            s0, s1 = s1, s0
+        self.args = (solver, s0, s1, control, dt, n, contacts, observables, pipeline)
+
+    @property
+    def state(self):
+        return self.args[1]
+
+    def tick(self) -> None:
+        if self.graph is not None:
+            wp.capture_launch(self.graph)
+        else:
+            self._run()
+
+
 def simulate(scene, trajectory: Trajectory, solver: str = "mujoco", worlds: int = 1, seed: int = 0,
-             jitter: Jitter | None = None, dt: float = 0.002, record_every: int = 10, device: str | None = None,
+             jitter: Jitter | None = None, dt: float = 0.002, control_every: int = 10, device: str | None = None,
              progress: bool = False, sim: SimModel | None = None) -> SimRecord:
     """Simulate ``scene`` following ``trajectory`` for its duration; returns the ``SimRecord``.
 
-    Every ``record_every`` steps the state is recorded and checked; NaN or speeds over 50 m/s (500 rad/s) raise
-    ``SimulationDiverged`` carrying the record so far. ``sim`` reuses a model from ``build_model``.
+    Control runs at ``1 / (control_every * dt)`` Hz (50 Hz by default): each tick samples the trajectory's targets
+    (held between ticks), advances ``control_every`` physics steps, then records and checks the state. NaN or
+    speeds over 50 m/s (500 rad/s) raise ``SimulationDiverged`` carrying the record so far. ``sim`` reuses a model
+    from ``build_model``.
     """
     import newton
     from newton.sensors import SensorContact
     from tqdm import tqdm
 
-    if dt <= 0 or record_every < 1:
-        raise ValueError(f"dt must be > 0 and record_every >= 1, got dt={dt}, record_every={record_every}")
+    if dt <= 0 or control_every < 1:
+        raise ValueError(f"dt must be > 0 and control_every >= 1, got dt={dt}, control_every={control_every}")
     sim = sim or build_model(scene, worlds, seed, jitter, device)
     model = sim.model
     newton_solver, solver_name = make_solver(sim, solver)
     state0, state1, control = model.state(), model.state(), model.control()
     link_bodies = [int(w * sim.bodies_per_world + b) for w in range(sim.worlds) for b in sim.link_bodies]
-    sensor = observables = contacts = pipeline = None
+    sensor = observables = pipeline = None
     if solver_name.startswith("mujoco"):
         sensor = SensorContact(model, sensing_bodies=link_bodies, request_contact_attributes=False)
-        pipeline = newton.CollisionPipeline(model, rigid_contact_max=newton_solver.get_max_contact_count(),
-                                            soft_contact_max=0)
-        contacts = pipeline.contacts()
+        contacts = newton.CollisionPipeline(model, rigid_contact_max=newton_solver.get_max_contact_count(),
+                                            soft_contact_max=0).contacts()
         observables = newton_solver.observables(kinds=sensor.solver_observable_kinds, contacts=contacts)
     else:
         warnings.warn(f"solver {solver_name}: contact forces are not exported by this solver; the record holds "
@@ -210,29 +249,25 @@ def simulate(scene, trajectory: Trajectory, solver: str = "mujoco", worlds: int 
         pipeline = newton.CollisionPipeline(model)
         contacts = pipeline.contacts()
 
-    steps = int(round(trajectory.duration / dt))
-    record = SimRecord.empty(sim, solver_name, dt * record_every)
-    target = model.joint_q.numpy().copy()
-    bar = tqdm(total=steps, desc=f"sim {solver_name} x{sim.worlds}", unit="step", disable=not progress)
+    ticks = int(round(trajectory.duration / (dt * control_every)))
+    record = SimRecord.empty(sim, solver_name, dt * control_every)
+    target = model.joint_q.numpy().reshape(sim.worlds, sim.coords_per_world).copy()
+    bar = tqdm(total=ticks * control_every, desc=f"sim {solver_name} x{sim.worlds}", unit="step", disable=not progress)
     start = time.perf_counter()
     with wp.ScopedDevice(sim.device):
-        for step in range(steps + 1):
-            if step % record_every == 0:
-                forces = sensor_forces(sensor, state0, contacts, observables, len(link_bodies))
-                record.append(step * dt, state0, forces)
-                _check(sim, state0, step, record)
-            if step == steps:
+        stepper = _Stepper(sim, newton_solver, state0, state1, control, dt, control_every, contacts, observables,
+                           pipeline)
+        for tick in range(ticks + 1):
+            state = stepper.state
+            record.append(tick * control_every * dt, state,
+                          sensor_forces(sensor, state, contacts, observables, len(link_bodies)))
+            _check(sim, state, tick * control_every, record)
+            if tick == ticks:
                 break
-            _targets(sim, trajectory, step * dt, target)
-            control.joint_target_q.assign(target)
-            state0.clear_forces()
-            if sensor is None:
-                pipeline.collide(state0, contacts)
-                newton_solver.step(state0, state1, control, contacts, dt)
-            else:
-                newton_solver.step(state0, state1, control, contacts, dt, observables=observables)
-            state0, state1 = state1, state0
-            bar.update(1)
+            _set_targets(sim, trajectory, tick * control_every * dt, target)
+            control.joint_target_q.assign(target.ravel())
+            stepper.tick()
+            bar.update(control_every)
         wp.synchronize_device(sim.device)
     record.loop_seconds = time.perf_counter() - start
     bar.close()

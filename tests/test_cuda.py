@@ -142,3 +142,20 @@ def test_surface_contact_and_self_collision_on_cuda():
     (la, ga), (lb, gb) = SelfCollision(m, device="cpu").penetration(q), SelfCollision(m, device="cuda:0").penetration(q)
     np.testing.assert_allclose(lb, la, rtol=1e-3, atol=1e-9)
     np.testing.assert_allclose(gb, ga, atol=1e-3 * max(np.abs(ga).max(), 1e-9))
+
+
+def test_simulation_on_cuda_matches_the_cpu():
+    from pchands_warp.scene import PlacedObject, Scene
+    from pchands_warp.scene_stage import open_scene
+    from pchands_warp.sim import Jitter, simulate
+    from pchands_warp.trajectory import hold
+
+    scene = open_scene(Scene("robotiq_2f85", base_pos=(0.3, 0.3, 0.4),
+                             objects=[PlacedObject("tomato_soup_can", (0.0, 0.0, 0.03))]))
+    m = scene.manipulator
+    traj = hold(m, scene.base0, np.clip(np.zeros(m.dof), m.lower, m.upper), 1.0)
+    cpu = simulate(scene, traj, jitter=Jitter(0.0, 0.0), device="cpu").arrays()
+    gpu = simulate(scene, traj, worlds=4, jitter=Jitter(0.0, 0.0), device="cuda:0").arrays()
+    assert str(gpu["solver"]) == "mujoco-warp" and gpu["object_pose"].shape[1] == 4
+    np.testing.assert_allclose(gpu["object_pose"][-1, :, 0, :3], np.repeat(cpu["object_pose"][-1, :, 0, :3], 4, 0), atol=2e-3)
+    np.testing.assert_allclose(gpu["body_q"][-1, 0, 0, :3], cpu["body_q"][-1, 0, 0, :3], atol=1e-3)

@@ -64,7 +64,7 @@ def test_divergence_stops_with_the_step_and_body_and_keeps_the_record(drop_scene
     far[2] += 9.0  # a base target 9 m away: the PD drive flings the gripper
     traj = validate(m, [0.0, 0.004, 0.5], np.stack([q, q, q]), np.stack([drop_scene.base0, far, far]))
     with pytest.raises(SimulationDiverged, match=r"diverged at step \d+: body /World/robotiq_2f85/\w+ in world 0") as err:
-        simulate(drop_scene, traj, jitter=STILL, record_every=1)
+        simulate(drop_scene, traj, jitter=STILL, control_every=1)
     record = err.value.record
     assert 1 <= len(record) <= err.value.step + 1
     written = record.write(tmp_path / "partial")
