@@ -9,7 +9,7 @@ import numpy as np
 
 from .errors import ManipulatorFileError
 from .manipulator import CollisionShape, Link, Manipulator, Motion, build_manipulator
-from .transforms import quat_from_rpy, quat_rotate, quat_to_matrix
+from .transforms import quat_from_rpy, quat_to_matrix
 
 SUPPORTED_JOINTS = ("revolute", "continuous", "prismatic", "fixed")
 

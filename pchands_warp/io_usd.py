@@ -15,9 +15,9 @@ import numpy as np
 from pxr import Gf, Sdf, Tf, Usd, UsdGeom, UsdPhysics
 
 from .errors import ManipulatorFileError
-from .stage_io import save_stage_atomically, valid_identifier
 from .manipulator import JOINT_FIXED, JOINT_PRISMATIC, CollisionShape, Link, Manipulator, Motion, build_manipulator
-from .transforms import (quat_between, quat_from_matrix, quat_multiply, quat_rotate, quat_to_matrix,
+from .stage_io import save_stage_atomically, valid_identifier
+from .transforms import (quat_between, quat_from_matrix, quat_rotate, quat_to_matrix,
                          transform_inverse, transform_multiply)
 
 FORMAT = "pchands_warp.manipulator/1"

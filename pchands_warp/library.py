@@ -14,9 +14,26 @@ def stages_dir() -> Path:
     return Path(str(resources.files("pchands_warp.stages_usd")))
 
 
+def bundled_names(folder: str) -> list[str]:
+    """Names of the stages bundled under ``stages_usd/<folder>``."""
+    return sorted(p.stem for p in (stages_dir() / folder).glob("*.usda"))
+
+
+def bundled_or_path(name_or_path, folder: str, what: str) -> Path:
+    """``name_or_path`` if that file exists, else the bundled stage ``stages_usd/<folder>/<name>.usda``."""
+    path = Path(name_or_path)
+    if path.exists():
+        return path
+    bundled = stages_dir() / folder / f"{name_or_path}.usda"
+    if path.suffix or not bundled.exists():
+        raise FileNotFoundError(f"{name_or_path}: no such file, and no bundled {what} of that name "
+                                f"(bundled: {', '.join(bundled_names(folder))})")
+    return bundled
+
+
 def bundled_manipulators() -> list[str]:
     """Names of the manipulators bundled under ``stages_usd/manipulators``."""
-    return sorted(p.stem for p in (stages_dir() / "manipulators").glob("*.usda"))
+    return bundled_names("manipulators")
 
 
 def load_manipulator(path_or_name, root: str | None = None) -> Manipulator:
@@ -24,13 +41,7 @@ def load_manipulator(path_or_name, root: str | None = None) -> Manipulator:
 
     ``root`` keeps only the subtree below that link or body (e.g. ``"eef_link"`` drops a floating base).
     """
-    path = Path(path_or_name)
-    if not path.exists():
-        bundled = stages_dir() / "manipulators" / f"{path_or_name}.usda"
-        if path.suffix or not bundled.exists():
-            raise FileNotFoundError(f"{path_or_name}: no such file, and no bundled manipulator of that name "
-                                    f"(bundled: {', '.join(bundled_manipulators())})")
-        path = bundled
+    path = bundled_or_path(path_or_name, "manipulators", "manipulator")
     kind = LOADERS.get(path.suffix.lower())
     if kind is None:
         raise ValueError(f"{path}: unknown manipulator format '{path.suffix}' (expected one of {sorted(LOADERS)})")

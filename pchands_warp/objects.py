@@ -18,7 +18,7 @@ import numpy as np
 import trimesh
 from pxr import Gf, Sdf, Usd, UsdGeom, UsdPhysics, UsdShade
 
-from .library import stages_dir
+from .library import bundled_names, bundled_or_path
 from .stage_io import save_stage_atomically, valid_identifier
 
 FORMAT = "pchands_warp.object/1"
@@ -39,7 +39,7 @@ class ObjectInfo:
 
 def bundled_objects() -> list[str]:
     """Names of the objects bundled under ``stages_usd/objects``."""
-    return sorted(p.stem for p in (stages_dir() / "objects").glob("*.usda"))
+    return bundled_names("objects")
 
 
 def mass_properties(parts: list[trimesh.Trimesh], mass: float) -> tuple[np.ndarray, np.ndarray]:
@@ -157,14 +157,7 @@ def import_mesh_object(mesh_path, out_dir, mass: float, name: str | None = None,
 
 def object_stage_path(name_or_path) -> Path:
     """The stage of a bundled object by name, or a given object stage path."""
-    path = Path(name_or_path)
-    if path.exists():
-        return path
-    bundled = stages_dir() / "objects" / f"{name_or_path}.usda"
-    if path.suffix or not bundled.exists():
-        raise FileNotFoundError(f"{name_or_path}: no such object stage, and no bundled object of that name "
-                                f"(bundled: {', '.join(bundled_objects())})")
-    return bundled
+    return bundled_or_path(name_or_path, "objects", "object")
 
 
 def object_info(name_or_path) -> ObjectInfo:

@@ -24,7 +24,7 @@ from pathlib import Path
 import numpy as np
 from pxr import Gf, Sdf, Usd, UsdGeom, UsdPhysics, UsdShade
 
-from .library import load_manipulator, stages_dir
+from .library import bundled_names, bundled_or_path, load_manipulator
 from .manipulator import JOINT_PRISMATIC, Manipulator
 from .objects import DEFAULT_FRICTION, object_stage_path
 from .stage_io import save_stage_atomically, valid_identifier
@@ -213,16 +213,9 @@ def _copy_object(stage, placed: PlacedObject) -> Sdf.Path:
 
 def bundled_scenes() -> list[str]:
     """Names of the example scenes under ``stages_usd/scenes``."""
-    return sorted(p.stem for p in (stages_dir() / "scenes").glob("*.usda"))
+    return bundled_names("scenes")
 
 
 def scene_stage_path(name_or_path) -> Path:
     """A bundled scene by name, or a given scene stage path."""
-    path = Path(name_or_path)
-    if path.exists():
-        return path
-    bundled = stages_dir() / "scenes" / f"{name_or_path}.usda"
-    if path.suffix or not bundled.exists():
-        raise FileNotFoundError(f"{name_or_path}: no such scene stage, and no bundled scene of that name "
-                                f"(bundled: {', '.join(bundled_scenes())})")
-    return bundled
+    return bundled_or_path(name_or_path, "scenes", "scene")

@@ -115,40 +115,39 @@ def _summary(name: str, worlds: int, success: np.ndarray, **metrics) -> dict:
             "successes": int(np.sum(success)), **metrics}
 
 
+def _carry(manipulator, obj, moves, worlds, seed, solver, device, progress, out) -> np.ndarray:
+    """Grasp ``obj``, then move the grasp pose by each ``(seconds, offset)`` of ``moves`` (the last one held);
+    returns the object's centre of mass ``[frames, worlds, 3]`` and writes the record to ``out`` if given."""
+    scene, k, _ = grasp_scene(manipulator, obj)
+    grasp = k.poses[-1]
+    for seconds, offset in moves:
+        k.add(seconds, k.q[-1], _shifted(grasp, offset))
+    record = simulate(scene, k.trajectory(open_scene(scene).manipulator), solver=solver, worlds=worlds, seed=seed,
+                      device=device, progress=progress)
+    if out:
+        record.write(out)
+    return record.arrays()["object_com"][:, :, 0]
+
+
 def lift(manipulator=None, obj=None, worlds: int = 16, seed: int = 0, solver: str = "mujoco", device=None,
          progress: bool = False, out=None) -> dict:
     """Close on the object, lift it 10 cm, hold 2 s; success if it is still >= 8 cm up (per world)."""
     manipulator, obj = manipulator or DEFAULTS["lift"][0], obj or DEFAULTS["lift"][1]
-    scene, k, info = grasp_scene(manipulator, obj)
-    m = open_scene(scene).manipulator
-    grasp = k.poses[-1]
-    k.add(1.0, k.q[-1], _shifted(grasp, [0.0, 0.0, LIFT_HEIGHT]))
-    k.add(2.0, k.q[-1], k.poses[-1])
-    record = simulate(scene, k.trajectory(m), solver=solver, worlds=worlds, seed=seed, device=device, progress=progress)
-    if out:
-        record.write(out)
-    z = record.arrays()["object_com"][:, :, 0, 2]
-    rise = z[-1] - z[0]
+    up = [0.0, 0.0, LIFT_HEIGHT]
+    com = _carry(manipulator, obj, [(1.0, up), (2.0, up)], worlds, seed, solver, device, progress, out)
+    rise = com[-1, :, 2] - com[0, :, 2]
     return _summary("lift", worlds, rise >= LIFT_SUCCESS, manipulator=manipulator, object=obj,
                     lift_height_m=LIFT_HEIGHT, mean_final_rise_m=float(rise.mean()), min_final_rise_m=float(rise.min()))
 
 
 def relocate(manipulator=None, obj=None, worlds: int = 16, seed: int = 0, solver: str = "mujoco", device=None,
              progress: bool = False, out=None) -> dict:
-    """Grasp, lift and carry the object to a target; success if its origin ends within 8 cm of the target."""
+    """Grasp, lift and carry the object to a target; success if its centre of mass ends within 8 cm of it."""
     manipulator, obj = manipulator or DEFAULTS["relocate"][0], obj or DEFAULTS["relocate"][1]
-    scene, k, info = grasp_scene(manipulator, obj)
-    m = open_scene(scene).manipulator
-    grasp = k.poses[-1]
-    k.add(1.0, k.q[-1], _shifted(grasp, [0.0, 0.0, LIFT_HEIGHT]))
-    k.add(1.5, k.q[-1], _shifted(grasp, RELOCATE_OFFSET))
-    k.add(1.0, k.q[-1], k.poses[-1])
-    record = simulate(scene, k.trajectory(m), solver=solver, worlds=worlds, seed=seed, device=device, progress=progress)
-    if out:
-        record.write(out)
-    pose = record.arrays()["object_com"][:, :, 0]
-    target = pose[0] + RELOCATE_OFFSET  # per world: the jittered start of the centre of mass plus the carry offset
-    dist = np.linalg.norm(pose[-1] - target, axis=-1)
+    moves = [(1.0, [0.0, 0.0, LIFT_HEIGHT]), (1.5, RELOCATE_OFFSET), (1.0, RELOCATE_OFFSET)]
+    com = _carry(manipulator, obj, moves, worlds, seed, solver, device, progress, out)
+    target = com[0] + RELOCATE_OFFSET  # per world: the jittered start of the centre of mass plus the carry offset
+    dist = np.linalg.norm(com[-1] - target, axis=-1)
     return _summary("relocate", worlds, dist <= RELOCATE_RADIUS, manipulator=manipulator, object=obj,
                     target_offset_m=RELOCATE_OFFSET.tolist(), success_radius_m=RELOCATE_RADIUS,
                     mean_distance_m=float(dist.mean()), max_distance_m=float(dist.max()))
