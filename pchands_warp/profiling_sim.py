@@ -11,7 +11,7 @@ import time
 
 import numpy as np
 
-from .sim import _Stepper, build_model, make_solver, simulate
+from .sim import SimulationDiverged, _Stepper, build_model, make_solver, simulate
 from .tasks import grasp_scene
 
 DEFAULT_WORLDS = (1, 16)
@@ -21,10 +21,14 @@ def _bare_steps(sim, solver_name: str, steps: int, dt: float, control_every: int
     """Seconds for ``steps`` bare solver steps, stepped as ``simulate`` steps them (graphs on CUDA)."""
     import warp as wp
 
+    import newton
+
     solver, _ = make_solver(sim, solver_name)
     model = sim.model
+    pipeline = None if solver_name.startswith("mujoco") else newton.CollisionPipeline(model)
     with wp.ScopedDevice(sim.device):
-        stepper = _Stepper(sim, solver, model.state(), model.state(), model.control(), dt, control_every)
+        stepper = _Stepper(sim, solver, model.state(), model.state(), model.control(), dt, control_every,
+                           contacts=pipeline and pipeline.contacts(), pipeline=pipeline)
         stepper.tick()  # warm-up: kernel loads, the first MuJoCo data transfer
         wp.synchronize_device(sim.device)
         start = time.perf_counter()
@@ -45,7 +49,12 @@ def profile_sim(worlds=DEFAULT_WORLDS, device=None, solver: str = "mujoco", step
         m = sim.scene.manipulator
         trajectory = keys.trajectory(m)  # its first keyframes hold the hand at the pre-grasp pose
         short = type(trajectory)(np.array([0.0, steps * dt]), trajectory.joint_targets[:2], trajectory.base_poses[:2])
-        name = simulate(sim.scene, short, solver=solver, dt=dt, sim=sim, control_every=control_every).solver  # warm-up
+        try:
+            name = simulate(sim.scene, short, solver=solver, dt=dt, sim=sim, control_every=control_every).solver  # warm-up
+        except SimulationDiverged as err:
+            rows.append({"manipulator": m.name, "worlds": n, "device": sim.device, "solver": solver,
+                         "diverged": f"diverged at step {err.step} ({dt * 1e3:g} ms steps)"})
+            continue
         bare = _bare_steps(sim, name, steps, dt, control_every)
         ours = simulate(sim.scene, short, solver=solver, dt=dt, sim=sim, control_every=control_every).loop_seconds
         rows.append({"manipulator": m.name, "worlds": n, "device": sim.device, "solver": name, "steps": steps,
@@ -58,6 +67,9 @@ def format_sim_rows(rows: list[dict]) -> str:
     lines = [f"{'manipulator':<20} {'device':<8} {'solver':<12} {'worlds':>6} {'bare steps/s':>13} "
              f"{'pchands steps/s':>15} {'overhead':>9}"]
     for r in rows:
+        if "diverged" in r:
+            lines.append(f"{r['manipulator']:<20} {r['device']:<8} {r['solver']:<12} {r['worlds']:>6}   {r['diverged']}")
+            continue
         lines.append(f"{r['manipulator']:<20} {r['device']:<8} {r['solver']:<12} {r['worlds']:>6} "
                      f"{r['bare_env_steps_per_s']:>13,.0f} {r['env_steps_per_s']:>15,.0f} {r['overhead']:>8.1%}")
     return "\n".join(lines)
