@@ -56,6 +56,12 @@ def cmd_profile(args) -> int:
 
             shapes = [tuple(map(int, s.split("x"))) for s in args.rays] if args.rays else DEFAULT_SHAPES
             print(format_render_rows(profile_render(shapes, device=device, repeats=args.repeats, baselines=not args.no_baselines)))
+        elif args.family == "synergy":
+            from .profiling_synergy import format_synergy_rows, profile_synergy
+            from .synergy import SynergyModel
+
+            model = SynergyModel.load(args.model) if args.model else None
+            print(format_synergy_rows(profile_synergy(samples=args.samples or 10_000, model=model)))
         elif args.family == "sim":
             from .profiling_sim import DEFAULT_WORLDS, format_sim_rows, profile_sim
 
@@ -115,7 +121,7 @@ def build_parser() -> argparse.ArgumentParser:
     p.set_defaults(run=cmd_fk)
 
     p = sub.add_parser("profile", help="kernel throughput against baselines run in the same process")
-    p.add_argument("family", choices=["fk", "render", "elastic", "collision", "sim"])
+    p.add_argument("family", choices=["fk", "render", "elastic", "collision", "sim", "synergy"])
     p.add_argument("--manipulator", default="shadow_hand_right", help="fk: the manipulator")
     p.add_argument("--batches", type=int, nargs="+", help="fk: batch sizes (default 1 100 10000 100000 1000000)")
     p.add_argument("--rays", nargs="+", help="render: RAYSxSAMPLES shapes, e.g. 4096x128 1000000x100")
@@ -123,6 +129,8 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--worlds", type=int, nargs="+", help="sim: world counts (default 1 16)")
     p.add_argument("--solver", action="append", help="sim: solver, repeatable (default mujoco)")
     p.add_argument("--steps", type=int, default=200, help="sim: timed steps per row")
+    p.add_argument("--model", help="synergy: a model file for the encode/decode rows")
+    p.add_argument("--samples", type=int, help="synergy: configurations per manipulator (default 10000)")
     p.add_argument("--device", action="append", help="repeatable; default: the default device")
     p.add_argument("--repeats", type=int, default=20)
     p.add_argument("--no-baselines", action="store_true")

@@ -1,4 +1,4 @@
-"""The `pchands scene`, `pchands sim` and `pchands task` commands."""
+"""The `pchands scene`, `sim`, `task` and `synergy` commands."""
 
 from __future__ import annotations
 
@@ -80,6 +80,41 @@ def cmd_task(args) -> int:
     return 0
 
 
+def cmd_synergy(args) -> int:
+    from .library import bundled_manipulators
+    from .synergy import SynergyModel
+
+    if args.synergy_command == "fit":
+        if args.out.exists() and not args.force:
+            raise FileExistsError(f"{args.out}: exists; pass --force to replace it")
+        model = SynergyModel.fit(args.manipulators or bundled_manipulators(), samples_per_manipulator=args.samples,
+                                 seed=args.seed, epochs=args.epochs, align_rounds=args.align_rounds, progress=True)
+        model.save(args.out)
+        print(f"{len(model.names)} manipulators x {args.samples} configurations; alignment residual per round (mm): "
+              f"{[round(r, 2) for r in model.history['alignment_residual_mm']]} -> {args.out}")
+        return 0
+    from .synergy_report import sweep_figure, sweep_stage, write_report
+
+    model = SynergyModel.load(args.model)
+    args.out.mkdir(parents=True, exist_ok=True)
+    if args.synergy_command == "report":
+        paths = write_report(model, args.out, samples=args.samples)
+        print(paths["table"].read_text())
+        print("wrote " + ", ".join(str(p) for p in paths.values()))
+        if args.lift:
+            from .synergy_report import lift_along_pc1
+
+            for name, r in lift_along_pc1(model, args.lift, obj=args.object).items():
+                print(f"lift along PC1, {name}, {args.object}: success {r['success_rate']:.0%}, "
+                      f"rise {100 * r['mean_final_rise_m']:.1f} cm")
+        return 0
+    names = args.manipulators or model.names
+    png = sweep_figure(model, args.out / f"pc{args.pc}_sweep.png", names=names, pc=args.pc)
+    usd = sweep_stage(model, args.out / f"pc{args.pc}_sweep.usda", names=names, pc=args.pc)
+    print(f"wrote {png} and {usd}")
+    return 0
+
+
 def add_commands(sub) -> None:
     from .sim import SOLVERS
     from .tasks import TASKS
@@ -128,3 +163,28 @@ def add_commands(sub) -> None:
     p.add_argument("--out", help="also write the simulation result (RESULT.npz, RESULT.usda)")
     p.add_argument("--json", action="store_true", help="print one JSON object")
     p.set_defaults(run=cmd_task)
+
+    synergy = sub.add_parser("synergy", help="PCHands postural synergies: fit, report, sweep")
+    syn_sub = synergy.add_subparsers(dest="synergy_command", required=True)
+    p = syn_sub.add_parser("fit", help="anchors -> CVAE -> PCA with end-effector alignment; writes a .pt model")
+    p.add_argument("--out", type=Path, required=True)
+    p.add_argument("--manipulators", nargs="+", help="default: every bundled manipulator")
+    p.add_argument("--samples", type=int, default=10_000, help="configurations per manipulator")
+    p.add_argument("--epochs", type=int, default=30)
+    p.add_argument("--align-rounds", type=int, default=2)
+    p.add_argument("--seed", type=int, default=0)
+    p.add_argument("--force", action="store_true", help="replace an existing model file")
+    p.set_defaults(run=cmd_synergy)
+    p = syn_sub.add_parser("report", help="PC1 vs aperture, reconstruction, recovery, transfer; tables and pictures")
+    p.add_argument("model", type=Path)
+    p.add_argument("--out", type=Path, default=Path("out/synergy"))
+    p.add_argument("--samples", type=int, default=1000)
+    p.add_argument("--lift", nargs="+", metavar="MANIPULATOR", help="also run the lift task closing along PC1")
+    p.add_argument("--object", default="tomato_soup_can", help="--lift: the object")
+    p.set_defaults(run=cmd_synergy)
+    p = syn_sub.add_parser("sweep", help="a PNG grid and a time-sampled USD stage of manipulators along one PC")
+    p.add_argument("model", type=Path)
+    p.add_argument("--pc", type=int, default=1)
+    p.add_argument("--manipulators", nargs="+")
+    p.add_argument("--out", type=Path, default=Path("out/synergy"))
+    p.set_defaults(run=cmd_synergy)

@@ -78,13 +78,12 @@ def lift_report(out_dir, seed: int = 0) -> dict[str, Path]:
     matplotlib.use("Agg")
     import matplotlib.pyplot as plt
 
-    from .stage_io import atomic_path
+    from .stage_io import save_png_atomically, save_text_atomically
     from .tasks import lift
 
     out_dir = Path(out_dir)
     result = lift(worlds=1, seed=seed, device="cpu", progress=True, out=out_dir / "lift")
-    with atomic_path(out_dir / "lift.json") as tmp:
-        Path(tmp).write_text(json.dumps(result, indent=2) + "\n")
+    save_text_atomically(out_dir / "lift.json", json.dumps(result, indent=2) + "\n")
     with np.load(out_dir / "lift.npz") as traces:
         t, z, q = traces["time"], traces["object_com"][:, 0, 0, 2], traces["joint_q"][:, 0, 0]
     fig, ax = plt.subplots(figsize=(6, 3.2))
@@ -94,8 +93,6 @@ def lift_report(out_dir, seed: int = 0) -> dict[str, Path]:
     ax.set_xlabel("time (s)")
     ax.legend(fontsize=8)
     fig.tight_layout()
-    with atomic_path(out_dir / "lift_height.png") as tmp:
-        fig.savefig(tmp, dpi=110, format="png")
-    plt.close(fig)
+    save_png_atomically(fig, out_dir / "lift_height.png")
     return {"json": out_dir / "lift.json", "stage": out_dir / "lift.usda", "plot": out_dir / "lift_height.png",
             "result": result}

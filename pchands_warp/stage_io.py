@@ -50,3 +50,22 @@ def save_npz_atomically(path, **arrays) -> Path:
     with atomic_path(path) as tmp:
         np.savez(tmp, **arrays)
     return path
+
+
+def save_text_atomically(path, text: str) -> Path:
+    """Write a text file whole or not at all."""
+    path = Path(path)
+    with atomic_path(path) as tmp:
+        Path(tmp).write_text(text)
+    return path
+
+
+def save_png_atomically(fig, path, dpi: int = 110) -> Path:
+    """Save a matplotlib figure as PNG whole or not at all, and close it."""
+    import matplotlib.pyplot as plt
+
+    path = Path(path)
+    with atomic_path(path) as tmp:
+        fig.savefig(tmp, dpi=dpi, format="png")
+    plt.close(fig)
+    return path

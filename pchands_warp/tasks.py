@@ -13,7 +13,7 @@ Every task returns a JSON-ready dict with at least ``success_rate`` and ``worlds
 
 from __future__ import annotations
 
-from dataclasses import dataclass
+from dataclasses import dataclass, replace
 
 import numpy as np
 
@@ -98,11 +98,17 @@ def _style(m: Manipulator) -> str:
     return "top" if m.n_fingers <= 3 else "side"
 
 
-def grasp_scene(manipulator: str, obj: str, style: str | None = None) -> tuple[Scene, Keyframes, object]:
-    """The scene and grasp keyframes (approach, close) for ``manipulator`` taking ``obj`` standing at the origin."""
+def grasp_scene(manipulator: str, obj: str, style: str | None = None,
+                closing: tuple[np.ndarray, np.ndarray] | None = None) -> tuple[Scene, Keyframes, object]:
+    """The scene and grasp keyframes (approach, close) for ``manipulator`` taking ``obj`` standing at the origin.
+
+    ``closing`` = (open, closed) configurations replaces the scripted closing motion (e.g. a synergy sweep).
+    """
     m = load_manipulator(manipulator)
     info = object_info(obj)
     frame, grasp, approach = _grasp_plan(m, info, style or _style(m))
+    if closing is not None:
+        frame = replace(frame, q_open=np.asarray(closing[0], float), q_closed=np.asarray(closing[1], float))
     k = _grasp_keyframes(m, frame, grasp, approach)
     pre = k.poses[0]
     scene = Scene(manipulator, base_pos=tuple(pre[:3]), base_quat=tuple(pre[3:]),
@@ -115,10 +121,10 @@ def _summary(name: str, worlds: int, success: np.ndarray, **metrics) -> dict:
             "successes": int(np.sum(success)), **metrics}
 
 
-def _carry(manipulator, obj, moves, worlds, seed, solver, device, progress, out) -> np.ndarray:
+def _carry(manipulator, obj, moves, worlds, seed, solver, device, progress, out, closing=None) -> np.ndarray:
     """Grasp ``obj``, then move the grasp pose by each ``(seconds, offset)`` of ``moves`` (the last one held);
     returns the object's centre of mass ``[frames, worlds, 3]`` and writes the record to ``out`` if given."""
-    scene, k, _ = grasp_scene(manipulator, obj)
+    scene, k, _ = grasp_scene(manipulator, obj, closing=closing)
     grasp = k.poses[-1]
     for seconds, offset in moves:
         k.add(seconds, k.q[-1], _shifted(grasp, offset))
@@ -130,11 +136,14 @@ def _carry(manipulator, obj, moves, worlds, seed, solver, device, progress, out)
 
 
 def lift(manipulator=None, obj=None, worlds: int = 16, seed: int = 0, solver: str = "mujoco", device=None,
-         progress: bool = False, out=None) -> dict:
-    """Close on the object, lift it 10 cm, hold 2 s; success if it is still >= 8 cm up (per world)."""
+         progress: bool = False, out=None, closing=None) -> dict:
+    """Close on the object, lift it 10 cm, hold 2 s; success if it is still >= 8 cm up (per world).
+
+    ``closing`` = (open, closed) configurations replaces the scripted closing (see ``grasp_scene``).
+    """
     manipulator, obj = manipulator or DEFAULTS["lift"][0], obj or DEFAULTS["lift"][1]
     up = [0.0, 0.0, LIFT_HEIGHT]
-    com = _carry(manipulator, obj, [(1.0, up), (2.0, up)], worlds, seed, solver, device, progress, out)
+    com = _carry(manipulator, obj, [(1.0, up), (2.0, up)], worlds, seed, solver, device, progress, out, closing)
     rise = com[-1, :, 2] - com[0, :, 2]
     return _summary("lift", worlds, rise >= LIFT_SUCCESS, manipulator=manipulator, object=obj,
                     lift_height_m=LIFT_HEIGHT, mean_final_rise_m=float(rise.mean()), min_final_rise_m=float(rise.min()))

@@ -20,8 +20,9 @@ def test_bundled_stage_matches_its_urdf(name, data_dir):
     np.testing.assert_allclose(stage.lower, urdf.lower, atol=1e-6)
     np.testing.assert_allclose(stage.upper, urdf.upper, atol=1e-6)
     assert stage.has_anchors and stage.eef_body == "eef_link"
+    assert stage.collision_shapes  # convex hulls of meshes, or the primitives of the human hand
     meshes = [s for s in stage.collision_shapes if s.kind == "mesh"]
-    assert meshes and all(s.vertices is not None and len(s.faces) >= 4 for s in meshes)
+    assert all(s.vertices is not None and len(s.faces) >= 4 for s in meshes)
     q = urdf.sample(16, seed=4)
     np.testing.assert_allclose(pw.fk(stage, q).anchors, pw.fk(urdf, q).anchors, atol=1e-6)
 

@@ -22,8 +22,8 @@ def reference_bodies(ref, m, q):
     return out
 
 
-def test_sixteen_manipulators_are_bundled():
-    assert len(BUNDLED) == 16 and "allegro_hand_right" in BUNDLED and "shadow_hand_right" in BUNDLED
+def test_seventeen_manipulators_are_bundled():
+    assert len(BUNDLED) == 17 and {"allegro_hand_right", "shadow_hand_right", "human_hand_right"} <= set(BUNDLED)
 
 
 @pytest.mark.parametrize("name", BUNDLED)

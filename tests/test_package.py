@@ -37,7 +37,7 @@ def run_cli(*args, cwd=None):
 def test_cli_help_lists_subcommands():
     out = run_cli("--help")
     assert out.returncode == 0
-    for sub in ("manipulators", "fk", "profile", "import", "demo", "scene", "sim", "task"):
+    for sub in ("manipulators", "fk", "profile", "import", "demo", "scene", "sim", "task", "synergy"):
         assert sub in out.stdout
 
 
@@ -90,7 +90,7 @@ def test_cli_demo_writes_report(tmp_path):
     out = run_cli("demo", "--out", str(tmp_path / "demo"), "--samples", "20")
     assert out.returncode == 0, out.stderr
     table = (tmp_path / "demo" / "fk_table.md").read_text()
-    assert table.count("| yes |") == 16
+    assert table.count("| yes |") == 17
     assert (tmp_path / "demo" / "anchors.png").read_bytes()[:8] == b"\x89PNG\r\n\x1a\n"
     lift = json.loads((tmp_path / "demo" / "lift.json").read_text())  # the lift task: physics sanity end to end
     assert lift["success_rate"] == 1.0 and lift["worlds"] == 1 and lift["min_final_rise_m"] >= 0.08
