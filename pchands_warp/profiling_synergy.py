@@ -8,7 +8,7 @@ from __future__ import annotations
 import time
 
 
-from .kinematics import fk
+from .kinematics import fk, fk_many
 from .library import bundled_manipulators, load_manipulator
 from .synergy_data import raw_anchors, sample_configurations
 
@@ -19,9 +19,11 @@ def profile_synergy(samples: int = 10_000, model=None, batch: int = 1000, seed: 
     start = time.perf_counter()
     configs = sample_configurations(ms, samples, seed)
     rows = [{"what": f"farthest-point sampling, {len(ms)} x {samples}", "seconds": time.perf_counter() - start}]
-    raw_anchors(ms[:1], [c[:10] for c in configs[:1]], device="cpu")  # kernel load outside the timing
+    raw_anchors(ms, [c[:10] for c in configs], device="cpu")  # kernel load and model upload outside the timing
+    for m, q in zip(ms, configs):
+        fk(m, q[:10], device="cpu")
     start = time.perf_counter()
-    raw_anchors(ms, configs, device="cpu")
+    fk_many(list(zip(ms, configs)), device="cpu")
     one = time.perf_counter() - start
     start = time.perf_counter()
     for m, q in zip(ms, configs):
