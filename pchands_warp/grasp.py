@@ -55,7 +55,6 @@ class GraspFrame:
     spread: np.ndarray  # [3] unit, orthogonal to approach
     q_open: np.ndarray
     q_closed: np.ndarray
-    palm_depth: float  # distance from the palm centre to the grasp point along the approach
 
 
 def grasp_frame(m: Manipulator) -> GraspFrame:
@@ -66,14 +65,13 @@ def grasp_frame(m: Manipulator) -> GraspFrame:
     point = closed[list(TIPS)].mean(axis=0)
     palm = opened[list(PALM)].mean(axis=0)
     approach = point - palm
-    depth = float(np.linalg.norm(approach))
-    approach /= depth
+    approach /= np.linalg.norm(approach)
     spread = opened[LITTLE_TIP] - opened[INDEX_TIP]
     if np.linalg.norm(spread) < 1e-3:  # grippers repeat their tips: use the closing direction
         spread = opened[INDEX_TIP] - opened[THUMB_TIP]
     spread = spread - spread.dot(approach) * approach
     spread /= np.linalg.norm(spread)
-    return GraspFrame(point, approach, spread, q_open, q_closed, depth)
+    return GraspFrame(point, approach, spread, q_open, q_closed)
 
 
 @dataclass

@@ -250,7 +250,7 @@ def simulate(scene, trajectory: Trajectory, solver: str = "mujoco", worlds: int 
         contacts = pipeline.contacts()
 
     ticks = int(round(trajectory.duration / (dt * control_every)))
-    record = SimRecord.empty(sim, solver_name, dt * control_every)
+    record = SimRecord(sim, solver_name, dt * control_every)
     target = model.joint_q.numpy().reshape(sim.worlds, sim.coords_per_world).copy()
     bar = tqdm(total=ticks * control_every, desc=f"sim {solver_name} x{sim.worlds}", unit="step", disable=not progress)
     start = time.perf_counter()

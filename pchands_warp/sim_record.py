@@ -39,10 +39,6 @@ class SimRecord:
     contact_force: list = field(default_factory=list)
     loop_seconds: float = 0.0  # wall time of the stepping loop (targets, steps, recording), set by simulate
 
-    @classmethod
-    def empty(cls, sim, solver: str, dt_record: float) -> "SimRecord":
-        return cls(sim, solver, dt_record)
-
     def append(self, t: float, state, forces: np.ndarray) -> None:
         sim = self.sim
         self.time.append(t)

@@ -17,7 +17,7 @@ from dataclasses import dataclass, replace
 
 import numpy as np
 
-from .grasp import INDEX_TIP, PALM, TIPS, GraspFrame, base_pose_for, grasp_frame, palm_frame
+from .grasp import TIPS, GraspFrame, base_pose_for, grasp_frame, open_configuration, palm_frame
 from .kinematics import fk
 from .library import load_manipulator
 from .manipulator import JOINT_FIXED, Manipulator
@@ -72,7 +72,7 @@ def _grasp_plan(m: Manipulator, info, style: str) -> tuple[GraspFrame, np.ndarra
         return frame, base_pose_for(frame, point, approach, [0.0, 1.0, 0.0]), approach
     palm = palm_frame(m)
     centre = palm.knuckles + palm.normal * (info.radius + SIDE_GAP) + SIDE_ALONG_FINGERS * palm.finger
-    local = GraspFrame(centre, palm.normal, palm.finger, frame.q_open, frame.q_closed, 0.0)
+    local = GraspFrame(centre, palm.normal, palm.finger, frame.q_open, frame.q_closed)
     approach = np.array([1.0, 0.0, 0.0])
     fingers_world = [0.0, palm.thumb_side, 0.0]  # approach x fingers = +z on the thumb side
     return frame, base_pose_for(local, [0.0, 0.0, SIDE_HEIGHT * info.height], approach, fingers_world), approach
@@ -181,15 +181,10 @@ def wipe_plan(manipulator: str, press: float = 0.01, stroke: float = 0.08, strok
     m = load_manipulator(manipulator)
     if m.n_fingers < 4:
         raise ValueError(f"wipe needs a hand with at least four fingers; {manipulator} has {m.n_fingers}")
-    q = np.clip(np.zeros(m.dof), m.lower, m.upper)
+    q = open_configuration(m)
     a = fk(m, q[None].astype(np.float32), device="cpu").anchors[0].astype(np.float64)
-    palm = a[list(PALM)].mean(axis=0)
-    finger = a[list(TIPS[1:])].mean(axis=0) - palm
-    finger /= np.linalg.norm(finger)
-    spread = a[TIPS[-1]] - a[INDEX_TIP]
-    normal = np.cross(finger, spread)
-    normal *= np.sign(normal.dot(grasp_frame(m).approach)) / np.linalg.norm(normal)  # out of the palm side
-    frame = GraspFrame(palm, normal, finger, q, q, 0.0)
+    palm = palm_frame(m)
+    frame = GraspFrame(palm.knuckles, palm.normal, palm.finger, q, q)
     tilt = quat_from_axis_angle(np.array([0.0, 1.0, 0.0]), np.array(np.deg2rad(15.0)))
     flat = base_pose_for(frame, [0.0, 0.0, 0.0], [0.0, 0.0, -1.0], [1.0, 0.0, 0.0])
     rot = quat_multiply(tilt, flat[3:])
