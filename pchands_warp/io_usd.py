@@ -16,16 +16,12 @@ from pxr import Gf, Sdf, Tf, Usd, UsdGeom, UsdPhysics
 
 from .errors import ManipulatorFileError
 from .manipulator import JOINT_FIXED, JOINT_PRISMATIC, CollisionShape, Link, Manipulator, Motion, build_manipulator
-from .stage_io import save_stage_atomically, valid_identifier
+from .stage_io import gf_quatd, gf_quatf, save_stage_atomically, valid_identifier
 from .transforms import (quat_between, quat_from_matrix, quat_rotate, quat_to_matrix,
                          transform_inverse, transform_multiply)
 
 FORMAT = "pchands_warp.manipulator/1"
 X_AXIS = np.array([1.0, 0.0, 0.0])
-
-
-def _gf_quat(q) -> Gf.Quatf:
-    return Gf.Quatf(float(q[3]), Gf.Vec3f(float(q[0]), float(q[1]), float(q[2])))
 
 
 def _np_quat(q) -> np.ndarray:
@@ -63,7 +59,7 @@ def _write_shape(stage, path: Sdf.Path, shape: CollisionShape) -> None:
     else:
         raise ValueError(f"collision shape of body '{shape.body}': unknown kind '{shape.kind}'")
     gprim.AddTranslateOp(UsdGeom.XformOp.PrecisionDouble).Set(Gf.Vec3d(*map(float, shape.pos)))
-    gprim.AddOrientOp(UsdGeom.XformOp.PrecisionFloat).Set(_gf_quat(shape.quat))
+    gprim.AddOrientOp(UsdGeom.XformOp.PrecisionFloat).Set(gf_quatf(shape.quat))
     if shape.kind == "box":
         gprim.AddScaleOp().Set(Gf.Vec3f(*map(float, shape.size)))
     UsdPhysics.CollisionAPI.Apply(gprim.GetPrim())
@@ -112,7 +108,7 @@ def write_manipulator(m: Manipulator, path, overwrite: bool = False) -> Path:
         body_path[name] = prim_path
         xf = UsdGeom.Xform.Define(stage, prim_path)
         xf.AddTranslateOp(UsdGeom.XformOp.PrecisionDouble).Set(Gf.Vec3d(*map(float, pos[i])))
-        xf.AddOrientOp(UsdGeom.XformOp.PrecisionDouble).Set(Gf.Quatd(float(quat[i][3]), *map(float, quat[i][:3])))
+        xf.AddOrientOp(UsdGeom.XformOp.PrecisionDouble).Set(gf_quatd(quat[i]))
         prim = xf.GetPrim()
         if valid_identifier(name) != name:
             prim.CreateAttribute("pchands:name", Sdf.ValueTypeNames.String, custom=True).Set(name)
@@ -125,7 +121,7 @@ def write_manipulator(m: Manipulator, path, overwrite: bool = False) -> Path:
             if np.linalg.det(vectors) < 0:
                 vectors[:, 0] *= -1
             mass.CreateDiagonalInertiaAttr(Gf.Vec3f(*map(float, np.maximum(values, 0.0))))
-            mass.CreatePrincipalAxesAttr(_gf_quat(quat_from_matrix(vectors)))
+            mass.CreatePrincipalAxesAttr(gf_quatf(quat_from_matrix(vectors)))
     for k, shape in enumerate(m.collision_shapes):
         _write_shape(stage, body_path[shape.body].AppendChild(f"collision_{k}"), shape)
 
@@ -151,9 +147,9 @@ def write_manipulator(m: Manipulator, path, overwrite: bool = False) -> Path:
         joint.CreateBody0Rel().SetTargets([body_path[parent_body]])
         joint.CreateBody1Rel().SetTargets([body_path[m.body_names[i]]])
         joint.CreateLocalPos0Attr(Gf.Vec3f(*map(float, p0)))
-        joint.CreateLocalRot0Attr(_gf_quat(q0))
+        joint.CreateLocalRot0Attr(gf_quatf(q0))
         joint.CreateLocalPos1Attr(Gf.Vec3f(*map(float, pivot)))
-        joint.CreateLocalRot1Attr(_gf_quat(align))
+        joint.CreateLocalRot1Attr(gf_quatf(align))
         if valid_identifier(name) != name:
             joint.GetPrim().CreateAttribute("pchands:name", Sdf.ValueTypeNames.String, custom=True).Set(name)
         if kind == JOINT_FIXED:

@@ -19,7 +19,8 @@ import trimesh
 from pxr import Gf, Sdf, Usd, UsdGeom, UsdPhysics, UsdShade
 
 from .library import bundled_names, bundled_or_path
-from .stage_io import save_stage_atomically, valid_identifier
+from .stage_io import gf_quatf, save_stage_atomically, valid_identifier
+from .transforms import quat_from_matrix
 
 FORMAT = "pchands_warp.object/1"
 MESH_SUFFIXES = (".obj", ".stl", ".ply", ".glb", ".off")
@@ -96,11 +97,9 @@ def write_object_stage(path, name: str, visual: trimesh.Trimesh, parts: list[tri
     values, vectors = np.linalg.eigh(inertia)
     if np.linalg.det(vectors) < 0:
         vectors[:, 0] *= -1
-    from .transforms import quat_from_matrix
-
     q = quat_from_matrix(vectors)
     mass_api.CreateDiagonalInertiaAttr(Gf.Vec3f(*map(float, values)))
-    mass_api.CreatePrincipalAxesAttr(Gf.Quatf(float(q[3]), float(q[0]), float(q[1]), float(q[2])))
+    mass_api.CreatePrincipalAxesAttr(gf_quatf(q))
 
     material = UsdShade.Material.Define(stage, root.GetPath().AppendChild("material"))
     physics_material = UsdPhysics.MaterialAPI.Apply(material.GetPrim())

@@ -27,7 +27,7 @@ from pxr import Gf, Sdf, Usd, UsdGeom, UsdPhysics, UsdShade
 from .library import bundled_names, bundled_or_path, load_manipulator
 from .manipulator import JOINT_PRISMATIC, Manipulator
 from .objects import DEFAULT_FRICTION, object_stage_path
-from .stage_io import save_stage_atomically, valid_identifier
+from .stage_io import gf_quatd, gf_quatf, save_stage_atomically, valid_identifier
 
 FORMAT = "pchands_warp.scene/1"
 WORLD = Sdf.Path("/World")
@@ -119,7 +119,7 @@ class Scene:
         xf = UsdGeom.Xformable(prim)
         xf.ClearXformOpOrder()
         xf.AddTranslateOp(UsdGeom.XformOp.PrecisionDouble).Set(Gf.Vec3d(*map(float, self.base_pos)))
-        xf.AddOrientOp(UsdGeom.XformOp.PrecisionDouble).Set(_gf_quatd(self.base_quat))
+        xf.AddOrientOp(UsdGeom.XformOp.PrecisionDouble).Set(gf_quatd(self.base_quat))
         q0 = np.clip(np.zeros(m.dof) if self.q0 is None else np.asarray(self.q0, float), m.lower, m.upper)
         self._add_drives(stage, prim, m, q0)
         self._add_base_joint(stage, prim, m)
@@ -149,7 +149,7 @@ class Scene:
         joint = UsdPhysics.Joint.Define(stage, prim.GetPath().AppendChild("base_joint"))
         joint.CreateBody1Rel().SetTargets([root_body.GetPath()])
         joint.CreateLocalPos0Attr(Gf.Vec3f(*map(float, self.base_pos)))
-        joint.CreateLocalRot0Attr(_gf_quatf(self.base_quat))
+        joint.CreateLocalRot0Attr(gf_quatf(self.base_quat))
         joint.CreateLocalPos1Attr(Gf.Vec3f(0.0, 0.0, 0.0))
         joint.CreateLocalRot1Attr(Gf.Quatf(1.0))
         joint.CreateExcludeFromArticulationAttr(False)
@@ -167,14 +167,6 @@ class Scene:
             drive.CreateDampingAttr(float(kd * unit))
             drive.CreateTargetPositionAttr(0.0)
         joint.GetPrim().CreateAttribute("pchands:axes", Sdf.ValueTypeNames.TokenArray, custom=True).Set(list(BASE_AXES))
-
-
-def _gf_quatd(q) -> Gf.Quatd:
-    return Gf.Quatd(float(q[3]), float(q[0]), float(q[1]), float(q[2]))
-
-
-def _gf_quatf(q) -> Gf.Quatf:
-    return Gf.Quatf(float(q[3]), float(q[0]), float(q[1]), float(q[2]))
 
 
 def _friction_material(stage, path: Sdf.Path, friction: float) -> UsdShade.Material:
@@ -207,7 +199,7 @@ def _copy_object(stage, placed: PlacedObject) -> Sdf.Path:
     xf = UsdGeom.Xformable(stage.GetPrimAtPath(dest))
     xf.ClearXformOpOrder()
     xf.AddTranslateOp(UsdGeom.XformOp.PrecisionDouble).Set(Gf.Vec3d(*map(float, placed.pos)))
-    xf.AddOrientOp(UsdGeom.XformOp.PrecisionDouble).Set(_gf_quatd(placed.quat))
+    xf.AddOrientOp(UsdGeom.XformOp.PrecisionDouble).Set(gf_quatd(placed.quat))
     return dest
 
 

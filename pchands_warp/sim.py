@@ -18,6 +18,7 @@ import warp as wp
 from .device import init_warp, resolve_device
 from .scene_stage import SceneStage, open_scene
 from .sim_record import SimRecord
+from .stage_io import valid_identifier
 from .trajectory import Trajectory, base_coordinates
 
 SOLVERS = ("mujoco", "mujoco-c", "mujoco-warp", "featherstone", "xpbd", "semi-implicit")
@@ -94,8 +95,6 @@ def build_model(scene, worlds: int = 1, seed: int = 0, jitter: Jitter | None = N
 
     base = joint_coord(scene.base_joint_path)
     m = scene.manipulator
-    from .stage_io import valid_identifier
-
     fingers = np.array([joint_coord(f"{scene.manipulator_path}/joints/{valid_identifier(n)}") for n in m.joint_names],
                        dtype=np.int64)
     links = np.array([i for i, lab in enumerate(labels) if lab.startswith(scene.manipulator_path + "/")], dtype=np.int64)
@@ -162,7 +161,8 @@ def _set_targets(sim: SimModel, trajectory: Trajectory, t: float, target: np.nda
 
 
 def _check(sim: SimModel, state, step: int, record: SimRecord) -> None:
-    body_q = state.body_q.numpy()
+    """Raise ``SimulationDiverged`` if the state just recorded holds NaN or exploding velocities."""
+    body_q = record.body_q[-1].reshape(-1, 7)
     body_qd = state.body_qd.numpy()
     bad = ~np.isfinite(body_q).all(axis=1) | ~np.isfinite(body_qd).all(axis=1)
     bad |= np.linalg.norm(body_qd[:, :3], axis=1) > MAX_LINEAR_SPEED

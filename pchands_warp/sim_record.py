@@ -20,9 +20,9 @@ from dataclasses import dataclass, field
 from pathlib import Path
 
 import numpy as np
-from pxr import Gf, Usd, UsdGeom
+from pxr import Usd, UsdGeom
 
-from .stage_io import save_npz_atomically, save_stage_atomically
+from .stage_io import gf_pose_matrix, save_npz_atomically, save_stage_atomically
 from .transforms import transform_inverse, transform_multiply
 
 CONTACT_THRESHOLD = 1e-3  # N
@@ -111,7 +111,7 @@ class SimRecord:
                 else:
                     parent, rel_p, rel_q = source
                     p, q = transform_multiply(body_q[frame, parent, :3], body_q[frame, parent, 3:], rel_p, rel_q)
-                op.Set(_matrix(p, q) * inv_parent, Usd.TimeCode(frame))
+                op.Set(gf_pose_matrix(p, q) * inv_parent, Usd.TimeCode(frame))
         return stage
 
 
@@ -122,17 +122,9 @@ def _points(poses: np.ndarray, local: np.ndarray) -> np.ndarray:
     return poses[..., :3] + quat_rotate(poses[..., 3:], np.broadcast_to(local, poses[..., :3].shape))
 
 
-def _matrix(p, q) -> Gf.Matrix4d:
-    m = Gf.Matrix4d(1.0)
-    m.SetRotateOnly(Gf.Quatd(float(q[3]), float(q[0]), float(q[1]), float(q[2])))
-    m.SetTranslateOnly(Gf.Vec3d(*map(float, p)))
-    return m
-
-
 def _welded_links(sim) -> dict[str, tuple[int, np.ndarray, np.ndarray]]:
     """Prim path of each manipulator body merged away by the import -> (simulated parent body, pose relative to it)."""
     from .kinematics import fk
-    from .manipulator import JOINT_FIXED
     from .stage_io import valid_identifier
 
     m = sim.scene.manipulator
@@ -146,10 +138,7 @@ def _welded_links(sim) -> dict[str, tuple[int, np.ndarray, np.ndarray]]:
         path = prefix + valid_identifier(name)
         if path in simulated:
             continue
-        f = int(m.body_frame[i])
-        while m.joint_type[f] == JOINT_FIXED and m.frame_parent[f] >= 0:
-            f = int(m.frame_parent[f])
-        j = frame_body.get(f)
+        j = frame_body.get(m.rigid_point(int(m.body_frame[i]), np.zeros(3))[0])
         ancestor = None if j is None else prefix + valid_identifier(m.body_names[j])
         if ancestor not in simulated:
             continue

@@ -9,12 +9,30 @@ from pathlib import Path
 
 import newton_usd_schemas  # noqa: F401  registers NewtonMimicAPI & co. before any stage is opened
 import numpy as np
-from pxr import Tf
+from pxr import Gf, Tf
 
 
 def valid_identifier(name: str) -> str:
     """``name`` as a USD prim name."""
     return Tf.MakeValidIdentifier(name)
+
+
+def gf_quatf(q) -> Gf.Quatf:
+    """An (x, y, z, w) quaternion as USD's float quaternion (real part first)."""
+    return Gf.Quatf(float(q[3]), float(q[0]), float(q[1]), float(q[2]))
+
+
+def gf_quatd(q) -> Gf.Quatd:
+    """An (x, y, z, w) quaternion as USD's double quaternion (real part first)."""
+    return Gf.Quatd(float(q[3]), float(q[0]), float(q[1]), float(q[2]))
+
+
+def gf_pose_matrix(p, q) -> Gf.Matrix4d:
+    """The 4x4 USD matrix of a pose: position ``p [3]``, quaternion ``q [4]`` (x, y, z, w)."""
+    m = Gf.Matrix4d(1.0)
+    m.SetRotateOnly(gf_quatd(q))
+    m.SetTranslateOnly(Gf.Vec3d(*map(float, p)))
+    return m
 
 
 @contextmanager

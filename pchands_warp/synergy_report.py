@@ -110,7 +110,7 @@ def sweep_stage(model: SynergyModel, path, names: list[str] | None = None, point
     from pxr import Gf, Sdf, Usd, UsdGeom
 
     from .kinematics import fk
-    from .stage_io import save_stage_atomically, valid_identifier
+    from .stage_io import gf_pose_matrix, save_stage_atomically, valid_identifier
 
     names = names or model.names
     s = np.zeros((points, pc))
@@ -140,11 +140,7 @@ def sweep_stage(model: SynergyModel, path, names: list[str] | None = None, point
             xf.ClearXformOpOrder()
             op = xf.AddTransformOp()
             for t in range(points):
-                p, q = result.body_pos[t, i], result.body_quat[t, i]
-                matrix = Gf.Matrix4d(1.0)
-                matrix.SetRotateOnly(Gf.Quatd(float(q[3]), float(q[0]), float(q[1]), float(q[2])))
-                matrix.SetTranslateOnly(Gf.Vec3d(*map(float, p)))
-                op.Set(matrix, Usd.TimeCode(t))
+                op.Set(gf_pose_matrix(result.body_pos[t, i], result.body_quat[t, i]), Usd.TimeCode(t))
     return save_stage_atomically(stage, path)
 
 

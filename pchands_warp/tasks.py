@@ -20,7 +20,7 @@ import numpy as np
 from .grasp import TIPS, GraspFrame, base_pose_for, grasp_frame, open_configuration, palm_frame
 from .kinematics import fk
 from .library import load_manipulator
-from .manipulator import JOINT_FIXED, Manipulator
+from .manipulator import Manipulator
 from .objects import object_info
 from .scene import PlacedObject, Scene
 from .scene_stage import open_scene
@@ -167,9 +167,7 @@ def _fingertip_links(m: Manipulator, prefix: str) -> list[str]:
     frame_body = {int(f): i for i, f in enumerate(m.body_frame)}
     links = []
     for a in TIPS[1:]:
-        f = int(m.anchor_frame[a])
-        while m.joint_type[f] == JOINT_FIXED and m.frame_parent[f] >= 0:
-            f = int(m.frame_parent[f])
+        f = m.rigid_point(int(m.anchor_frame[a]), np.zeros(3))[0]
         path = prefix + valid_identifier(m.body_names[frame_body[f]])
         if path not in links:
             links.append(path)
