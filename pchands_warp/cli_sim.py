@@ -25,7 +25,7 @@ def cmd_scene_new(args) -> int:
 
     scene = Scene(args.manipulator, base_pos=_floats(args.base_pos, 3, "--base-pos"),
                   base_quat=_floats(args.base_quat, 4, "--base-quat"), objects=[_placed(o) for o in args.object],
-                  table_size=None if args.no_table else (0.8, 0.8, 0.04))
+                  **({"table_size": None} if args.no_table else {}))
     out = scene.write(args.out, overwrite=args.force)
     print(f"wrote {out}")
     return 0
