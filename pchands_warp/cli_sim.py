@@ -104,9 +104,13 @@ def cmd_synergy(args) -> int:
         if args.lift:
             from .synergy_report import lift_along_pc1
 
-            for name, r in lift_along_pc1(model, args.lift, obj=args.object).items():
-                print(f"lift along PC1, {name}, {args.object}: success {r['success_rate']:.0%}, "
-                      f"rise {100 * r['mean_final_rise_m']:.1f} cm")
+            lifts = lift_along_pc1(model, args.lift, obj=args.object, worlds=args.lift_worlds, device=args.device)
+            for name, r in lifts.items():
+                print(f"lift along PC1, {name}, {args.object}, {r['worlds']} world(s): success {r['success_rate']:.0%}, "
+                      f"rise {100 * r['mean_final_rise_m']:.1f} cm (min {100 * r['min_final_rise_m']:.1f})")
+            from .stage_io import save_text_atomically
+
+            save_text_atomically(args.out / "synergy_lift.json", json.dumps(lifts, indent=2) + "\n")
         return 0
     names = args.manipulators or model.names
     png = sweep_figure(model, args.out / f"pc{args.pc}_sweep.png", names=names, pc=args.pc)
@@ -181,6 +185,8 @@ def add_commands(sub) -> None:
     p.add_argument("--samples", type=int, default=1000)
     p.add_argument("--lift", nargs="+", metavar="MANIPULATOR", help="also run the lift task closing along PC1")
     p.add_argument("--object", default="tomato_soup_can", help="--lift: the object")
+    p.add_argument("--lift-worlds", type=int, default=1, help="--lift: worlds (seeded jitter of the object)")
+    p.add_argument("--device", default="cpu", help="--lift: the simulation device")
     p.set_defaults(run=cmd_synergy)
     p = syn_sub.add_parser("sweep", help="a PNG grid and a time-sampled USD stage of manipulators along one PC")
     p.add_argument("model", type=Path)

@@ -2,8 +2,9 @@
 
 ``SynergyModel.fit`` samples configurations of every manipulator (farthest-point from uniform candidates),
 computes their 22 anchors in one FK launch, normalises each Cartesian axis to a unit Gaussian over the data
-set, trains a conditional VAE (latent 10, weighted L1 + β KL) and fits PCA on the latent means: the synergy
-vector s is the first k principal coordinates. PC1 is signed so that increasing s₁ closes the hand.
+set, trains a conditional VAE (latent 10, weighted L1 + β KL + the transfer-coherence term of
+``synergy_net.Coherence``) and fits PCA on the latent means, centred per manipulator: the synergy vector s is the
+first k principal coordinates. PC1 is signed so that increasing s₁ closes the hand.
 
 End-effector alignment (seed 000 §3): per round, s is swept along PC1, anchors are decoded for each manipulator
 and for the reference set (Robotiq 2F-85, Google gripper, Kinova 3F, Armar hand), a rigid transform to the
@@ -28,9 +29,10 @@ from .synergy_data import ANCHOR_WEIGHTS, Frame, raw_anchors, sample_configurati
 from .transforms import quat_from_matrix, quat_multiply, quat_rotate
 
 REFERENCE_SET = ("robotiq_2f85", "google_gripper", "kinova_3f_right", "armar_hand_right")
-FORMAT = "pchands_warp.synergy/1"
+FORMAT = "pchands_warp.synergy/2"
 MAX_ROTATION_STEP = np.deg2rad(10.0)
 MAX_TRANSLATION_STEP = 0.01
+COHERENCE_WEIGHT = 3.0  # transfer-coherence term against the reconstruction (synergy_net.Coherence)
 
 
 def weighted_rigid_fit(source: np.ndarray, target: np.ndarray, weights: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
@@ -64,7 +66,7 @@ class SynergyModel:
     frames: list[Frame]
     norm_mean: np.ndarray  # [3]
     norm_std: np.ndarray  # [3]
-    pca_mean: np.ndarray  # [latent]
+    pca_mean: np.ndarray  # [M, latent]
     pca_components: np.ndarray  # [latent, latent], rows = principal directions
     pca_variance: np.ndarray  # [latent]
     k: int = 10
@@ -73,11 +75,12 @@ class SynergyModel:
     # --- fitting -------------------------------------------------------------------------------------------
     @classmethod
     def fit(cls, manipulators, samples_per_manipulator: int = 10_000, seed: int = 0, epochs: int = 30,
-            align_rounds: int = 2, align_epochs: int = 10, k: int = 10, progress: bool = False) -> "SynergyModel":
+            align_rounds: int = 2, align_epochs: int = 10, k: int = 10, coherence: float = COHERENCE_WEIGHT,
+            batch: int = 512, progress: bool = False) -> "SynergyModel":
         """Fit on ``manipulators`` (names or ``Manipulator`` objects); see the module docstring."""
         import torch
 
-        from .synergy_net import CVAE, train
+        from .synergy_net import CVAE, Coherence, train
 
         ms = [m if isinstance(m, Manipulator) else load_manipulator(m) for m in manipulators]
         names = [m.name for m in ms]
@@ -87,15 +90,18 @@ class SynergyModel:
         raw = raw_anchors(ms, configs, device="cpu")
         torch.manual_seed(seed)
         model = cls(names, ms, CVAE(len(ms)), [Frame.identity() for _ in ms], np.zeros(3), np.ones(3),
-                    np.zeros(10), np.eye(10), np.ones(10), k, {"loss": [], "alignment_residual_mm": []})
+                    np.zeros((len(ms), 10)), np.eye(10), np.ones(10), k, {"loss": [], "alignment_residual_mm": []})
         labels = np.repeat(np.arange(len(ms)), samples_per_manipulator)
         for round_ in range(align_rounds + 1):
             aligned = np.stack([f.apply(a) for f, a in zip(model.frames, raw)])
             flat = aligned.reshape(-1, 22, 3)
             model.norm_mean, model.norm_std = flat.reshape(-1, 3).mean(0), flat.reshape(-1, 3).std(0)
             x = ((flat - model.norm_mean) / model.norm_std).reshape(len(flat), 66)
+            openings = aperture(aligned.reshape(-1, 22, 3)).reshape(len(ms), -1)
+            tie = Coherence(model.norm_mean, model.norm_std, openings.mean(1), openings.std(1) + 1e-9,
+                            coherence) if coherence > 0 else None
             model.history["loss"] += train(model.net, x, labels, ANCHOR_WEIGHTS, epochs if round_ == 0 else align_epochs,
-                                           seed + round_, progress=progress)
+                                           seed + round_, batch=batch, coherence=tie, progress=progress)
             model._fit_pca(x, labels, aligned)
             if round_ < align_rounds:
                 residual = model._align_step()
@@ -106,10 +112,11 @@ class SynergyModel:
 
     def _fit_pca(self, x: np.ndarray, labels: np.ndarray, aligned: np.ndarray) -> None:
         mu = self._latent_means(x, labels)
-        self.pca_mean = mu.mean(axis=0)
-        _, sv, vt = np.linalg.svd(mu - self.pca_mean, full_matrices=False)
+        self.pca_mean = np.stack([mu[labels == i].mean(axis=0) for i in range(len(self.names))])
+        centred = mu - self.pca_mean[labels]
+        _, sv, vt = np.linalg.svd(centred, full_matrices=False)
         self.pca_components, self.pca_variance = vt, sv ** 2 / (len(mu) - 1)
-        s1 = (mu - self.pca_mean) @ vt[0]
+        s1 = centred @ vt[0]
         if np.corrcoef(s1, aperture(aligned.reshape(-1, 22, 3)))[0, 1] > 0:  # increasing s1 closes the hand
             self.pca_components[0] *= -1
 
@@ -164,7 +171,7 @@ class SynergyModel:
         i, k = self.index(manipulator), k or self.k
         x = ((np.asarray(anchors, dtype=np.float64) - self.norm_mean) / self.norm_std).reshape(len(anchors), 66)
         mu = self._latent_means(x, np.full(len(x), i))
-        return (mu - self.pca_mean) @ self.pca_components[:k].T
+        return (mu - self.pca_mean[i]) @ self.pca_components[:k].T
 
     def encode(self, manipulator, q, k: int | None = None) -> np.ndarray:
         """q ``[B, dof]`` -> FK -> anchors -> CVAE encoder mean -> PCA -> s ``[B, k]``."""
@@ -176,7 +183,7 @@ class SynergyModel:
 
         i = self.index(manipulator)
         s = np.atleast_2d(np.asarray(s, dtype=np.float64))
-        z = self.pca_mean + s @ self.pca_components[:s.shape[1]]
+        z = self.pca_mean[i] + s @ self.pca_components[:s.shape[1]]
         with torch.no_grad():
             x = self.net.decode(torch.as_tensor(z, dtype=torch.float32), self._one_hot(i, len(z))).double().numpy()
         return x.reshape(len(z), 22, 3) * self.norm_std + self.norm_mean

@@ -1,13 +1,22 @@
-"""The conditional VAE of PCHands (seed 000 §2): anchors and a manipulator one-hot in, a 10-d latent, anchors out."""
+"""The conditional VAE of PCHands (seed 000 §2): anchors and a manipulator one-hot in, a 10-d latent, anchors out.
+
+Trained with the weighted L1 reconstruction and KL of seed 000 §2, plus our transfer-coherence term
+(``Coherence``): one latent decoded on every manipulator should give the same standardised grip aperture.
+"""
 
 from __future__ import annotations
+
+from dataclasses import dataclass
 
 import numpy as np
 import torch
 from torch import nn
 
+from .grasp import THUMB_TIP, TIPS
+
 LATENT = 10
 HIDDEN = 256
+COHERENCE_LATENTS = 128  # latents of each batch decoded on every manipulator for the coherence term
 
 
 def _mlp(n_in: int, n_out: int) -> nn.Sequential:
@@ -31,17 +40,44 @@ class CVAE(nn.Module):
         return self.decoder(torch.cat([z, c], dim=1))
 
 
-def loss_terms(model: CVAE, x, c, weights, generator) -> tuple[torch.Tensor, torch.Tensor]:
-    """Weighted L1 reconstruction (seed 000 §2) and KL(q(z|x,c) ‖ N(0, I)), both batch means."""
+@dataclass
+class Coherence:
+    """Transfer coherence: one latent decoded on every manipulator gives the same standardised grip aperture.
+
+    ``norm_mean``/``norm_std`` [3] undo the anchor normalisation; ``aperture_mean``/``aperture_std`` [M] are each
+    manipulator's aperture statistics over the data set; ``weight`` scales the term against the reconstruction.
+    """
+
+    norm_mean: np.ndarray
+    norm_std: np.ndarray
+    aperture_mean: np.ndarray
+    aperture_std: np.ndarray
+    weight: float
+
+    def loss(self, model: CVAE, z: torch.Tensor) -> torch.Tensor:
+        """Mean over ``z`` of the variance across manipulators of the standardised aperture of decode(z, c)."""
+        n, m = len(z), model.n_manipulators
+        c = torch.eye(m).repeat_interleave(n, dim=0)
+        x = model.decode(z.repeat(m, 1), c).view(m * n, 22, 3)
+        anchors = x * torch.as_tensor(self.norm_std, dtype=x.dtype) + torch.as_tensor(self.norm_mean, dtype=x.dtype)
+        opening = torch.linalg.norm(anchors[:, list(TIPS[1:])] - anchors[:, THUMB_TIP:THUMB_TIP + 1], dim=-1).mean(dim=1)
+        mean = torch.as_tensor(self.aperture_mean, dtype=x.dtype)[:, None]
+        std = torch.as_tensor(self.aperture_std, dtype=x.dtype)[:, None]
+        return ((opening.view(m, n) - mean) / std).var(dim=0).mean()
+
+
+def loss_terms(model: CVAE, x, c, weights, generator) -> tuple[torch.Tensor, torch.Tensor, torch.Tensor]:
+    """Weighted L1 reconstruction (seed 000 §2), KL(q(z|x,c) ‖ N(0, I)) (batch means) and the sampled latents."""
     mu, log_var = model.encode(x, c)
     z = mu + torch.randn(mu.shape, generator=generator) * torch.exp(0.5 * log_var)
     recon = ((model.decode(z, c) - x).abs().view(len(x), 22, 3) * weights[None, :, None]).mean(dim=(1, 2)).mean()
     kl = (-0.5 * (1 + log_var - mu ** 2 - log_var.exp()).sum(dim=1)).mean()
-    return recon, kl
+    return recon, kl, z
 
 
 def train(model: CVAE, x: np.ndarray, labels: np.ndarray, weights: np.ndarray, epochs: int, seed: int,
-          beta: float = 1e-3, batch: int = 512, lr: float = 1e-3, progress: bool = False) -> list[float]:
+          beta: float = 1e-3, batch: int = 512, lr: float = 1e-3, coherence: Coherence | None = None,
+          progress: bool = False) -> list[float]:
     """Adam on the CVAE; deterministic for a seed (CPU). Returns the mean loss per epoch."""
     from tqdm import tqdm
 
@@ -58,8 +94,10 @@ def train(model: CVAE, x: np.ndarray, labels: np.ndarray, weights: np.ndarray, e
         total = 0.0
         for start in range(0, len(xt), batch):
             idx = order[start:start + batch]
-            recon, kl = loss_terms(model, xt[idx], ct[idx], wt, generator)
+            recon, kl, z = loss_terms(model, xt[idx], ct[idx], wt, generator)
             loss = recon + beta * kl
+            if coherence is not None:
+                loss = loss + coherence.weight * coherence.loss(model, z.detach()[:COHERENCE_LATENTS])
             optimiser.zero_grad()
             loss.backward()
             optimiser.step()

@@ -11,6 +11,9 @@ import numpy as np
 from .grasp import TIPS, aperture
 from .synergy import SynergyModel
 
+LIFT_SPAN = 3.0
+SWEEP_REBOUND = 0.05  # a sweep is monotonic if it never reopens by more than 5 % of its aperture range
+
 FINGER_CHAINS = ([20, 0, 1, 2, 3], [20, 4, 5, 6, 7], [20, 8, 9, 10, 11], [21, 12, 13, 14, 15], [21, 16, 17, 18, 19], [20, 21])
 
 
@@ -20,6 +23,11 @@ def _rank(x: np.ndarray) -> np.ndarray:
 
 def spearman(a: np.ndarray, b: np.ndarray) -> float:
     return float(np.corrcoef(_rank(a), _rank(b))[0, 1])
+
+
+def _rebound(openings: np.ndarray) -> float:
+    """The largest reopening along a closing sweep: max over i < j of openings[j] − openings[i], at least 0."""
+    return float(max(0.0, np.max(openings - np.minimum.accumulate(openings))))
 
 
 def metrics(model: SynergyModel, samples: int = 1000, seed: int = 1, sweep_points: int = 9, span: float = 1.5,
@@ -40,9 +48,10 @@ def metrics(model: SynergyModel, samples: int = 1000, seed: int = 1, sweep_point
         tips = list(TIPS)
         recovery = 1e3 * float(np.linalg.norm(model.aligned_anchors(name, q_back)[:, tips] - decoded[:, tips], axis=-1).mean())
         sweeps[name] = aperture(model.decode_anchors(name, sweep))
-        steps = np.diff(sweeps[name])
+        rebound = _rebound(sweeps[name])
         rows[name] = {"corr_pc1_aperture": float(np.corrcoef(s[:, 0], aperture(anchors))[0, 1]),
-                      "sweep_monotonic": bool(np.all(steps < 0)), "sweep_aperture_cm": (100 * sweeps[name]).round(2).tolist(),
+                      "sweep_monotonic": bool(rebound <= SWEEP_REBOUND * np.ptp(sweeps[name])),
+                      "sweep_rebound_mm": 1e3 * rebound, "sweep_aperture_cm": (100 * sweeps[name]).round(2).tolist(),
                       "recon_mm_k2": recon[2], "recon_mm_k10": recon[10], "fingertip_recovery_mm": recovery,
                       "within_limits": bool(np.all((q_back >= m.lower - 1e-9) & (q_back <= m.upper + 1e-9)))}
     mean_sweep = np.mean(list(sweeps.values()), axis=0)
@@ -54,10 +63,10 @@ def metrics(model: SynergyModel, samples: int = 1000, seed: int = 1, sweep_point
 
 
 def format_metrics(result: dict) -> str:
-    lines = ["| manipulator | corr(PC1, aperture) | PC1 sweep monotonic | recon k=2 (mm) | recon k=10 (mm) | "
+    lines = ["| manipulator | corr(PC1, aperture) | PC1 sweep monotonic (largest reopening) | recon k=2 (mm) | recon k=10 (mm) | "
              "fingertip recovery (mm) | transfer rank agreement |", "|---|---|---|---|---|---|---|"]
     for name, r in result["manipulators"].items():
-        lines.append(f"| {name} | {r['corr_pc1_aperture']:+.2f} | {'yes' if r['sweep_monotonic'] else 'no'} | "
+        lines.append(f"| {name} | {r['corr_pc1_aperture']:+.2f} | {'yes' if r['sweep_monotonic'] else 'no'} ({r['sweep_rebound_mm']:.1f} mm) | "
                      f"{r['recon_mm_k2']:.1f} | {r['recon_mm_k10']:.1f} | {r['fingertip_recovery_mm']:.1f} | "
                      f"{r['transfer_rank_agreement']:+.2f} |")
     evr = np.cumsum(result["explained_variance_ratio"])
@@ -171,14 +180,19 @@ def write_report(model: SynergyModel, out_dir, samples: int = 1000) -> dict[str,
             "sweep_usd": sweep_stage(model, out / "pc1_sweep.usda")}
 
 
-def lift_along_pc1(model: SynergyModel, names: list[str], obj: str = "tomato_soup_can", span: float = 1.5,
-                   seed: int = 0) -> dict[str, dict]:
-    """The lift task (one CPU world) with the fingers closing along PC1, from −span σ to +span σ, decoded by IK."""
+def lift_along_pc1(model: SynergyModel, names: list[str], obj: str = "tomato_soup_can", span: float = LIFT_SPAN,
+                   worlds: int = 1, seed: int = 0, device="cpu") -> dict[str, dict]:
+    """The lift task with the fingers closing along PC1, from −span σ to +span σ, decoded by IK.
+
+    The default span, ±3σ, covers the data's s₁ (1st to 99th percentile about −2.2σ … +2.9σ on the hands): at
+    ±1.5σ a hand's decoded open pose is still half flexed and its fingers strike the object on the approach.
+    """
     from .tasks import lift
 
     ends = model.pc1_sweep(2, span)
     results = {}
     for name in names:
         q_open, q_closed = model.decode(name, ends)
-        results[name] = lift(manipulator=name, obj=obj, worlds=1, seed=seed, device="cpu", closing=(q_open, q_closed))
+        results[name] = lift(manipulator=name, obj=obj, worlds=worlds, seed=seed, device=device,
+                             closing=(q_open, q_closed))
     return results

@@ -117,7 +117,8 @@ def test_elastic_cpu_and_cuda_agree():
         cpu = elastic.TetModel(rest, tets, "cpu")
         gpu = elastic.TetModel(rest, tets, "cuda:0")
         (ea, ga), (eb, gb) = cpu.energy_grad(x, material, 1e4, 4e4), gpu.energy_grad(x, material, 1e4, 4e4)
-        np.testing.assert_allclose(eb.numpy(), ea.numpy(), rtol=1e-4, atol=1e-6)
+        # per-tet energies of near-rest tets cancel in float32: compare at the scale of the largest one
+        np.testing.assert_allclose(eb.numpy(), ea.numpy(), rtol=1e-4, atol=1e-6 * np.abs(ea.numpy()).max())
         np.testing.assert_allclose(gb.numpy(), ga.numpy(), rtol=1e-3, atol=1e-3 * np.abs(ga.numpy()).max())
         np.testing.assert_allclose(gpu.hessian(x, material, 1e4, 4e4), cpu.hessian(x, material, 1e4, 4e4),
                                    rtol=1e-3, atol=1e-3 * np.abs(cpu.hessian(x, material, 1e4, 4e4)).max())
