@@ -29,9 +29,8 @@ def _bare_steps(sim, solver_name: str, steps: int, dt: float, control_every: int
     with wp.ScopedDevice(sim.device):
         stepper = _Stepper(sim, solver, model.state(), model.state(), model.control(), dt, control_every,
                            contacts=pipeline and pipeline.contacts(), pipeline=pipeline)
-        stepper.tick()  # warm-up: kernel loads, the first MuJoCo data transfer
         wp.synchronize_device(sim.device)
-        start = time.perf_counter()
+        start = time.perf_counter()  # from the first tick, as ``simulate``'s loop_seconds
         for _ in range(steps // control_every):
             stepper.tick()
         wp.synchronize_device(sim.device)

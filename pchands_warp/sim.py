@@ -252,11 +252,12 @@ def simulate(scene, trajectory: Trajectory, solver: str = "mujoco", worlds: int 
     ticks = int(round(trajectory.duration / (dt * control_every)))
     record = SimRecord(sim, solver_name, dt * control_every)
     target = model.joint_q.numpy().reshape(sim.worlds, sim.coords_per_world).copy()
-    bar = tqdm(total=ticks * control_every, desc=f"sim {solver_name} x{sim.worlds}", unit="step", disable=not progress)
-    start = time.perf_counter()
+    bar = tqdm(total=ticks * control_every, desc=f"sim {solver_name} x{sim.worlds}", unit="step",
+               disable=None if progress else True)  # None: no bar when stderr is not a terminal
     with wp.ScopedDevice(sim.device):
         stepper = _Stepper(sim, newton_solver, state0, state1, control, dt, control_every, contacts, observables,
                            pipeline)
+        start = time.perf_counter()  # the control loop alone: the CUDA graph is captured above
         for tick in range(ticks + 1):
             state = stepper.state
             record.append(tick * control_every * dt, state,

@@ -97,12 +97,12 @@ class SynergyModel:
             flat = aligned.reshape(-1, 22, 3)
             model.norm_mean, model.norm_std = flat.reshape(-1, 3).mean(0), flat.reshape(-1, 3).std(0)
             x = ((flat - model.norm_mean) / model.norm_std).reshape(len(flat), 66)
-            openings = aperture(aligned.reshape(-1, 22, 3)).reshape(len(ms), -1)
+            openings = aperture(flat).reshape(len(ms), -1)
             tie = Coherence(model.norm_mean, model.norm_std, openings.mean(1), openings.std(1) + 1e-9,
                             coherence) if coherence > 0 else None
             model.history["loss"] += train(model.net, x, labels, ANCHOR_WEIGHTS, epochs if round_ == 0 else align_epochs,
                                            seed + round_, batch=batch, coherence=tie, progress=progress)
-            model._fit_pca(x, labels, aligned)
+            model._fit_pca(x, labels, openings.ravel())
             if round_ < align_rounds:
                 residual = model._align_step()
                 if residual is None:
@@ -110,14 +110,14 @@ class SynergyModel:
                 model.history["alignment_residual_mm"].append(residual)
         return model
 
-    def _fit_pca(self, x: np.ndarray, labels: np.ndarray, aligned: np.ndarray) -> None:
+    def _fit_pca(self, x: np.ndarray, labels: np.ndarray, openings: np.ndarray) -> None:
         mu = self._latent_means(x, labels)
         self.pca_mean = np.stack([mu[labels == i].mean(axis=0) for i in range(len(self.names))])
         centred = mu - self.pca_mean[labels]
         _, sv, vt = np.linalg.svd(centred, full_matrices=False)
         self.pca_components, self.pca_variance = vt, sv ** 2 / (len(mu) - 1)
         s1 = centred @ vt[0]
-        if np.corrcoef(s1, aperture(aligned.reshape(-1, 22, 3)))[0, 1] > 0:  # increasing s1 closes the hand
+        if np.corrcoef(s1, openings)[0, 1] > 0:  # increasing s1 closes the hand
             self.pca_components[0] *= -1
 
     def _align_step(self) -> float | None:

@@ -89,7 +89,7 @@ def train(model: CVAE, x: np.ndarray, labels: np.ndarray, weights: np.ndarray, e
     optimiser = torch.optim.Adam(model.parameters(), lr=lr)
     schedule = torch.optim.lr_scheduler.CosineAnnealingLR(optimiser, T_max=max(epochs, 1))
     history = []
-    for _ in tqdm(range(epochs), desc="cvae", unit="epoch", disable=not progress):
+    for _ in tqdm(range(epochs), desc="cvae", unit="epoch", disable=None if progress else True):
         order = torch.randperm(len(xt), generator=generator)
         total = 0.0
         for start in range(0, len(xt), batch):
