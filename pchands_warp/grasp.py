@@ -28,10 +28,13 @@ def open_configuration(m: Manipulator) -> np.ndarray:
     return np.clip(np.zeros(m.dof), m.lower, m.upper)
 
 
-def aperture(anchors: np.ndarray) -> np.ndarray:
-    """Grip aperture ``[B]`` of anchors ``[B, 22, 3]``: mean distance from the thumb tip to the other fingertips."""
-    tips = anchors[:, list(TIPS[1:])]
-    return np.linalg.norm(tips - anchors[:, THUMB_TIP:THUMB_TIP + 1], axis=-1).mean(axis=1)
+def aperture(anchors):
+    """Grip aperture ``[B]`` of anchors ``[B, 22, 3]``: mean distance from the thumb tip to the other fingertips.
+
+    Written with array operations numpy arrays and torch tensors share, so the synergy loss can differentiate it.
+    """
+    offsets = anchors[:, list(TIPS[1:])] - anchors[:, THUMB_TIP:THUMB_TIP + 1]
+    return ((offsets ** 2).sum(axis=-1) ** 0.5).mean(axis=1)
 
 
 def closing_configuration(m: Manipulator, sweeps: int = 2) -> np.ndarray:

@@ -12,7 +12,7 @@ import numpy as np
 import torch
 from torch import nn
 
-from .grasp import THUMB_TIP, TIPS
+from .grasp import aperture
 
 LATENT = 10
 HIDDEN = 256
@@ -60,7 +60,7 @@ class Coherence:
         c = torch.eye(m).repeat_interleave(n, dim=0)
         x = model.decode(z.repeat(m, 1), c).view(m * n, 22, 3)
         anchors = x * torch.as_tensor(self.norm_std, dtype=x.dtype) + torch.as_tensor(self.norm_mean, dtype=x.dtype)
-        opening = torch.linalg.norm(anchors[:, list(TIPS[1:])] - anchors[:, THUMB_TIP:THUMB_TIP + 1], dim=-1).mean(dim=1)
+        opening = aperture(anchors)
         mean = torch.as_tensor(self.aperture_mean, dtype=x.dtype)[:, None]
         std = torch.as_tensor(self.aperture_std, dtype=x.dtype)[:, None]
         return ((opening.view(m, n) - mean) / std).var(dim=0).mean()
