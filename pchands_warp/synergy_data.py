@@ -15,8 +15,8 @@ from .kinematics import fk_many
 from .manipulator import Manipulator
 from .transforms import quat_rotate
 
-# seed 000 §2-§3: reconstruction and alignment weights up for the thumb (+3) and fingertips (+4, the thumb tip
-# gets both), down for the palm (-0.5); mean 1
+# seed 000 §2-§3: reconstruction and alignment weights up for the thumb and fingertips, down for the palm; the
+# values are ours: thumb +3, fingertips +4 (the thumb tip gets both), palm -0.5; mean 1
 _RAW_WEIGHTS = np.ones(22)
 _RAW_WEIGHTS[0:THUMB_TIP + 1] += 3.0
 _RAW_WEIGHTS[list(TIPS)] += 4.0
