@@ -1,9 +1,9 @@
 """pchands_warp: batched kinematics, rendering, elasticity and collision kernels for hands and manipulators."""
 
-from . import render
-from .device import resolve_device
-from .kinematics import FKResult, fk, fk_many, jacobian
-from .library import bundled_manipulators, load_manipulator
-from .manipulator import Manipulator
+from pchands_warp import io, render
+from pchands_warp.core.device import resolve_device
+from pchands_warp.kinematics.fk import FKResult, fk, fk_many, jacobian
+from pchands_warp.io.library import bundled_manipulators, load_manipulator
+from pchands_warp.model.manipulator import Manipulator
 
 __all__ = ["render", "FKResult", "Manipulator", "bundled_manipulators", "fk", "fk_many", "jacobian", "load_manipulator", "resolve_device"]

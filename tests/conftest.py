@@ -16,7 +16,7 @@ def data_dir():
 def cuda_available():
     import warp as wp
 
-    from pchands_warp.device import init_warp
+    from pchands_warp.core.device import init_warp
 
     init_warp()
     return wp.is_cuda_available()

@@ -6,7 +6,7 @@ import torch
 import trimesh
 
 from numdiff import central_difference
-from pchands_warp import collision
+from pchands_warp.physics import collision
 
 RNG = np.random.default_rng(0)
 

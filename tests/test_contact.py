@@ -3,7 +3,7 @@
 import numpy as np
 import pytest
 
-from pchands_warp import contact
+from pchands_warp.physics import contact
 
 RNG = np.random.default_rng(0)
 

@@ -94,7 +94,7 @@ def test_mesh_extraction_on_cuda():
 def test_collision_cpu_and_cuda_agree():
     import trimesh
 
-    from pchands_warp import collision
+    from pchands_warp.physics import collision
 
     mesh = trimesh.creation.icosphere(subdivisions=3, radius=0.05)
     points = np.random.default_rng(2).uniform(-0.07, 0.07, (500, 3))
@@ -108,8 +108,8 @@ def test_collision_cpu_and_cuda_agree():
 
 
 def test_elastic_cpu_and_cuda_agree():
-    from pchands_warp import elastic
-    from pchands_warp.profiling_physics import tet_grid
+    from pchands_warp.physics import elastic
+    from pchands_warp.profiling.physics import tet_grid
 
     rest, tets = tet_grid(300)
     x = rest + np.random.default_rng(3).normal(scale=0.05, size=rest.shape)
@@ -127,8 +127,10 @@ def test_elastic_cpu_and_cuda_agree():
 def test_surface_contact_and_self_collision_on_cuda():
     import trimesh
 
-    from pchands_warp import contact, surface
-    from pchands_warp.self_collision import SelfCollision
+    from pchands_warp.physics import contact
+
+    from pchands_warp.physics import surface
+    from pchands_warp.physics.self_collision import SelfCollision
 
     mesh = trimesh.creation.icosphere(subdivisions=2, radius=0.05)
     x = mesh.vertices + np.random.default_rng(4).normal(scale=0.003, size=mesh.vertices.shape)
@@ -146,10 +148,10 @@ def test_surface_contact_and_self_collision_on_cuda():
 
 
 def test_simulation_on_cuda_matches_the_cpu():
-    from pchands_warp.scene import PlacedObject, Scene
-    from pchands_warp.scene_stage import open_scene
-    from pchands_warp.sim import Jitter, simulate
-    from pchands_warp.trajectory import hold
+    from pchands_warp.sim.scene import PlacedObject, Scene
+    from pchands_warp.sim.stage import open_scene
+    from pchands_warp.sim.runner import Jitter, simulate
+    from pchands_warp.sim.trajectory import hold
 
     scene = open_scene(Scene("robotiq_2f85", base_pos=(0.3, 0.3, 0.4),
                              objects=[PlacedObject("tomato_soup_can", (0.0, 0.0, 0.03))]))

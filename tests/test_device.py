@@ -2,7 +2,7 @@
 
 import pytest
 
-from pchands_warp.device import kernel_cache_dir, resolve_device
+from pchands_warp.core.device import kernel_cache_dir, resolve_device
 
 
 def test_argument_wins(monkeypatch):

@@ -5,7 +5,7 @@ import pytest
 import torch
 
 from numdiff import central_difference
-from pchands_warp import elastic
+from pchands_warp.physics import elastic
 
 RNG = np.random.default_rng(0)
 CUBE = 0.02 * np.array([[0, 0, 0], [1, 0, 0], [0, 1, 0], [1, 1, 0], [0, 0, 1], [1, 0, 1], [0, 1, 1], [1, 1, 1]], float)

@@ -4,10 +4,10 @@ import numpy as np
 import pytest
 
 import pchands_warp as pw
-from pchands_warp.errors import ManipulatorFileError
-from pchands_warp.io_mjcf import load_mjcf
-from pchands_warp.io_urdf import load_urdf, to_urdf
-from pchands_warp.io_usd import read_manipulator, write_manipulator
+from pchands_warp.core.errors import ManipulatorFileError
+from pchands_warp.io.mjcf import load_mjcf
+from pchands_warp.io.urdf import load_urdf, to_urdf
+from pchands_warp.io.usd import read_manipulator, write_manipulator
 
 BUNDLED = pw.bundled_manipulators()
 
@@ -47,7 +47,7 @@ def test_usd_round_trip_of_a_urdf_load(tmp_path, data_dir):
 def test_usd_stage_opens_as_plain_usd_physics(tmp_path):
     from pxr import Usd, UsdPhysics
 
-    stage = Usd.Stage.Open(str(pw.library.stages_dir() / "manipulators" / "allegro_hand_right.usda"))
+    stage = Usd.Stage.Open(str(pw.io.library.stages_dir() / "manipulators" / "allegro_hand_right.usda"))
     joints = [p for p in stage.Traverse() if p.IsA(UsdPhysics.RevoluteJoint)]
     bodies = [p for p in stage.Traverse() if p.HasAPI(UsdPhysics.RigidBodyAPI)]
     assert len(joints) == 16 and len(bodies) == 46

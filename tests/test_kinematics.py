@@ -5,8 +5,8 @@ import pytest
 import warp as wp
 
 import pchands_warp as pw
-from pchands_warp.io_mjcf import load_mjcf
-from pchands_warp.io_urdf import load_urdf
+from pchands_warp.io.mjcf import load_mjcf
+from pchands_warp.io.urdf import load_urdf
 from reference_fk import UrdfReference, quat_to_matrix
 
 BUNDLED = pw.bundled_manipulators()
@@ -222,7 +222,7 @@ def test_manipulator_without_anchors(data_dir):
 @pytest.mark.parametrize("name", BUNDLED)
 def test_per_output_kernel_matches_per_configuration_kernel(name):
     """The CUDA fast path (one thread per frame or point) equals the tree walk, checked here on the CPU."""
-    from pchands_warp.kinematics import kinematics_model, launch_fk, launch_fk_chains
+    from pchands_warp.kinematics.fk import kinematics_model, launch_fk, launch_fk_chains
 
     m = pw.load_manipulator(name)
     model = kinematics_model((m,), "cpu")
@@ -233,7 +233,7 @@ def test_per_output_kernel_matches_per_configuration_kernel(name):
 
 
 def test_cpu_batches_split_over_cores_give_the_same_result(monkeypatch):
-    import pchands_warp.device as dev
+    import pchands_warp.core.device as dev
 
     monkeypatch.setattr(dev.os, "sched_getaffinity", lambda pid: {0, 1, 2})
     ms = [pw.load_manipulator(n) for n in ("shadow_hand_right", "robotiq_2f85")]

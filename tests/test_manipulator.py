@@ -4,8 +4,8 @@ import numpy as np
 import pytest
 
 import pchands_warp as pw
-from pchands_warp.io_urdf import load_urdf
-from pchands_warp.sampling import farthest_point_indices
+from pchands_warp.io.urdf import load_urdf
+from pchands_warp.model.sampling import farthest_point_indices
 
 
 def test_uniform_sampling_is_within_limits_and_seeded():
@@ -67,9 +67,9 @@ def test_finger_counts(name, fingers):
 
 
 def test_user_defined_anchors_survive_fk_and_usd(tmp_path, data_dir):
-    from pchands_warp.io_mjcf import load_mjcf
-    from pchands_warp.io_usd import read_manipulator, write_manipulator
-    from pchands_warp.transforms import quat_rotate
+    from pchands_warp.io.mjcf import load_mjcf
+    from pchands_warp.io.usd import read_manipulator, write_manipulator
+    from pchands_warp.core.transforms import quat_rotate
 
     m = load_urdf(data_dir / "urdf" / "leap_hand_right.urdf", root="eef_link")
     m.collision_shapes = []

@@ -30,7 +30,7 @@ def test_wheel_ships_kernels_and_stages(tmp_path):
 
 
 def run_cli(*args, cwd=None):
-    return subprocess.run([sys.executable, "-m", "pchands_warp.cli", *args], capture_output=True, text=True, cwd=cwd,
+    return subprocess.run([sys.executable, "-m", "pchands_warp.cli.main", *args], capture_output=True, text=True, cwd=cwd,
                           env={"PCHANDS_DEVICE": "cpu", "PATH": "/usr/bin:/bin", "HOME": str(Path.home())})
 
 

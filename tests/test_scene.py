@@ -5,10 +5,10 @@ import pytest
 import trimesh
 from pxr import Sdf, Usd, UsdGeom, UsdPhysics
 
-from pchands_warp.objects import bundled_objects, import_mesh_object, object_info
-from pchands_warp.scene import RAD, PlacedObject, Scene, bundled_scenes
-from pchands_warp.scene_stage import describe_stage, open_scene, validate_stage
-from pchands_warp.stage_io import save_stage_atomically
+from pchands_warp.io.objects import bundled_objects, import_mesh_object, object_info
+from pchands_warp.sim.scene import RAD, PlacedObject, Scene, bundled_scenes
+from pchands_warp.sim.stage import describe_stage, open_scene, validate_stage
+from pchands_warp.io.files import save_stage_atomically
 
 YCB = {"tomato_soup_can": 0.349, "mustard_bottle": 0.603, "potted_meat_can": 0.370, "mug": 0.118, "bleach_cleanser": 1.131}
 
@@ -19,7 +19,7 @@ def test_bundled_objects_carry_mass_parts_and_licence():
         info = object_info(name)
         assert info.mass == pytest.approx(mass, rel=1e-6)
         assert 0.05 < info.height < 0.3 and 0.02 < info.radius < 0.08
-    from pchands_warp.library import stages_dir
+    from pchands_warp.io.library import stages_dir
 
     assert "CC BY 4.0" in (stages_dir() / "objects" / "LICENSE").read_text()
 
@@ -128,7 +128,7 @@ def test_validation_names_each_broken_prim():
 @pytest.mark.parametrize("name", ["lift_robotiq_2f85_tomato_soup_can", "relocate_allegro_hand_right_mustard_bottle",
                                   "wipe_shadow_hand_right_table"])
 def test_bundled_example_scenes_are_the_task_scenes(name):
-    from pchands_warp.tasks import example_scene
+    from pchands_warp.tasks.carry import example_scene
 
     assert name in bundled_scenes()
     bundled = open_scene(name)

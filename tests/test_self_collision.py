@@ -5,8 +5,8 @@ import pytest
 import trimesh
 
 import pchands_warp as pw
-from pchands_warp.self_collision import SelfCollision, shape_mesh
-from pchands_warp.transforms import quat_rotate
+from pchands_warp.physics.self_collision import SelfCollision, shape_mesh
+from pchands_warp.core.transforms import quat_rotate
 
 
 @pytest.fixture(scope="module")

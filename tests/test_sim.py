@@ -6,11 +6,11 @@ import numpy as np
 import pytest
 from pxr import Usd, UsdGeom
 
-from pchands_warp.cli import main
-from pchands_warp.scene import PlacedObject, Scene
-from pchands_warp.scene_stage import open_scene
-from pchands_warp.sim import Jitter, SimulationDiverged, build_model, simulate
-from pchands_warp.trajectory import hold, validate
+from pchands_warp.cli.main import main
+from pchands_warp.sim.scene import PlacedObject, Scene
+from pchands_warp.sim.stage import open_scene
+from pchands_warp.sim.runner import Jitter, SimulationDiverged, build_model, simulate
+from pchands_warp.sim.trajectory import hold, validate
 
 STILL = Jitter(0.0, 0.0)
 
@@ -111,7 +111,7 @@ def test_sim_command_writes_the_result(drop_scene, tmp_path, capsys):
 
 
 def test_task_command_prints_one_json_object(capsys, monkeypatch):
-    import pchands_warp.tasks as tasks
+    import pchands_warp.tasks.carry as tasks
 
     monkeypatch.setitem(tasks.RUNNERS, "lift", lambda **kw: {"task": "lift", "worlds": kw["worlds"], "success_rate": 1.0})
     assert main(["task", "lift", "--worlds", "2", "--seed", "1", "--json"]) == 0

@@ -5,7 +5,7 @@ import pytest
 import trimesh
 
 from numdiff import central_difference
-from pchands_warp import surface
+from pchands_warp.physics import surface
 
 RNG = np.random.default_rng(0)
 MESH = trimesh.creation.icosphere(subdivisions=1, radius=0.05)

@@ -5,11 +5,11 @@ import pytest
 import torch
 
 from pchands_warp import load_manipulator
-from pchands_warp.grasp import TIPS, aperture
-from pchands_warp.ik import solve_anchors
-from pchands_warp.synergy import SynergyModel, weighted_rigid_fit
-from pchands_warp.synergy_report import metrics, spearman, sweep_figure, sweep_stage
-from pchands_warp.transforms import quat_to_matrix
+from pchands_warp.grasp.scripted import TIPS, aperture
+from pchands_warp.kinematics.ik import solve_anchors
+from pchands_warp.synergy.model import SynergyModel, weighted_rigid_fit
+from pchands_warp.synergy.report import metrics, spearman, sweep_figure, sweep_stage
+from pchands_warp.core.transforms import quat_to_matrix
 
 NAMES = ["robotiq_2f85", "google_gripper", "kinova_3f_right", "armar_hand_right", "allegro_hand_right", "human_hand_right"]
 
@@ -37,7 +37,7 @@ def test_weighted_rigid_fit_recovers_a_transform():
 def test_ik_recovers_reachable_anchors_within_limits():
     m = load_manipulator("allegro_hand_right")
     q = m.sample(8, seed=3)
-    from pchands_warp.kinematics import fk
+    from pchands_warp.kinematics.fk import fk
 
     targets = np.asarray(fk(m, q, device="cpu").anchors, dtype=np.float64)
     result = solve_anchors(m, targets, iterations=60)
@@ -48,7 +48,7 @@ def test_ik_recovers_reachable_anchors_within_limits():
 
 
 def test_coherence_term_matches_a_numpy_reference():
-    from pchands_warp.synergy_net import CVAE, Coherence
+    from pchands_warp.synergy.net import CVAE, Coherence
 
     torch.manual_seed(0)
     net = CVAE(3)
@@ -92,7 +92,7 @@ def test_without_the_coherence_term_pc1_means_different_motions(model):
 
 
 def test_sweep_rebound_reference():
-    from pchands_warp.synergy_report import _rebound
+    from pchands_warp.synergy.report import _rebound
 
     assert _rebound(np.array([5.0, 4.0, 3.0, 3.0])) == 0.0
     assert _rebound(np.array([5.0, 2.0, 4.0, 1.0, 1.5])) == pytest.approx(2.0)
@@ -168,7 +168,7 @@ def test_sweep_pictures(model, tmp_path):
 
 
 def test_lift_closing_along_pc1(model):
-    from pchands_warp.synergy_report import lift_along_pc1
+    from pchands_warp.synergy.report import lift_along_pc1
 
     result = lift_along_pc1(model, ["robotiq_2f85"])["robotiq_2f85"]
     assert result["success_rate"] == 1.0 and result["min_final_rise_m"] >= 0.08

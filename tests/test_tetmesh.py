@@ -4,7 +4,9 @@ import numpy as np
 import pytest
 import trimesh
 
-from pchands_warp import elastic, tetmesh
+from pchands_warp.physics import elastic
+
+from pchands_warp.physics import tetmesh
 
 
 def test_tetrahedralize_fills_the_surface_with_positive_tets():

@@ -5,7 +5,7 @@ import pytest
 from scipy.spatial.transform import Rotation
 
 from pchands_warp import load_manipulator
-from pchands_warp.trajectory import TrajectoryError, base_coordinates, euler_xyz, load_trajectory, validate
+from pchands_warp.sim.trajectory import TrajectoryError, base_coordinates, euler_xyz, load_trajectory, validate
 
 M = load_manipulator("robotiq_2f85")
 POSE = np.array([0.0, 0.0, 0.3, 0.0, 0.0, 0.0, 1.0])
@@ -71,8 +71,8 @@ def test_euler_matches_scipy_intrinsic_xyz():
 def test_base_coordinates_reproduce_world_poses_through_newton_fk():
     import newton
 
-    from pchands_warp.scene import Scene
-    from pchands_warp.scene_stage import open_scene
+    from pchands_warp.sim.scene import Scene
+    from pchands_warp.sim.stage import open_scene
 
     base0 = np.r_[0.1, -0.2, 0.4, Rotation.from_euler("xyz", [0.3, -1.2, 2.0]).as_quat()]
     scene = open_scene(Scene("franka_gripper", base_pos=tuple(base0[:3]), base_quat=tuple(base0[3:])))

@@ -5,8 +5,8 @@
 
 import argparse
 
-from pchands_warp.library import load_manipulator
-from pchands_warp.profiling import DEFAULT_BATCHES, format_rows, profile_fk
+from pchands_warp.io.library import load_manipulator
+from pchands_warp.profiling.fk import DEFAULT_BATCHES, format_rows, profile_fk
 
 
 def main() -> None:

@@ -13,7 +13,7 @@ from pathlib import Path
 
 from tqdm import tqdm
 
-from pchands_warp.convert import import_manipulator
+from pchands_warp.io.convert import import_manipulator
 
 OUT = Path(__file__).resolve().parents[1] / "stages_usd" / "manipulators"
 

@@ -12,7 +12,7 @@ from pathlib import Path
 import trimesh
 from tqdm import tqdm
 
-from pchands_warp.objects import write_object_stage
+from pchands_warp.io.objects import write_object_stage
 
 OUT = Path(__file__).resolve().parents[1] / "stages_usd" / "objects"
 YCB_MASS_KG = {"tomato_soup_can": 0.349, "mustard_bottle": 0.603, "potted_meat_can": 0.370, "mug": 0.118,

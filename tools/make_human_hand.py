@@ -7,8 +7,8 @@ import argparse
 import sys
 from pathlib import Path
 
-from pchands_warp.convert import import_manipulator
-from pchands_warp.human_hand import HAND_LENGTH, human_hand_urdf
+from pchands_warp.io.convert import import_manipulator
+from pchands_warp.model.human_hand import HAND_LENGTH, human_hand_urdf
 
 ROOT = Path(__file__).resolve().parents[1]
 

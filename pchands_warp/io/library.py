@@ -1,0 +1,58 @@
+"""Finding and loading manipulators: files by extension, bundled stages by name."""
+
+from __future__ import annotations
+
+from importlib import resources
+from pathlib import Path
+
+from pchands_warp.model.manipulator import Manipulator
+
+LOADERS = {".urdf": "urdf", ".xml": "mjcf", ".mjcf": "mjcf", ".usd": "usd", ".usda": "usd", ".usdc": "usd"}
+
+
+def stages_dir() -> Path:
+    return Path(str(resources.files("pchands_warp.stages_usd")))
+
+
+def bundled_names(folder: str) -> list[str]:
+    """Names of the stages bundled under ``stages_usd/<folder>``."""
+    return sorted(p.stem for p in (stages_dir() / folder).glob("*.usda"))
+
+
+def bundled_or_path(name_or_path, folder: str, what: str) -> Path:
+    """``name_or_path`` if that file exists, else the bundled stage ``stages_usd/<folder>/<name>.usda``."""
+    path = Path(name_or_path)
+    if path.exists():
+        return path
+    bundled = stages_dir() / folder / f"{name_or_path}.usda"
+    if path.suffix or not bundled.exists():
+        raise FileNotFoundError(f"{name_or_path}: no such file, and no bundled {what} of that name "
+                                f"(bundled: {', '.join(bundled_names(folder))})")
+    return bundled
+
+
+def bundled_manipulators() -> list[str]:
+    """Names of the manipulators bundled under ``stages_usd/manipulators``."""
+    return bundled_names("manipulators")
+
+
+def load_manipulator(path_or_name, root: str | None = None) -> Manipulator:
+    """Load a URDF, MJCF (``.xml``) or pchands USD stage, or a bundled manipulator by name.
+
+    ``root`` keeps only the subtree below that link or body (e.g. ``"eef_link"`` drops a floating base).
+    """
+    path = bundled_or_path(path_or_name, "manipulators", "manipulator")
+    kind = LOADERS.get(path.suffix.lower())
+    if kind is None:
+        raise ValueError(f"{path}: unknown manipulator format '{path.suffix}' (expected one of {sorted(LOADERS)})")
+    if kind == "urdf":
+        from pchands_warp.io.urdf import load_urdf
+
+        return load_urdf(path, root=root)
+    if kind == "mjcf":
+        from pchands_warp.io.mjcf import load_mjcf
+
+        return load_mjcf(path, root=root)
+    from pchands_warp.io.usd import read_manipulator
+
+    return read_manipulator(path, root=root)

@@ -1,0 +1,200 @@
+"""URDF → Manipulator, parsed with ElementTree (mimic joints followed as the file says)."""
+
+from __future__ import annotations
+
+import xml.etree.ElementTree as ET
+from pathlib import Path
+
+import numpy as np
+
+from pchands_warp.core.errors import ManipulatorFileError
+from pchands_warp.model.manipulator import CollisionShape, Link, Manipulator, Motion, build_manipulator
+from pchands_warp.core.transforms import quat_from_rpy, quat_to_matrix
+
+SUPPORTED_JOINTS = ("revolute", "continuous", "prismatic", "fixed")
+
+
+def _floats(path, element: str, text: str | None, count: int, default=None) -> np.ndarray:
+    if text is None:
+        if default is None:
+            raise ManipulatorFileError(path, element, "is missing")
+        return np.asarray(default, dtype=np.float64)
+    try:
+        values = np.array([float(v) for v in text.split()], dtype=np.float64)
+    except ValueError:
+        raise ManipulatorFileError(path, element, f"expected {count} numbers, got '{text}'") from None
+    if values.size != count:
+        raise ManipulatorFileError(path, element, f"expected {count} numbers, got '{text}'")
+    return values
+
+
+def _origin(path, where: str, elem) -> tuple[np.ndarray, np.ndarray]:
+    origin = elem.find("origin") if elem is not None else None
+    if origin is None:
+        return np.zeros(3), np.array([0.0, 0.0, 0.0, 1.0])
+    xyz = _floats(path, f"{where} origin xyz", origin.get("xyz"), 3, np.zeros(3))
+    rpy = _floats(path, f"{where} origin rpy", origin.get("rpy"), 3, np.zeros(3))
+    return xyz, quat_from_rpy(rpy)
+
+
+def _collisions(path: Path, link_name: str, elem) -> list[CollisionShape]:
+    shapes = []
+    for i, col in enumerate(elem.findall("collision")):
+        where = f"link '{link_name}' collision[{i}]"
+        pos, quat = _origin(path, where, col)
+        geom = col.find("geometry")
+        shape = None if geom is None else next(iter(geom), None)
+        if shape is None:
+            raise ManipulatorFileError(path, where, "has no geometry")
+        if shape.tag == "mesh":
+            filename = shape.get("filename")
+            if not filename:
+                raise ManipulatorFileError(path, f"{where} mesh", "has no filename")
+            relative = filename.split("://", 1)[-1]
+            if filename.startswith("package://"):
+                relative = relative.split("/", 1)[-1]
+            scale = _floats(path, f"{where} mesh scale", shape.get("scale"), 3, np.ones(3))
+            shapes.append(CollisionShape(link_name, "mesh", pos, quat, scale, mesh_path=str(path.parent / relative)))
+        elif shape.tag == "box":
+            shapes.append(CollisionShape(link_name, "box", pos, quat, _floats(path, f"{where} box size", shape.get("size"), 3)))
+        elif shape.tag == "sphere":
+            r = _floats(path, f"{where} sphere radius", shape.get("radius"), 1)[0]
+            shapes.append(CollisionShape(link_name, "sphere", pos, quat, np.array([r, r, r])))
+        elif shape.tag == "cylinder":
+            r = _floats(path, f"{where} cylinder radius", shape.get("radius"), 1)[0]
+            h = _floats(path, f"{where} cylinder length", shape.get("length"), 1)[0]
+            shapes.append(CollisionShape(link_name, "cylinder", pos, quat, np.array([r, h, 0.0])))
+        else:
+            raise ManipulatorFileError(path, f"{where} <{shape.tag}>", "unsupported geometry")
+    return shapes
+
+
+def _inertial(path, link_name: str, elem) -> tuple[float, np.ndarray, np.ndarray]:
+    inertial = elem.find("inertial")
+    if inertial is None:
+        return 0.0, np.zeros(3), np.zeros((3, 3))
+    where = f"link '{link_name}' inertial"
+    com, quat = _origin(path, where, inertial)
+    mass_elem = inertial.find("mass")
+    mass = 0.0 if mass_elem is None else _floats(path, f"{where} mass", mass_elem.get("value"), 1)[0]
+    tensor = np.zeros((3, 3))
+    inertia = inertial.find("inertia")
+    if inertia is not None:
+        v = {k: _floats(path, f"{where} inertia {k}", inertia.get(k), 1, [0.0])[0] for k in ("ixx", "ixy", "ixz", "iyy", "iyz", "izz")}
+        tensor = np.array([[v["ixx"], v["ixy"], v["ixz"]], [v["ixy"], v["iyy"], v["iyz"]], [v["ixz"], v["iyz"], v["izz"]]])
+        rot = quat_to_matrix(quat)
+        tensor = rot @ tensor @ rot.T
+    return float(mass), com, tensor
+
+
+def load_urdf(path, root: str | None = None) -> Manipulator:
+    """Load a URDF file. ``root`` keeps only the subtree below that link (e.g. ``"eef_link"``)."""
+    path = Path(path)
+    try:
+        robot = ET.parse(path).getroot()
+    except ET.ParseError as err:
+        raise ManipulatorFileError(path, "XML", str(err)) from None
+    except OSError as err:
+        raise ManipulatorFileError(path, "file", err.strerror or str(err)) from None
+    if robot.tag != "robot":
+        raise ManipulatorFileError(path, f"<{robot.tag}>", "the root element of a URDF must be <robot>")
+
+    link_elems = {}
+    for elem in robot.findall("link"):
+        name = elem.get("name")
+        if not name:
+            raise ManipulatorFileError(path, "<link>", "has no name")
+        if name in link_elems:
+            raise ManipulatorFileError(path, f"link '{name}'", "defined twice")
+        link_elems[name] = elem
+
+    incoming: dict[str, tuple] = {}
+    joint_order = []
+    for elem in robot.findall("joint"):
+        name, kind = elem.get("name"), elem.get("type")
+        if not name:
+            raise ManipulatorFileError(path, "<joint>", "has no name")
+        if kind not in SUPPORTED_JOINTS:
+            raise ManipulatorFileError(path, f"joint '{name}'", f"type '{kind}' is not supported (expected one of {SUPPORTED_JOINTS})")
+        parent, child = elem.find("parent"), elem.find("child")
+        if parent is None or child is None or not parent.get("link") or not child.get("link"):
+            raise ManipulatorFileError(path, f"joint '{name}'", "needs <parent link=…> and <child link=…>")
+        for end in (parent.get("link"), child.get("link")):
+            if end not in link_elems:
+                raise ManipulatorFileError(path, f"joint '{name}'", f"link '{end}' is not defined")
+        if child.get("link") in incoming:
+            raise ManipulatorFileError(path, f"joint '{name}'", f"link '{child.get('link')}' already has a parent joint")
+        pos, quat = _origin(path, f"joint '{name}'", elem)
+        motions = []
+        if kind != "fixed":
+            axis_elem = elem.find("axis")
+            axis = _floats(path, f"joint '{name}' axis xyz", None if axis_elem is None else axis_elem.get("xyz"), 3, [1.0, 0.0, 0.0])
+            if kind == "continuous":
+                lower, upper = -np.pi, np.pi
+            else:
+                limit = elem.find("limit")
+                if limit is None:
+                    raise ManipulatorFileError(path, f"joint '{name}' <limit>", f"is required for a {kind} joint")
+                lower = _floats(path, f"joint '{name}' limit lower", limit.get("lower"), 1, [0.0])[0]
+                upper = _floats(path, f"joint '{name}' limit upper", limit.get("upper"), 1, [0.0])[0]
+                if lower > upper:
+                    raise ManipulatorFileError(path, f"joint '{name}' limit", f"lower {lower} > upper {upper}")
+            mimic_elem = elem.find("mimic")
+            mimic = None
+            if mimic_elem is not None:
+                if not mimic_elem.get("joint"):
+                    raise ManipulatorFileError(path, f"joint '{name}' <mimic>", "has no joint attribute")
+                mult = _floats(path, f"joint '{name}' mimic multiplier", mimic_elem.get("multiplier"), 1, [1.0])[0]
+                off = _floats(path, f"joint '{name}' mimic offset", mimic_elem.get("offset"), 1, [0.0])[0]
+                mimic = (mimic_elem.get("joint"), float(mult), float(off))
+            motions.append(Motion(name, "prismatic" if kind == "prismatic" else "revolute", axis, np.zeros(3), float(lower), float(upper), mimic))
+            joint_order.append(name)
+        incoming[child.get("link")] = (name, parent.get("link"), pos, quat, motions)
+
+    links, shapes = [], []
+    for name, elem in link_elems.items():
+        joint_name, parent, pos, quat, motions = incoming.get(name, ("", None, np.zeros(3), np.array([0.0, 0.0, 0.0, 1.0]), []))
+        mass, com, inertia = _inertial(path, name, elem)
+        links.append(Link(name, parent, joint_name, pos, quat, motions, mass, com, inertia))
+        shapes.extend(_collisions(path, name, elem))
+    return build_manipulator(robot.get("name") or path.stem, str(path), links, joint_order, root=root, collision_shapes=shapes)
+
+
+def _rpy(quat: np.ndarray) -> np.ndarray:
+    r = quat_to_matrix(quat)
+    pitch = np.arcsin(-np.clip(r[2, 0], -1.0, 1.0))
+    if abs(r[2, 0]) < 1.0 - 1e-9:
+        return np.array([np.arctan2(r[2, 1], r[2, 2]), pitch, np.arctan2(r[1, 0], r[0, 0])])
+    return np.array([np.arctan2(-r[1, 2], r[1, 1]), pitch, 0.0])
+
+
+def to_urdf(m: Manipulator) -> str:
+    """Kinematics-only URDF text of ``m`` (links, joints, limits, mimics) for tools that read URDF."""
+    from pchands_warp.model.manipulator import JOINT_FIXED, JOINT_PRISMATIC
+
+    robot = ET.Element("robot", name=m.name)
+    for name in m.body_names:
+        ET.SubElement(robot, "link", name=name)
+    dof_frame = m.dof_frame
+    for i in range(1, m.n_bodies):
+        f = m.body_frame[i]
+        if m.frame_parent[f] != f - 1 and m.frame_names[f - 1].startswith(m.body_names[i] + "/"):
+            raise ValueError(f"{m.name}: body '{m.body_names[i]}' has several joints; URDF holds one per link")
+        if np.any(m.joint_pivot[f] != 0.0):
+            raise ValueError(f"{m.name}: joint '{m.frame_joint_name[f]}' has an off-origin pivot, which URDF cannot hold")
+        kind = {JOINT_FIXED: "fixed", JOINT_PRISMATIC: "prismatic"}.get(int(m.joint_type[f]), "revolute")
+        joint = ET.SubElement(robot, "joint", name=m.frame_joint_name[f] or f"{m.body_names[i]}_joint", type=kind)
+        ET.SubElement(joint, "parent", link=m.frame_names[m.frame_parent[f]])
+        ET.SubElement(joint, "child", link=m.body_names[i])
+        ET.SubElement(joint, "origin", xyz=" ".join(f"{v:.9g}" for v in m.frame_origin_pos[f]),
+                      rpy=" ".join(f"{v:.9g}" for v in _rpy(m.frame_origin_quat[f])))
+        if kind == "fixed":
+            continue
+        d = int(m.joint_dof[f])
+        ET.SubElement(joint, "axis", xyz=" ".join(f"{v:.9g}" for v in m.joint_axis[f]))
+        ET.SubElement(joint, "limit", lower=f"{m.lower[d]:.9g}", upper=f"{m.upper[d]:.9g}", effort="0", velocity="0")
+        if dof_frame[d] != f:
+            ET.SubElement(joint, "mimic", joint=m.frame_joint_name[dof_frame[d]], multiplier=f"{m.joint_scale[f]:.9g}",
+                          offset=f"{m.joint_offset[f]:.9g}")
+    ET.indent(robot)
+    return ET.tostring(robot, encoding="unicode")

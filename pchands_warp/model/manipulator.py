@@ -1,0 +1,340 @@
+"""The manipulator data model: one kinematic tree, loaded once, taken by FK, export and everything after."""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, field, replace
+
+import numpy as np
+
+from pchands_warp.model import sampling
+from pchands_warp.core.errors import ManipulatorFileError
+from pchands_warp.core.transforms import quat_rotate
+
+JOINT_FIXED, JOINT_REVOLUTE, JOINT_PRISMATIC = -1, 0, 1
+JOINT_TYPES = {"revolute": JOINT_REVOLUTE, "prismatic": JOINT_PRISMATIC}
+
+N_ANCHORS = 22
+ANCHOR_NAMES = tuple(f"A_{i:02d}" for i in range(N_ANCHORS))
+FINGERTIP_ANCHORS = (3, 7, 11, 15, 19)  # thumb, index, middle, ring, little tips (GUIDE: anchor order)
+N_KEYPOINTS = 9
+WRIST_AXIS_LENGTH = 0.05  # metres from the wrist origin to each of its three axis keypoints
+
+
+@dataclass
+class CollisionShape:
+    """Collision geometry of one body, posed in that body's frame.
+
+    ``kind`` is "mesh" (``vertices [V, 3]``, ``faces [F, 3]``, or a ``mesh_path`` not yet read),
+    "box" (``size`` = full extents), "sphere" (``size[0]`` = radius) or "cylinder" (radius, length along z).
+    """
+
+    body: str
+    kind: str
+    pos: np.ndarray
+    quat: np.ndarray
+    size: np.ndarray = field(default_factory=lambda: np.ones(3))
+    mesh_path: str | None = None
+    vertices: np.ndarray | None = None
+    faces: np.ndarray | None = None
+
+
+@dataclass
+class Motion:
+    """One single-DoF joint motion, in the coordinates of the frame it moves."""
+
+    name: str
+    kind: str  # "revolute" | "prismatic"
+    axis: np.ndarray
+    pivot: np.ndarray
+    lower: float
+    upper: float
+    mimic: tuple[str, float, float] | None = None  # (leader joint, multiplier, offset)
+    offset: float = 0.0  # joint coordinate = q + offset for a leader (MJCF: -ref)
+
+
+@dataclass
+class Link:
+    """A body as a file describes it: its pose relative to its parent at q = 0 and the motions between them."""
+
+    name: str
+    parent: str | None
+    joint_name: str
+    origin_pos: np.ndarray
+    origin_quat: np.ndarray
+    motions: list[Motion] = field(default_factory=list)
+    mass: float = 0.0
+    com: np.ndarray = field(default_factory=lambda: np.zeros(3))
+    inertia: np.ndarray = field(default_factory=lambda: np.zeros((3, 3)))
+
+
+@dataclass(eq=False)
+class Manipulator:
+    """A kinematic tree of frames in topological order, with its bodies, joints, anchors and keypoints.
+
+    Frame ``f`` at configuration ``q [dof]`` is ``X_parent * origin_f * J_f(scale_f * q[dof_f] + offset_f)``
+    (see ``kernels/fk.py``). Every body is one frame; an MJCF body with k > 1 joints owns k frames.
+    Anchors and keypoints are points fixed in frames: ``anchor_frame [22]``, ``anchor_offset [22, 3]``.
+    """
+
+    name: str
+    source: str
+    frame_names: list[str]
+    frame_parent: np.ndarray
+    frame_origin_pos: np.ndarray
+    frame_origin_quat: np.ndarray
+    frame_joint_name: list[str]
+    joint_type: np.ndarray
+    joint_axis: np.ndarray
+    joint_pivot: np.ndarray
+    joint_dof: np.ndarray
+    joint_scale: np.ndarray
+    joint_offset: np.ndarray
+    body_names: list[str]
+    body_frame: np.ndarray
+    body_mass: np.ndarray
+    body_com: np.ndarray
+    body_inertia: np.ndarray
+    joint_names: list[str]
+    lower: np.ndarray
+    upper: np.ndarray
+    eef_body: str
+    anchor_frame: np.ndarray | None = None
+    anchor_offset: np.ndarray | None = None
+    collision_shapes: list[CollisionShape] = field(default_factory=list)
+
+    @property
+    def dof(self) -> int:
+        return len(self.joint_names)
+
+    @property
+    def n_bodies(self) -> int:
+        return len(self.body_names)
+
+    @property
+    def n_frames(self) -> int:
+        return len(self.frame_names)
+
+    @property
+    def has_anchors(self) -> bool:
+        return self.anchor_frame is not None
+
+    def body_index(self, name: str) -> int:
+        try:
+            return self.body_names.index(name)
+        except ValueError:
+            raise KeyError(f"manipulator '{self.name}' has no body '{name}'") from None
+
+    @property
+    def dof_frame(self) -> np.ndarray:
+        """For each independent joint, the frame it moves directly (its leader, not a mimic follower)."""
+        names = np.asarray(self.frame_joint_name)
+        return np.array([int(np.flatnonzero(names == j)[0]) for j in self.joint_names], dtype=np.int32)
+
+    @property
+    def keypoint_frame(self) -> np.ndarray | None:
+        """9 keypoints: the 5 fingertip anchors, then the wrist origin and one point on each wrist axis."""
+        if not self.has_anchors:
+            return None
+        wrist = self.body_frame[self.body_index(self.eef_body)]
+        return np.concatenate([self.anchor_frame[list(FINGERTIP_ANCHORS)], np.full(4, wrist)]).astype(np.int32)
+
+    @property
+    def keypoint_offset(self) -> np.ndarray | None:
+        if not self.has_anchors:
+            return None
+        wrist = np.vstack([np.zeros(3), WRIST_AXIS_LENGTH * np.eye(3)])
+        return np.concatenate([self.anchor_offset[list(FINGERTIP_ANCHORS)], wrist])
+
+    def rigid_point(self, frame: int, offset: np.ndarray) -> tuple[int, np.ndarray]:
+        """The same point expressed in the nearest frame at or above ``frame`` that a joint moves (or the root)."""
+        offset = np.asarray(offset, dtype=np.float64)
+        while self.joint_type[frame] == JOINT_FIXED and self.frame_parent[frame] >= 0:
+            offset = self.frame_origin_pos[frame] + quat_rotate(self.frame_origin_quat[frame], offset)
+            frame = int(self.frame_parent[frame])
+        return int(frame), offset
+
+    @property
+    def n_fingers(self) -> int:
+        """Distinct fingertips: grippers repeat anchors across merged fingers (seed 000 §2)."""
+        if not self.has_anchors:
+            return 0
+        tips = set()
+        for i in FINGERTIP_ANCHORS:
+            frame, offset = self.rigid_point(int(self.anchor_frame[i]), self.anchor_offset[i])
+            tips.add((frame, tuple(np.round(offset, 4))))
+        return len(tips)
+
+    def with_anchors(self, anchors: dict[str, tuple[str, np.ndarray]]) -> "Manipulator":
+        """A copy whose 22 anchors are ``{"A_00": (body name, offset [3] in that body's frame), …}``."""
+        missing = [a for a in ANCHOR_NAMES if a not in anchors]
+        if missing:
+            raise ValueError(f"with_anchors: missing {missing} (a manipulator has all 22 anchors or none)")
+        frames = []
+        for a in ANCHOR_NAMES:
+            body, offset = anchors[a]
+            if np.shape(offset) != (3,):
+                raise ValueError(f"with_anchors: {a} offset must have shape [3], got {list(np.shape(offset))}")
+            frames.append(self.body_frame[self.body_index(body)])
+        offsets = np.array([np.asarray(anchors[a][1], dtype=np.float64) for a in ANCHOR_NAMES])
+        return replace(self, anchor_frame=np.array(frames, dtype=np.int32), anchor_offset=offsets)
+
+    def sample(self, n: int, seed: int = 0, method: str = "uniform", oversample: int = 4) -> np.ndarray:
+        """Configurations ``[n, dof]`` within the joint limits.
+
+        ``method="uniform"`` draws uniformly; ``method="fps"`` draws ``oversample * n`` uniform candidates
+        and keeps ``n`` of them by farthest-point sampling in limit-normalised joint space (PCHands data).
+        """
+        span = self.upper - self.lower
+        unbounded = [self.joint_names[i] for i in np.flatnonzero(~np.isfinite(span))]
+        if unbounded:
+            raise ValueError(f"manipulator '{self.name}': joints {unbounded} have no finite limits to sample within")
+        rng = np.random.default_rng(seed)
+        if method == "uniform":
+            return self.lower + rng.random((n, self.dof)) * span
+        if method == "fps":
+            unit = rng.random((max(n, oversample * n), self.dof))
+            keep = sampling.farthest_point_indices(unit, n, start=int(rng.integers(len(unit))))
+            return self.lower + unit[keep] * span
+        raise ValueError(f"sample: method must be 'uniform' or 'fps', got '{method}'")
+
+
+def build_manipulator(
+    name: str,
+    source: str,
+    links: list[Link],
+    joint_order: list[str],
+    root: str | None = None,
+    eef_body: str | None = None,
+    anchors: dict[str, tuple[str, np.ndarray]] | None = None,
+    collision_shapes: list[CollisionShape] | None = None,
+) -> Manipulator:
+    """Assemble a Manipulator from a file's links.
+
+    ``joint_order`` lists the moving joints in file order (the order of ``joint_names``). ``root`` keeps only
+    the subtree of that link. ``anchors`` maps anchor names to (body, offset); by default links named
+    ``A_00`` … ``A_21`` are the anchors.
+    """
+    by_name: dict[str, Link] = {}
+    for link in links:
+        if link.name in by_name:
+            raise ManipulatorFileError(source, f"link '{link.name}'", "defined twice")
+        by_name[link.name] = link
+    children: dict[str | None, list[Link]] = {}
+    for link in links:
+        if link.parent is not None and link.parent not in by_name:
+            raise ManipulatorFileError(source, f"joint '{link.joint_name}'", f"parent link '{link.parent}' does not exist")
+        children.setdefault(link.parent, []).append(link)
+    if root is None:
+        roots = children.get(None, [])
+        if len(roots) != 1:
+            raise ManipulatorFileError(source, "kinematic tree", f"needs exactly one root link, found {[r.name for r in roots]}")
+        root = roots[0].name
+    elif root not in by_name:
+        raise ManipulatorFileError(source, f"root link '{root}'", "does not exist")
+
+    order: list[Link] = []
+    stack = [by_name[root]]
+    seen: set[str] = set()
+    while stack:
+        link = stack.pop()
+        if link.name in seen:
+            raise ManipulatorFileError(source, f"link '{link.name}'", "is part of a cycle")
+        seen.add(link.name)
+        order.append(link)
+        stack.extend(reversed(children.get(link.name, [])))
+
+    motions = {m.name: m for link in order[1:] for m in link.motions}
+    independent = [j for j in joint_order if j in motions and motions[j].mimic is None]
+    dof_of = {j: i for i, j in enumerate(independent)}
+
+    def resolve(motion: Motion) -> tuple[int, float, float]:
+        scale, offset, hops = 1.0, 0.0, 0
+        while motion.mimic is not None:
+            leader, mult, off = motion.mimic
+            if leader not in motions:
+                raise ManipulatorFileError(source, f"joint '{motion.name}'", f"mimics '{leader}', which is not a moving joint of this tree")
+            scale, offset = scale * mult, scale * off + offset
+            motion, hops = motions[leader], hops + 1
+            if hops > len(motions):
+                raise ManipulatorFileError(source, f"joint '{motion.name}'", "mimic chain is circular")
+        return dof_of[motion.name], scale, offset + scale * motion.offset
+
+    frame_names, parents, opos, oquat, jnames = [], [], [], [], []
+    jtype, jaxis, jpivot, jdof, jscale, joff = [], [], [], [], [], []
+    body_frame: dict[str, int] = {}
+    for link in order:
+        is_root = link.name == root
+        steps = [None] if is_root or not link.motions else link.motions
+        for k, motion in enumerate(steps):
+            if k == 0 and not is_root:
+                parents.append(body_frame[link.parent])
+                opos.append(link.origin_pos), oquat.append(link.origin_quat)
+            else:
+                parents.append(len(frame_names) - 1 if k > 0 else -1)
+                opos.append(np.zeros(3)), oquat.append(np.array([0.0, 0.0, 0.0, 1.0]))
+            frame_names.append(link.name if k == len(steps) - 1 else f"{link.name}/{motion.name}")
+            if motion is None:
+                jnames.append("" if is_root else link.joint_name)
+                jtype.append(JOINT_FIXED), jaxis.append(np.array([1.0, 0.0, 0.0])), jpivot.append(np.zeros(3))
+                jdof.append(-1), jscale.append(0.0), joff.append(0.0)
+                continue
+            axis = np.asarray(motion.axis, dtype=np.float64)
+            norm = np.linalg.norm(axis)
+            if norm == 0.0:
+                raise ManipulatorFileError(source, f"joint '{motion.name}'", "axis is zero")
+            d, s, o = resolve(motion)
+            jnames.append(motion.name)
+            jtype.append(JOINT_TYPES[motion.kind]), jaxis.append(axis / norm), jpivot.append(np.asarray(motion.pivot, float))
+            jdof.append(d), jscale.append(s), joff.append(o)
+        body_frame[link.name] = len(frame_names) - 1
+
+    body_names = [link.name for link in order]
+    if anchors is None and all(a in body_frame for a in ANCHOR_NAMES):
+        anchors = {a: (a, np.zeros(3)) for a in ANCHOR_NAMES}
+    anchor_frame = anchor_offset = None
+    if anchors:
+        missing = [a for a in ANCHOR_NAMES if a not in anchors]
+        if missing:
+            raise ManipulatorFileError(source, "anchors", f"missing {missing} (a manipulator has all 22 anchors or none)")
+        for a in ANCHOR_NAMES:
+            if anchors[a][0] not in body_frame:
+                raise ManipulatorFileError(source, f"anchor '{a}'", f"body '{anchors[a][0]}' is not in the tree")
+        anchor_frame = np.array([body_frame[anchors[a][0]] for a in ANCHOR_NAMES], dtype=np.int32)
+        anchor_offset = np.array([np.asarray(anchors[a][1], float) for a in ANCHOR_NAMES])
+
+    eef = eef_body if eef_body in body_frame else ("eef_link" if "eef_link" in body_frame else root)
+    shapes = [s for s in (collision_shapes or []) if s.body in body_frame]
+    leaders = [motions[j] for j in independent]
+    return Manipulator(
+        name=name,
+        source=str(source),
+        frame_names=frame_names,
+        frame_parent=np.array(parents, dtype=np.int32),
+        frame_origin_pos=np.array(opos, dtype=np.float64).reshape(-1, 3),
+        frame_origin_quat=np.array(oquat, dtype=np.float64).reshape(-1, 4),
+        frame_joint_name=jnames,
+        joint_type=np.array(jtype, dtype=np.int32),
+        joint_axis=np.array(jaxis, dtype=np.float64).reshape(-1, 3),
+        joint_pivot=np.array(jpivot, dtype=np.float64).reshape(-1, 3),
+        joint_dof=np.array(jdof, dtype=np.int32),
+        joint_scale=np.array(jscale, dtype=np.float64),
+        joint_offset=np.array(joff, dtype=np.float64),
+        body_names=body_names,
+        body_frame=np.array([body_frame[n] for n in body_names], dtype=np.int32),
+        body_mass=np.array([link.mass for link in order], dtype=np.float64),
+        body_com=np.array([link.com for link in order], dtype=np.float64).reshape(-1, 3),
+        body_inertia=np.array([link.inertia for link in order], dtype=np.float64).reshape(-1, 3, 3),
+        joint_names=independent,
+        lower=np.array([m.lower for m in leaders], dtype=np.float64),
+        upper=np.array([m.upper for m in leaders], dtype=np.float64),
+        eef_body=eef,
+        anchor_frame=anchor_frame,
+        anchor_offset=anchor_offset,
+        collision_shapes=shapes,
+    )
+
+
+def anchor_world(manipulator: Manipulator, frame_pos: np.ndarray, frame_quat: np.ndarray) -> np.ndarray:
+    """Anchors from frame poses ``[..., n_frames, 3/4]`` (host-side helper for references and plots)."""
+    f = manipulator.anchor_frame
+    return frame_pos[..., f, :] + quat_rotate(frame_quat[..., f, :], manipulator.anchor_offset)

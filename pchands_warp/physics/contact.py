@@ -1,0 +1,93 @@
+"""Contacts over time: hysteresis labelling of distance tracks (seed 003 A.2), point-proximity contact maps,
+instantaneous and accumulated (seed 004 §4.4.2), and IoU / F1 against a reference map (§4.5.2)."""
+
+from __future__ import annotations
+
+import numpy as np
+import warp as wp
+
+from pchands_warp.core.device import resolve_device
+from pchands_warp.kernels import collision as kernels
+
+CONTACT_THRESHOLD = 0.004  # m (seed 004 §4.5.2)
+EXIT_MARGIN = 0.01  # m wider exit threshold (seed 003 A.2)
+MIN_SEGMENT_FRAMES = 10
+
+
+def label_contacts(distance, enter, exit_margin: float = EXIT_MARGIN, min_frames: int = MIN_SEGMENT_FRAMES) -> np.ndarray:
+    """Active contacts ``[T, K]`` from distances ``[T, K]`` (frames × tracks, e.g. fingertips).
+
+    A track enters contact at distance <= ``enter`` (scalar or ``[K]``), stays in contact until the distance
+    exceeds ``enter + exit_margin``, and segments shorter than ``min_frames`` consecutive frames are dropped.
+    """
+    d = np.asarray(distance, dtype=np.float64)
+    if d.ndim != 2:
+        raise ValueError(f"distance: expected [T, K], got {list(d.shape)}")
+    if np.isnan(d).any():
+        raise ValueError("distance: contains NaN")
+    enter = np.broadcast_to(np.asarray(enter, dtype=np.float64), (d.shape[1],))
+    active = np.zeros(d.shape, dtype=bool)
+    state = np.zeros(d.shape[1], dtype=bool)
+    for t in range(d.shape[0]):
+        state = np.where(state, d[t] <= enter + exit_margin, d[t] <= enter)
+        active[t] = state
+    for k in range(d.shape[1]):
+        edges = np.flatnonzero(np.diff(np.concatenate([[0], active[:, k].astype(int), [0]])))
+        for start, stop in zip(edges[::2], edges[1::2]):
+            if stop - start < min_frames:
+                active[start:stop, k] = False
+    return active
+
+
+def proximity_distance(queries, points, radius: float = CONTACT_THRESHOLD, *, device=None) -> np.ndarray:
+    """Distance ``[N]`` from each query point to the nearest of ``points [M, 3]``, inf beyond ``radius``
+    (Warp hash-grid queries)."""
+    device = resolve_device(device)
+    q = np.asarray(queries, dtype=np.float32).reshape(-1, 3)
+    p = np.asarray(points, dtype=np.float32).reshape(-1, 3)
+    if radius <= 0:
+        raise ValueError(f"radius: must be positive, got {radius}")
+    out = np.full(len(q), np.inf)
+    if not len(q) or not len(p):
+        return out
+    grid = wp.HashGrid(128, 128, 128, device=device)
+    points_wp = wp.array(p, dtype=wp.vec3, device=device)
+    grid.build(points_wp, radius)
+    distance = wp.empty(len(q), dtype=wp.float32, device=device)
+    wp.launch(kernels.nearest_within, dim=len(q), inputs=[grid.id, points_wp, wp.array(q, dtype=wp.vec3, device=device), float(radius)],
+              outputs=[distance], device=device)
+    d = distance.numpy().astype(np.float64)
+    return np.where(d > radius, np.inf, d)
+
+
+def contact_map(points, other, threshold: float = CONTACT_THRESHOLD, *, device=None) -> np.ndarray:
+    """Instantaneous contact map ``[N]`` (bool): points within ``threshold`` of any point of ``other``."""
+    return proximity_distance(points, other, threshold, device=device) < threshold
+
+
+def accumulated_contact(instantaneous) -> np.ndarray:
+    """Accumulated contact map ``[N]``: how many frames each point was in contact, the running sum of the
+    instantaneous maps ``[T, N]`` (seed 004 §4.4.2); ``> 0`` gives the binary map."""
+    maps = np.asarray(instantaneous, dtype=bool)
+    if maps.ndim != 2:
+        raise ValueError(f"instantaneous: expected [T, N], got {list(maps.shape)}")
+    return maps.sum(axis=0)
+
+
+def iou_f1(predicted, reference) -> tuple[float, float]:
+    """IoU and F1 of two binary contact maps of the same shape (1.0 for two empty maps)."""
+    p, r = np.asarray(predicted, dtype=bool), np.asarray(reference, dtype=bool)
+    if p.shape != r.shape:
+        raise ValueError(f"predicted: expected shape {list(r.shape)} like reference, got {list(p.shape)}")
+    tp, fp, fn = np.sum(p & r), np.sum(p & ~r), np.sum(~p & r)
+    if tp + fp + fn == 0:
+        return 1.0, 1.0
+    return float(tp / (tp + fp + fn)), float(2 * tp / (2 * tp + fp + fn))
+
+
+def contact_metrics(predicted_maps, reference_maps) -> dict[str, float]:
+    """Mean IoU (mIoU) and mean F1 over pairs of binary contact maps."""
+    scores = [iou_f1(p, r) for p, r in zip(predicted_maps, reference_maps, strict=True)]
+    if not scores:
+        raise ValueError("contact_metrics: no maps given")
+    return {"miou": float(np.mean([s[0] for s in scores])), "f1": float(np.mean([s[1] for s in scores]))}

@@ -1,0 +1,130 @@
+"""`pchands profile fk`: FK throughput per device and batch size, with baselines timed in the same process."""
+
+from __future__ import annotations
+
+import time
+
+import numpy as np
+import warp as wp
+
+from pchands_warp.core.device import init_warp, resolve_device
+from pchands_warp.kinematics.fk import _fk_warp, kinematics_model
+from pchands_warp.model.manipulator import Manipulator
+from pchands_warp.core.transforms import quat_from_axis_angle, quat_multiply, quat_rotate
+
+DEFAULT_BATCHES = (1, 100, 10_000, 100_000, 1_000_000)
+NUMPY_MAX_BATCH = 100_000  # the numpy baseline is skipped above this (minutes per call)
+
+
+def numpy_fk(m: Manipulator, q: np.ndarray) -> np.ndarray:
+    """Baseline: frame positions ``[B, n_frames, 3]`` by plain numpy, vectorised over the batch."""
+    batch = len(q)
+    pos = np.zeros((batch, m.n_frames, 3))
+    quat = np.zeros((batch, m.n_frames, 4))
+    for f in range(m.n_frames):
+        lp = np.broadcast_to(m.frame_origin_pos[f], (batch, 3))
+        lq = np.broadcast_to(m.frame_origin_quat[f], (batch, 4))
+        if m.joint_dof[f] >= 0:
+            value = m.joint_scale[f] * q[:, m.joint_dof[f]] + m.joint_offset[f]
+            if m.joint_type[f] == 0:
+                r = quat_from_axis_angle(m.joint_axis[f], value)
+                motion_p = m.joint_pivot[f] - quat_rotate(r, np.broadcast_to(m.joint_pivot[f], (batch, 3)))
+            else:
+                r = np.broadcast_to(np.array([0.0, 0.0, 0.0, 1.0]), (batch, 4))
+                motion_p = m.joint_axis[f] * value[:, None]
+            lp, lq = lp + quat_rotate(lq, motion_p), quat_multiply(lq, r)
+        parent = m.frame_parent[f]
+        if parent >= 0:
+            lp, lq = pos[:, parent] + quat_rotate(quat[:, parent], lp), quat_multiply(quat[:, parent], lq)
+        pos[:, f], quat[:, f] = lp, lq
+    return pos
+
+
+def best_of(fn, repeats: int, budget_s: float = 2.0) -> float:
+    """Fastest of up to ``repeats`` timed calls after one warm-up (stops early past ``budget_s``)."""
+    fn()
+    times = []
+    deadline = time.perf_counter() + budget_s
+    for _ in range(repeats):
+        start = time.perf_counter()
+        fn()
+        times.append(time.perf_counter() - start)
+        if time.perf_counter() > deadline:
+            break
+    return min(times)
+
+
+def _pytorch_kinematics(m: Manipulator, device: str):
+    """A timed callable factory for pytorch_kinematics on the same tree, or None when it is not installed."""
+    try:
+        import pytorch_kinematics as pk
+        import torch
+    except ImportError:
+        return None
+    from pchands_warp.io.urdf import to_urdf
+
+    torch_device = "cpu" if device == "cpu" else device
+    chain = pk.build_chain_from_urdf(to_urdf(m).encode()).to(dtype=torch.float32, device=torch_device)
+    names = chain.get_joint_parameter_names()
+    frame_of = {name: f for f, name in enumerate(m.frame_joint_name)}
+    scale = np.zeros((len(names), m.dof))
+    offset = np.zeros(len(names))
+    for k, name in enumerate(names):
+        f = frame_of[name]
+        scale[k, m.joint_dof[f]], offset[k] = m.joint_scale[f], m.joint_offset[f]
+
+    def make(q: np.ndarray):
+        th = torch.tensor(q @ scale.T + offset, dtype=torch.float32, device=torch_device)
+
+        def run():
+            chain.forward_kinematics(th)
+            if torch_device != "cpu":
+                torch.cuda.synchronize()
+
+        return run
+
+    return make
+
+
+def profile_fk(m: Manipulator, batches=DEFAULT_BATCHES, device: str | None = None, repeats: int = 20, seed: int = 0,
+               baselines: bool = True) -> list[dict]:
+    """Time one FK call (bodies, 22 anchors, 9 keypoints, outputs allocated) per batch size; one row per batch.
+
+    Uses the kernel ``pw.fk`` picks for the device (tree walk on CPU, per-output kernel on CUDA).
+    """
+    init_warp()
+    device = resolve_device(device)
+    model = kinematics_model((m,), device)
+    rows, inputs = [], []
+    for batch in batches:  # all of ours first: torch's idle worker threads would otherwise compete with Warp's
+        q_np = m.sample(batch, seed=seed)
+        q = wp.array(q_np.astype(np.float32), dtype=wp.float32, device=device)
+
+        def run():
+            _fk_warp(model, q, False)
+            wp.synchronize_device(device)
+
+        seconds = best_of(run, repeats)
+        rows.append({"device": device, "batch": batch, "seconds": seconds, "configs_per_s": batch / seconds,
+                     "anchors_per_s": 22 * batch / seconds})
+        inputs.append(q_np)
+    if not baselines:
+        return rows
+    pk_factory = _pytorch_kinematics(m, device)
+    for row, q_np in zip(rows, inputs):
+        if row["batch"] <= NUMPY_MAX_BATCH:
+            row["numpy_seconds"] = best_of(lambda: numpy_fk(m, q_np), repeats)
+        if pk_factory is not None and row["batch"] <= NUMPY_MAX_BATCH * (10 if device != "cpu" else 1):
+            row["pytorch_kinematics_seconds"] = best_of(pk_factory(q_np), repeats)
+    return rows
+
+
+def format_rows(name: str, rows: list[dict]) -> str:
+    lines = [f"FK of {name}: bodies + 22 anchors + 9 keypoints per configuration (best of repeated launches)",
+             f"{'device':>8} {'batch':>9} {'time':>10} {'configs/s':>12} {'anchors/s':>12} {'vs numpy':>9} {'vs pytorch_kinematics':>22}"]
+    for r in rows:
+        vs_np = f"{r['numpy_seconds'] / r['seconds']:.1f}x" if "numpy_seconds" in r else "-"
+        vs_pk = f"{r['pytorch_kinematics_seconds'] / r['seconds']:.1f}x" if "pytorch_kinematics_seconds" in r else "-"
+        lines.append(f"{r['device']:>8} {r['batch']:>9} {r['seconds'] * 1e3:>8.3f}ms {r['configs_per_s']:>12.3g} "
+                     f"{r['anchors_per_s']:>12.3g} {vs_np:>9} {vs_pk:>22}")
+    return "\n".join(lines)

@@ -1,0 +1,143 @@
+"""`pchands profile elastic` and `pchands profile collision`: kernel throughput against baselines timed in the
+same process (vectorised numpy for the energies; trimesh for signed distances)."""
+
+from __future__ import annotations
+
+import numpy as np
+import warp as wp
+
+from pchands_warp.physics.collision import CollisionMesh
+from pchands_warp.core.device import init_warp, resolve_device
+from pchands_warp.physics.elastic import TetModel, lame_parameters
+from pchands_warp.profiling.fk import best_of
+
+DEFAULT_TETS = (10_000, 100_000, 1_000_000)
+DEFAULT_POINTS = (1_000, 100_000, 1_000_000, 10_000_000)
+CPU_DEFAULT_POINTS = (1_000, 10_000, 100_000)  # winding-number queries take ~15 us a point on one core
+NUMPY_MAX_TETS = 1_000_000
+TRIMESH_MAX_POINTS = 10_000
+
+
+def tet_grid(n_tets: int) -> tuple[np.ndarray, np.ndarray]:
+    """A cube lattice split into 6 tets per cell with at least ``n_tets`` tets."""
+    cells = int(np.ceil((n_tets / 6) ** (1 / 3)))
+    ax = np.arange(cells + 1) / cells
+    nodes = np.stack(np.meshgrid(ax, ax, ax, indexing="ij"), -1).reshape(-1, 3)
+    idx = np.arange((cells + 1) ** 3).reshape(cells + 1, cells + 1, cells + 1)
+    c = [idx[i:i + cells or None, j:j + cells or None, k:k + cells or None].ravel()
+         for i in (0, 1) for j in (0, 1) for k in (0, 1)]
+    v = dict(zip(range(8), c))  # corner (i, j, k) -> 4i + 2j + k
+    split = [[0, 4, 6, 7], [0, 6, 2, 7], [0, 2, 3, 7], [0, 3, 1, 7], [0, 1, 5, 7], [0, 5, 4, 7]]
+    tets = np.concatenate([np.stack([v[a] for a in t], 1) for t in split])
+    return nodes, tets
+
+
+def numpy_neo_hookean(rest, tets, x, mu, lam):
+    """Baseline: energies and gradients of stable Neo-Hookean, vectorised over tets."""
+    dm = np.stack([rest[tets[:, k]] - rest[tets[:, 0]] for k in (1, 2, 3)], -1)
+    b = np.linalg.inv(dm)
+    vol = np.abs(np.linalg.det(dm)) / 6
+    f = np.stack([x[tets[:, k]] - x[tets[:, 0]] for k in (1, 2, 3)], -1) @ b
+    ic = np.einsum("tij,tij->t", f, f)
+    j = np.linalg.det(f)
+    alpha = 1 + mu / lam - mu / (4 * lam)
+    energy = vol * (mu / 2 * (ic - 3) + lam / 2 * (j - alpha) ** 2 - mu / 2 * np.log(ic + 1))
+    cof = np.stack([np.cross(f[..., 1], f[..., 2]), np.cross(f[..., 2], f[..., 0]), np.cross(f[..., 0], f[..., 1])], -1)
+    p = (mu * (1 - 1 / (ic + 1)))[:, None, None] * f + (lam * (j - alpha))[:, None, None] * cof
+    h = vol[:, None, None] * p @ np.swapaxes(b, 1, 2)
+    grad = np.zeros_like(x)
+    for k in range(3):
+        np.add.at(grad, tets[:, k + 1], h[..., k])
+        np.add.at(grad, tets[:, 0], -h[..., k])
+    return energy, grad
+
+
+def profile_elastic(sizes=DEFAULT_TETS, device: str | None = None, repeats: int = 10, baselines: bool = True) -> list[dict]:
+    """Neo-Hookean energy + gradient on a tet lattice per tet count; numpy timed on the same input."""
+    init_warp()
+    device = resolve_device(device)
+    mu, lam = lame_parameters(1e5, 0.45)
+    rows = []
+    for n in sizes:
+        rest, tets = tet_grid(n)
+        x = rest + np.random.default_rng(0).normal(scale=0.01 / len(rest) ** (1 / 3), size=rest.shape)
+        model = TetModel(rest, tets, device)
+        x_wp = wp.array(x.astype(np.float32), dtype=wp.vec3, device=device)
+        mu_wp, lam_wp, weight = model.per_tet("mu", mu), model.per_tet("lam", lam), model.per_tet("w", 1.0)
+        energy = wp.empty(len(tets), dtype=wp.float32, device=device)
+        grad = wp.zeros(len(rest), dtype=wp.vec3, device=device)
+
+        def run():
+            grad.zero_()
+            wp.launch(model_kernel(), dim=len(tets), inputs=[x_wp, model.tets, model.dm_inv, model.volume, mu_wp, lam_wp, weight],
+                      outputs=[energy, grad], device=device)
+            wp.synchronize_device(device)
+
+        row = {"device": device, "tets": len(tets), "seconds": best_of(run, repeats)}
+        if baselines and len(tets) <= NUMPY_MAX_TETS:
+            row["numpy_seconds"] = best_of(lambda: numpy_neo_hookean(rest, tets, x, mu, lam), max(1, repeats // 3))
+        rows.append(row)
+    return rows
+
+
+def model_kernel():
+    from pchands_warp.kernels import elasticity
+
+    return elasticity.neo_hookean_energy
+
+
+def benchmark_mesh():
+    """A watertight torus of 50,000 triangles (the size the benchmark targets name)."""
+    import trimesh
+
+    return trimesh.creation.torus(major_radius=0.04, minor_radius=0.015, major_sections=250, minor_sections=100)
+
+
+def profile_collision(sizes=None, device: str | None = None, repeats: int = 10, baselines: bool = True) -> list[dict]:
+    """Signed-distance queries against a 50,000-triangle torus per point count (default: up to 10^7 on CUDA,
+    10^5 on the CPU)."""
+    import trimesh
+
+    init_warp()
+    device = resolve_device(device)
+    sizes = sizes or (CPU_DEFAULT_POINTS if device == "cpu" else DEFAULT_POINTS)
+    mesh = benchmark_mesh()
+    collision = CollisionMesh(mesh.vertices, mesh.faces, device)
+    rows = []
+    for n in sizes:
+        points = np.random.default_rng(0).uniform(-0.07, 0.07, (n, 3)).astype(np.float32)
+        p_wp = wp.array(points, dtype=wp.vec3, device=device)
+        out = [wp.empty(n, dtype=wp.float32, device=device), wp.empty(n, dtype=wp.vec3, device=device),
+               wp.empty(n, dtype=wp.vec3, device=device), wp.empty(n, dtype=wp.int32, device=device),
+               wp.empty(n, dtype=wp.vec3, device=device)]
+
+        def run():
+            from pchands_warp.kernels import collision as kernels
+
+            wp.launch(kernels.mesh_signed_distance, dim=n, inputs=[collision.mesh.id, p_wp, 1.0e6], outputs=out, device=device)
+            wp.synchronize_device(device)
+
+        row = {"device": device, "points": n, "triangles": len(mesh.faces), "seconds": best_of(run, repeats)}
+        if baselines and n <= TRIMESH_MAX_POINTS:
+            row["trimesh_seconds"] = best_of(lambda: trimesh.proximity.signed_distance(mesh, points), 2)
+        rows.append(row)
+    return rows
+
+
+def format_elastic_rows(rows: list[dict]) -> str:
+    lines = ["Stable Neo-Hookean energy + gradient per tet (best of repeats)",
+             f"{'device':>8} {'tets':>9} {'time':>10} {'tets/s':>10} {'vs numpy':>9}"]
+    for r in rows:
+        ratio = f"{r['numpy_seconds'] / r['seconds']:.1f}x" if "numpy_seconds" in r else "-"
+        lines.append(f"{r['device']:>8} {r['tets']:>9} {r['seconds'] * 1e3:>8.3f}ms {r['tets'] / r['seconds']:>10.3g} {ratio:>9}")
+    return "\n".join(lines)
+
+
+def format_collision_rows(rows: list[dict]) -> str:
+    lines = ["Signed distance (winding-number sign) to a triangle mesh (best of repeats)",
+             f"{'device':>8} {'points':>9} {'triangles':>9} {'time':>10} {'points/s':>10} {'vs trimesh':>10}"]
+    for r in rows:
+        ratio = f"{r['trimesh_seconds'] / r['seconds']:.1f}x" if "trimesh_seconds" in r else "-"
+        lines.append(f"{r['device']:>8} {r['points']:>9} {r['triangles']:>9} {r['seconds'] * 1e3:>8.3f}ms "
+                     f"{r['points'] / r['seconds']:>10.3g} {ratio:>10}")
+    return "\n".join(lines)

@@ -1,0 +1,283 @@
+"""Newton contact simulation of a scene stage: one path from USD to ``newton.ModelBuilder``, PD-driven joints.
+
+``simulate(scene, trajectory)`` imports the stage once with ``ModelBuilder.add_usd`` (fixed joints collapsed, so anchor
+links merge into their parents), replicates it into ``worlds`` worlds with a seeded object-pose jitter each, drives the
+base joint and the finger joints with PD position targets from the trajectory, steps the chosen Newton solver and
+records body poses, joint coordinates and per-link contact forces (``SimRecord``).
+"""
+
+from __future__ import annotations
+
+import time
+import warnings
+from dataclasses import dataclass, field
+
+import numpy as np
+import warp as wp
+
+from pchands_warp.core.device import init_warp, resolve_device
+from pchands_warp.sim.stage import SceneStage, open_scene
+from pchands_warp.sim.record import SimRecord
+from pchands_warp.io.files import valid_identifier
+from pchands_warp.sim.trajectory import Trajectory, base_coordinates
+
+SOLVERS = ("mujoco", "mujoco-c", "mujoco-warp", "featherstone", "xpbd", "semi-implicit")
+MAX_LINEAR_SPEED = 50.0  # m/s; faster than this is a divergence, not a motion
+MAX_ANGULAR_SPEED = 500.0  # rad/s
+MJW_NJMAX, MJW_NCONMAX = 800, 300  # constraint rows and contacts per world (multi-point elliptic contacts)
+
+
+class SimulationDiverged(RuntimeError):
+    """The state became NaN or exploded; ``record`` holds what was recorded up to ``step``."""
+
+    def __init__(self, message: str, step: int, body: str, world: int, record: SimRecord):
+        super().__init__(message)
+        self.step, self.body, self.world, self.record = step, body, world, record
+
+
+@dataclass
+class Jitter:
+    """Per-world uniform randomisation of every object's pose: ±xy metres in x and y, ±yaw radians about z."""
+
+    xy: float = 0.005
+    yaw: float = 0.25
+
+
+@dataclass
+class SimModel:
+    """A finalised Newton model of a scene with the index maps the driver needs."""
+
+    scene: SceneStage
+    model: object  # newton.Model
+    worlds: int
+    base_coords: np.ndarray  # [6] coordinate indices of the base joint in world 0
+    finger_coords: np.ndarray  # [dof] coordinate index of each manipulator joint (joint_names order) in world 0
+    coords_per_world: int
+    bodies_per_world: int
+    body_labels: list[str]  # world-0 body labels (prim paths)
+    link_bodies: np.ndarray  # [n_links] world-0 body indices of the manipulator's moving links
+    object_bodies: np.ndarray  # [n_objects] world-0 body indices of the objects
+    device: str
+    initial_object_poses: np.ndarray = field(default=None)  # [worlds, n_objects, 7]
+
+    @property
+    def link_labels(self) -> list[str]:
+        return [self.body_labels[b] for b in self.link_bodies]
+
+
+def _import_template(scene: SceneStage):
+    import newton
+
+    builder = newton.ModelBuilder()
+    newton.solvers.SolverMuJoCo.register_custom_attributes(builder)
+    builder.add_usd(scene.stage, collapse_fixed_joints=True, enable_self_collisions=False)
+    return builder
+
+
+def build_model(scene, worlds: int = 1, seed: int = 0, jitter: Jitter | None = None, device: str | None = None) -> SimModel:
+    """Import the scene stage once and replicate it into ``worlds`` worlds, objects jittered per world (seeded)."""
+    import newton
+
+    init_warp()
+    if worlds < 1:
+        raise ValueError(f"worlds must be >= 1, got {worlds}")
+    device = resolve_device(device)
+    scene = open_scene(scene)
+    template = _import_template(scene)
+    labels = list(template.body_label)
+    joint_labels = list(template.joint_label)
+    coord_start = list(template.joint_q_start)
+
+    def joint_coord(prim_path: str) -> int:
+        if prim_path not in joint_labels:
+            raise ValueError(f"{scene.source}: Newton's import has no joint {prim_path}")
+        return coord_start[joint_labels.index(prim_path)]
+
+    base = joint_coord(scene.base_joint_path)
+    m = scene.manipulator
+    fingers = np.array([joint_coord(f"{scene.manipulator_path}/joints/{valid_identifier(n)}") for n in m.joint_names],
+                       dtype=np.int64)
+    links = np.array([i for i, lab in enumerate(labels) if lab.startswith(scene.manipulator_path + "/")], dtype=np.int64)
+    objects = np.array([labels.index(p) for p in scene.object_paths], dtype=np.int64)
+
+    builder = newton.ModelBuilder()
+    newton.solvers.SolverMuJoCo.register_custom_attributes(builder)
+    builder.replicate(template, worlds)
+    model = builder.finalize(device=device)
+    sim = SimModel(scene, model, worlds, np.arange(base, base + 6), fingers, template.joint_coord_count,
+                   template.body_count, labels, links, objects, device)
+    sim.initial_object_poses = _jitter_objects(sim, template, seed, jitter or Jitter())
+    return sim
+
+
+def _jitter_objects(sim: SimModel, template, seed: int, jitter: Jitter) -> np.ndarray:
+    """Move each object's free joint by a seeded uniform offset per world; returns the poses ``[W, n_obj, 7]``."""
+    import newton
+
+    from pchands_warp.core.transforms import quat_from_axis_angle, quat_multiply
+
+    rng = np.random.default_rng(seed)
+    q = sim.model.joint_q.numpy()
+    child = list(template.joint_child)
+    poses = np.zeros((sim.worlds, len(sim.object_bodies), 7))
+    for k, body in enumerate(sim.object_bodies):
+        start = template.joint_q_start[child.index(int(body))]
+        for w in range(sim.worlds):
+            c = w * sim.coords_per_world + start
+            dx, dy = rng.uniform(-jitter.xy, jitter.xy, 2)
+            yaw = rng.uniform(-jitter.yaw, jitter.yaw)
+            q[c:c + 2] += (dx, dy)
+            q[c + 3:c + 7] = quat_multiply(quat_from_axis_angle(np.array([0.0, 0.0, 1.0]), np.array(yaw)), q[c + 3:c + 7])
+            poses[w, k] = q[c:c + 7]
+    sim.model.joint_q.assign(q)
+    newton.eval_fk(sim.model, sim.model.joint_q, sim.model.joint_qd, sim.model)
+    return poses
+
+
+def make_solver(sim: SimModel, solver: str = "mujoco"):
+    """The Newton solver for ``sim``: "mujoco" picks MuJoCo C for one world on the CPU, MuJoCo Warp otherwise."""
+    import newton
+
+    if solver not in SOLVERS:
+        raise ValueError(f"unknown solver '{solver}' (expected one of {', '.join(SOLVERS)})")
+    if solver == "mujoco":
+        solver = "mujoco-c" if sim.worlds == 1 and sim.device == "cpu" else "mujoco-warp"
+    if solver == "mujoco-c" and sim.worlds > 1:
+        raise ValueError("the MuJoCo C backend simulates one world; use mujoco-warp for --worlds > 1")
+    if solver.startswith("mujoco"):  # elliptic cones, impratio and multi-point contacts hold grasps without creep
+        capacity = {"nconmax": MJW_NCONMAX} if solver == "mujoco-c" else {"njmax": MJW_NJMAX, "nconmax": MJW_NCONMAX}
+        return newton.solvers.SolverMuJoCo(sim.model, use_mujoco_cpu=solver == "mujoco-c", cone="elliptic",
+                                           impratio=10.0, enable_multiccd=True, **capacity), solver
+    cls = {"featherstone": newton.solvers.SolverFeatherstone, "xpbd": newton.solvers.SolverXPBD,
+           "semi-implicit": newton.solvers.SolverSemiImplicit}[solver]
+    return cls(sim.model), solver
+
+
+def _set_targets(sim: SimModel, trajectory: Trajectory, t: float, target: np.ndarray) -> None:
+    """Write the trajectory's targets at time ``t`` into ``target [worlds, coords_per_world]`` for every world."""
+    q, pose = trajectory.at(t)
+    target[:, sim.base_coords] = base_coordinates(pose, sim.scene.base0)
+    target[:, sim.finger_coords] = q
+
+
+def _check(sim: SimModel, state, step: int, record: SimRecord) -> None:
+    """Raise ``SimulationDiverged`` if the state just recorded holds NaN or exploding velocities."""
+    body_q = record.body_q[-1].reshape(-1, 7)
+    body_qd = state.body_qd.numpy()
+    bad = ~np.isfinite(body_q).all(axis=1) | ~np.isfinite(body_qd).all(axis=1)
+    bad |= np.linalg.norm(body_qd[:, :3], axis=1) > MAX_LINEAR_SPEED
+    bad |= np.linalg.norm(body_qd[:, 3:], axis=1) > MAX_ANGULAR_SPEED
+    if bad.any():
+        i = int(np.flatnonzero(bad)[0])
+        world, body = divmod(i, sim.bodies_per_world)
+        name = sim.body_labels[body]
+        raise SimulationDiverged(f"simulation diverged at step {step}: body {name} in world {world} has a NaN or "
+                                 f"exploding state (pose {body_q[i].round(3).tolist()}, velocity "
+                                 f"{body_qd[i].round(2).tolist()})", step, name, world, record)
+
+
+class _Stepper:
+    """Advances ``steps_per_tick`` solver steps per call, exporting contact forces on the last one.
+
+    On CUDA the tick is captured once as a graph and replayed (an even number of steps, so the state buffers end
+    where they started); on the CPU the steps run one by one.
+    """
+
+    def __init__(self, sim: SimModel, solver, state0, state1, control, dt: float, steps_per_tick: int,
+                 contacts=None, observables=None, pipeline=None):
+        self.args = (solver, state0, state1, control, dt, steps_per_tick, contacts, observables, pipeline)
+        self.graph = None
+        if wp.get_device(sim.device).is_cuda and pipeline is None and steps_per_tick % 2 == 0:
+            with wp.ScopedCapture(device=sim.device) as capture:
+                self._run()
+            self.graph = capture.graph
+
+    def _run(self) -> None:
+        solver, s0, s1, control, dt, n, contacts, observables, pipeline = self.args
+        for k in range(n):
+            if pipeline is not None:  # solvers without their own collision detection
+                pipeline.collide(s0, contacts)
+                solver.step(s0, s1, control, contacts, dt)
+            elif k == n - 1 and observables is not None:
+                solver.step(s0, s1, control, contacts, dt, observables=observables)
+            else:
+                solver.step(s0, s1, control, None, dt)
+            s0, s1 = s1, s0
+        self.args = (solver, s0, s1, control, dt, n, contacts, observables, pipeline)
+
+    @property
+    def state(self):
+        return self.args[1]
+
+    def tick(self) -> None:
+        if self.graph is not None:
+            wp.capture_launch(self.graph)
+        else:
+            self._run()
+
+
+def simulate(scene, trajectory: Trajectory, solver: str = "mujoco", worlds: int = 1, seed: int = 0,
+             jitter: Jitter | None = None, dt: float = 0.002, control_every: int = 10, device: str | None = None,
+             progress: bool = False, sim: SimModel | None = None) -> SimRecord:
+    """Simulate ``scene`` following ``trajectory`` for its duration; returns the ``SimRecord``.
+
+    Control runs at ``1 / (control_every * dt)`` Hz (50 Hz by default): each tick samples the trajectory's targets
+    (held between ticks), advances ``control_every`` physics steps, then records and checks the state. NaN or
+    speeds over 50 m/s (500 rad/s) raise ``SimulationDiverged`` carrying the record so far. ``sim`` reuses a model
+    from ``build_model``.
+    """
+    import newton
+    from newton.sensors import SensorContact
+    from tqdm import tqdm
+
+    if dt <= 0 or control_every < 1:
+        raise ValueError(f"dt must be > 0 and control_every >= 1, got dt={dt}, control_every={control_every}")
+    sim = sim or build_model(scene, worlds, seed, jitter, device)
+    model = sim.model
+    newton_solver, solver_name = make_solver(sim, solver)
+    state0, state1, control = model.state(), model.state(), model.control()
+    link_bodies = [int(w * sim.bodies_per_world + b) for w in range(sim.worlds) for b in sim.link_bodies]
+    sensor = observables = pipeline = None
+    if solver_name.startswith("mujoco"):
+        sensor = SensorContact(model, sensing_bodies=link_bodies, request_contact_attributes=False)
+        contacts = newton.CollisionPipeline(model, rigid_contact_max=newton_solver.get_max_contact_count(),
+                                            soft_contact_max=0).contacts()
+        observables = newton_solver.observables(kinds=sensor.solver_observable_kinds, contacts=contacts)
+    else:
+        warnings.warn(f"solver {solver_name}: contact forces are not exported by this solver; the record holds "
+                      "poses only (contact_force is NaN)", stacklevel=2)
+        pipeline = newton.CollisionPipeline(model)
+        contacts = pipeline.contacts()
+
+    ticks = int(round(trajectory.duration / (dt * control_every)))
+    record = SimRecord(sim, solver_name, dt * control_every)
+    target = model.joint_q.numpy().reshape(sim.worlds, sim.coords_per_world).copy()
+    bar = tqdm(total=ticks * control_every, desc=f"sim {solver_name} x{sim.worlds}", unit="step",
+               disable=None if progress else True)  # None: no bar when stderr is not a terminal
+    with wp.ScopedDevice(sim.device):
+        stepper = _Stepper(sim, newton_solver, state0, state1, control, dt, control_every, contacts, observables,
+                           pipeline)
+        start = time.perf_counter()  # the control loop alone: the CUDA graph is captured above
+        for tick in range(ticks + 1):
+            state = stepper.state
+            record.append(tick * control_every * dt, state,
+                          sensor_forces(sensor, state, contacts, observables, len(link_bodies)))
+            _check(sim, state, tick * control_every, record)
+            if tick == ticks:
+                break
+            _set_targets(sim, trajectory, tick * control_every * dt, target)
+            control.joint_target_q.assign(target.ravel())
+            stepper.tick()
+            bar.update(control_every)
+        wp.synchronize_device(sim.device)
+    record.loop_seconds = time.perf_counter() - start
+    bar.close()
+    return record
+
+
+def sensor_forces(sensor, state, contacts, observables, n_links: int) -> np.ndarray:
+    """Total contact force ``[n_links, 3]`` (N, world frame) on each manipulator link; NaN without a sensor."""
+    if sensor is None:
+        return np.full((n_links, 3), np.nan)
+    sensor.update(state, contacts, observables=observables)
+    return sensor.total_force.numpy()

@@ -1,0 +1,249 @@
+"""PCHands postural synergies (seed 000 §2–§4): anchors -> CVAE -> PCA, end-effector alignment, encode, decode.
+
+``SynergyModel.fit`` samples configurations of every manipulator (farthest-point from uniform candidates),
+computes their 22 anchors in one FK launch, normalises each Cartesian axis to a unit Gaussian over the data
+set, trains a conditional VAE (latent 10, weighted L1 + β KL + the transfer-coherence term of
+``synergy_net.Coherence``) and fits PCA on the latent means, centred per manipulator: the synergy vector s is the
+first k principal coordinates. PC1 is signed so that increasing s₁ closes the hand.
+
+End-effector alignment (seed 000 §3): per round, s is swept along PC1, anchors are decoded for each manipulator
+and for the reference set (Robotiq 2F-85, Google gripper, Kinova 3F, Armar hand), a rigid transform to the
+reference mean is fitted by weighted SVD (fingertips and thumb weighted up), clipped (10°, 1 cm) and composed
+into the manipulator's frame, and the CVAE is fine-tuned on the re-expressed anchors.
+"""
+
+from __future__ import annotations
+
+import json
+import pickle
+from dataclasses import dataclass, field
+from pathlib import Path
+
+import numpy as np
+
+from pchands_warp.grasp.scripted import aperture
+from pchands_warp.kinematics.ik import solve_anchors
+from pchands_warp.io.library import load_manipulator
+from pchands_warp.model.manipulator import Manipulator
+from pchands_warp.synergy.data import ANCHOR_WEIGHTS, Frame, raw_anchors, sample_configurations
+from pchands_warp.core.transforms import quat_from_matrix, quat_multiply, quat_rotate
+
+REFERENCE_SET = ("robotiq_2f85", "google_gripper", "kinova_3f_right", "armar_hand_right")
+FORMAT = "pchands_warp.synergy/2"
+MAX_ROTATION_STEP = np.deg2rad(10.0)
+MAX_TRANSLATION_STEP = 0.01
+COHERENCE_WEIGHT = 3.0  # transfer-coherence term against the reconstruction (synergy_net.Coherence)
+
+
+def weighted_rigid_fit(source: np.ndarray, target: np.ndarray, weights: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """R [3, 3], t [3] minimising Σ w ‖R p + t − q‖² over points ``[N, 3]`` (weighted Kabsch, det R = +1)."""
+    w = weights / weights.sum()
+    ps, qs = w @ source, w @ target
+    h = (source - ps).T @ ((target - qs) * w[:, None])
+    u, _, vt = np.linalg.svd(h)
+    d = np.sign(np.linalg.det(vt.T @ u.T))
+    r = vt.T @ np.diag([1.0, 1.0, d]) @ u.T
+    return r, qs - r @ ps
+
+
+def _clip_step(r: np.ndarray, t: np.ndarray) -> Frame:
+    """The rigid step (R, t) as a Frame, its rotation angle and translation clipped to the per-round limits."""
+    q = quat_from_matrix(r)
+    q = q if q[3] >= 0 else -q
+    angle = 2.0 * np.arccos(np.clip(q[3], -1.0, 1.0))
+    if angle > MAX_ROTATION_STEP:
+        axis = q[:3] / np.linalg.norm(q[:3])
+        q = np.concatenate([axis * np.sin(MAX_ROTATION_STEP / 2), [np.cos(MAX_ROTATION_STEP / 2)]])
+    norm = np.linalg.norm(t)
+    return Frame(q, t * min(1.0, MAX_TRANSLATION_STEP / norm) if norm > 0 else t)
+
+
+@dataclass
+class SynergyModel:
+    names: list[str]
+    manipulators: list[Manipulator]
+    net: object  # synergy_net.CVAE
+    frames: list[Frame]
+    norm_mean: np.ndarray  # [3]
+    norm_std: np.ndarray  # [3]
+    pca_mean: np.ndarray  # [M, latent]
+    pca_components: np.ndarray  # [latent, latent], rows = principal directions
+    pca_variance: np.ndarray  # [latent]
+    k: int = 10
+    history: dict = field(default_factory=dict)  # losses per epoch, alignment residuals per round
+
+    # --- fitting -------------------------------------------------------------------------------------------
+    @classmethod
+    def fit(cls, manipulators, samples_per_manipulator: int = 10_000, seed: int = 0, epochs: int = 30,
+            align_rounds: int = 2, align_epochs: int = 10, k: int = 10, coherence: float = COHERENCE_WEIGHT,
+            batch: int = 512, progress: bool = False) -> "SynergyModel":
+        """Fit on ``manipulators`` (names or ``Manipulator`` objects); see the module docstring."""
+        import torch
+
+        from pchands_warp.synergy.net import CVAE, Coherence, train
+
+        ms = [m if isinstance(m, Manipulator) else load_manipulator(m) for m in manipulators]
+        names = [m.name for m in ms]
+        if len(set(names)) != len(names):
+            raise ValueError(f"manipulators must be distinct, got {names}")
+        configs = sample_configurations(ms, samples_per_manipulator, seed)
+        raw = raw_anchors(ms, configs, device="cpu")
+        torch.manual_seed(seed)
+        model = cls(names, ms, CVAE(len(ms)), [Frame.identity() for _ in ms], np.zeros(3), np.ones(3),
+                    np.zeros((len(ms), 10)), np.eye(10), np.ones(10), k, {"loss": [], "alignment_residual_mm": []})
+        labels = np.repeat(np.arange(len(ms)), samples_per_manipulator)
+        for round_ in range(align_rounds + 1):
+            aligned = np.stack([f.apply(a) for f, a in zip(model.frames, raw)])
+            flat = aligned.reshape(-1, 22, 3)
+            model.norm_mean, model.norm_std = flat.reshape(-1, 3).mean(0), flat.reshape(-1, 3).std(0)
+            x = ((flat - model.norm_mean) / model.norm_std).reshape(len(flat), 66)
+            openings = aperture(flat).reshape(len(ms), -1)
+            tie = Coherence(model.norm_mean, model.norm_std, openings.mean(1), openings.std(1) + 1e-9,
+                            coherence) if coherence > 0 else None
+            model.history["loss"] += train(model.net, x, labels, ANCHOR_WEIGHTS, epochs if round_ == 0 else align_epochs,
+                                           seed + round_, batch=batch, coherence=tie, progress=progress)
+            model._fit_pca(x, labels, openings.ravel())
+            if round_ < align_rounds:
+                residual = model._align_step()
+                if residual is None:
+                    break
+                model.history["alignment_residual_mm"].append(residual)
+        return model
+
+    def _fit_pca(self, x: np.ndarray, labels: np.ndarray, openings: np.ndarray) -> None:
+        mu = self._latent_means(x, labels)
+        self.pca_mean = np.stack([mu[labels == i].mean(axis=0) for i in range(len(self.names))])
+        centred = mu - self.pca_mean[labels]
+        _, sv, vt = np.linalg.svd(centred, full_matrices=False)
+        self.pca_components, self.pca_variance = vt, sv ** 2 / (len(mu) - 1)
+        s1 = centred @ vt[0]
+        if np.corrcoef(s1, openings)[0, 1] > 0:  # increasing s1 closes the hand
+            self.pca_components[0] *= -1
+
+    def _align_step(self) -> float | None:
+        """One alignment round for every manipulator outside the reference set; the weighted RMS residual (mm)."""
+        refs = [i for i, n in enumerate(self.names) if n in REFERENCE_SET]
+        if not refs:
+            return None
+        sweep = self.pc1_sweep(11)
+        ref_mean = np.mean([self.decode_anchors(self.names[i], sweep) for i in refs], axis=0).reshape(-1, 3)
+        w = np.tile(ANCHOR_WEIGHTS, len(sweep))
+        residuals = []
+        for i, name in enumerate(self.names):
+            if i in refs:
+                continue
+            source = self.decode_anchors(name, sweep).reshape(-1, 3)
+            residuals.append(np.sqrt(np.average(np.sum((source - ref_mean) ** 2, axis=1), weights=w)))
+            step = _clip_step(*weighted_rigid_fit(source, ref_mean, w))
+            f = self.frames[i]
+            self.frames[i] = Frame(quat_multiply(step.quat, f.quat), quat_rotate(step.quat, f.trans) + step.trans)
+        return 1e3 * float(np.mean(residuals)) if residuals else 0.0
+
+    # --- the maps ---------------------------------------------------------------------------------------------
+    def index(self, manipulator) -> int:
+        name = manipulator.name if isinstance(manipulator, Manipulator) else str(manipulator)
+        if name not in self.names:
+            raise ValueError(f"manipulator '{name}' is not in this synergy model (it has: {', '.join(self.names)})")
+        return self.names.index(name)
+
+    def _one_hot(self, i: int, n: int):
+        import torch
+
+        return torch.nn.functional.one_hot(torch.full((n,), i, dtype=torch.int64), len(self.names)).float()
+
+    def _latent_means(self, x: np.ndarray, labels: np.ndarray) -> np.ndarray:
+        import torch
+
+        with torch.no_grad():
+            c = torch.nn.functional.one_hot(torch.as_tensor(labels, dtype=torch.int64), len(self.names)).float()
+            return self.net.encode(torch.as_tensor(x, dtype=torch.float32), c)[0].double().numpy()
+
+    def aligned_anchors(self, manipulator, q) -> np.ndarray:
+        """Anchors ``[B, 22, 3]`` of ``q [B, dof]`` in the manipulator's aligned end-effector frame."""
+        from pchands_warp.kinematics.fk import fk
+
+        i = self.index(manipulator)
+        return self.frames[i].apply(np.asarray(fk(self.manipulators[i], np.asarray(q, np.float32), device="cpu").anchors,
+                                               dtype=np.float64))
+
+    def encode_anchors(self, manipulator, anchors: np.ndarray, k: int | None = None) -> np.ndarray:
+        """Synergy vectors ``[B, k]`` of aligned anchors ``[B, 22, 3]``."""
+        i, k = self.index(manipulator), k or self.k
+        x = ((np.asarray(anchors, dtype=np.float64) - self.norm_mean) / self.norm_std).reshape(len(anchors), 66)
+        mu = self._latent_means(x, np.full(len(x), i))
+        return (mu - self.pca_mean[i]) @ self.pca_components[:k].T
+
+    def encode(self, manipulator, q, k: int | None = None) -> np.ndarray:
+        """q ``[B, dof]`` -> FK -> anchors -> CVAE encoder mean -> PCA -> s ``[B, k]``."""
+        return self.encode_anchors(manipulator, self.aligned_anchors(manipulator, q), k)
+
+    def decode_anchors(self, manipulator, s: np.ndarray) -> np.ndarray:
+        """s ``[B, k']`` (k' ≤ 10, missing coordinates 0) -> inverse PCA -> decoder -> aligned anchors ``[B, 22, 3]``."""
+        import torch
+
+        i = self.index(manipulator)
+        s = np.atleast_2d(np.asarray(s, dtype=np.float64))
+        z = self.pca_mean[i] + s @ self.pca_components[:s.shape[1]]
+        with torch.no_grad():
+            x = self.net.decode(torch.as_tensor(z, dtype=torch.float32), self._one_hot(i, len(z))).double().numpy()
+        return x.reshape(len(z), 22, 3) * self.norm_std + self.norm_mean
+
+    def decode(self, manipulator, s: np.ndarray, iterations: int = 40) -> np.ndarray:
+        """s ``[B, k]`` -> anchors -> joint angles ``[B, dof]`` by batched IK under the joint limits."""
+        i = self.index(manipulator)
+        targets = self.frames[i].inverse_apply(self.decode_anchors(manipulator, s))
+        return solve_anchors(self.manipulators[i], targets, ANCHOR_WEIGHTS, iterations=iterations).q
+
+    def pc1_sweep(self, n: int, span: float = 2.0) -> np.ndarray:
+        """``[n, 1]`` synergy vectors from −span σ₁ (open) to +span σ₁ (closed) along PC1."""
+        return np.linspace(-span, span, n)[:, None] * np.sqrt(self.pca_variance[0])
+
+    @property
+    def explained_variance_ratio(self) -> np.ndarray:
+        return self.pca_variance / self.pca_variance.sum()
+
+    # --- files ---------------------------------------------------------------------------------------------------
+    def save(self, path) -> Path:
+        """One ``.pt`` of tensors and plain metadata (loads with ``torch.load(weights_only=True)``), written whole."""
+        import torch
+
+        from pchands_warp.io.files import atomic_path
+
+        meta = {"format": FORMAT, "names": self.names, "sources": [m.source for m in self.manipulators], "k": self.k,
+                "history": self.history, "latent": self.net.latent}
+        arrays = {"norm_mean": self.norm_mean, "norm_std": self.norm_std, "pca_mean": self.pca_mean,
+                  "pca_components": self.pca_components, "pca_variance": self.pca_variance,
+                  "frame_quat": np.stack([f.quat for f in self.frames]), "frame_trans": np.stack([f.trans for f in self.frames])}
+        payload = {"meta": json.dumps(meta), "state_dict": self.net.state_dict(),
+                   "arrays": {k: torch.as_tensor(v) for k, v in arrays.items()}}
+        path = Path(path)
+        with atomic_path(path) as tmp:
+            torch.save(payload, tmp)
+        return path
+
+    @classmethod
+    def load(cls, path) -> "SynergyModel":
+        """Read a model written by ``save``; manipulators are re-loaded by name (bundled) or from their source."""
+        import torch
+
+        from pchands_warp.synergy.net import CVAE
+
+        try:
+            payload = torch.load(Path(path), weights_only=True)
+            meta = json.loads(payload["meta"])
+        except (OSError, RuntimeError, KeyError, ValueError, pickle.UnpicklingError) as err:
+            raise ValueError(f"{path}: not a synergy model file ({err})") from None
+        if meta.get("format") != FORMAT:
+            raise ValueError(f"{path}: format '{meta.get('format')}' is not {FORMAT}")
+        ms = []
+        for name, source in zip(meta["names"], meta["sources"]):
+            try:
+                ms.append(load_manipulator(name))
+            except FileNotFoundError:
+                ms.append(load_manipulator(source))
+        net = CVAE(len(ms), meta["latent"])
+        net.load_state_dict(payload["state_dict"])
+        a = {k: v.numpy().astype(np.float64) for k, v in payload["arrays"].items()}
+        frames = [Frame(q, t) for q, t in zip(a["frame_quat"], a["frame_trans"])]
+        return cls(meta["names"], ms, net, frames, a["norm_mean"], a["norm_std"], a["pca_mean"], a["pca_components"],
+                   a["pca_variance"], meta["k"], meta["history"])
