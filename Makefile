@@ -14,9 +14,11 @@ $(STAMP): pyproject.toml
 	@touch $@
 
 demo: $(STAMP)
-	$(BIN)/pchands demo --out out/demo
+	$(BIN)/pchands demo --out out/demo --overwrite
 
 test: $(STAMP)
+	$(BIN)/ruff check .
+	$(BIN)/lint-imports
 	$(BIN)/python -m pytest -q
 
 profile: $(STAMP)

@@ -1,6 +1,9 @@
 """Collision penalties against triangle meshes (Warp kernels only).
 
-Signed distance is negative inside (winding-number sign: robust for meshes that are not quite watertight).
+Signed distance is negative inside. Its sign comes from the parity of ray crossings (``SIGN_PARITY``: exact and
+fast for closed meshes) or from the generalised winding number (``SIGN_WINDING``: robust where a mesh has holes).
+Warp's pseudo-normal sign (``mesh_query_point_sign_normal``) is not used: it flips for points equidistant from
+two faces, such as the mid-plane of a box.
 Its gradient w.r.t. the query point is the outward face normal where the closest point lies inside a face, else
 the unit vector from the closest point (an edge or a vertex); w.r.t. a vertex of the closest face it is
 -barycentric weight times that (the closest point's barycentric coordinates are stationary to first order).
@@ -10,6 +13,8 @@ import warp as wp
 
 from . import fk
 
+SIGN_WINDING = wp.constant(0)
+SIGN_PARITY = wp.constant(1)
 PENALTY_PENETRATION = wp.constant(0)
 PENALTY_CLEARANCE = wp.constant(1)
 PENALTY_SIGMOID = wp.constant(2)
@@ -26,21 +31,21 @@ def distance_gradient(mesh: wp.uint64, face: int, u: float, v: float, diff: wp.v
     return diff / length * sign
 
 
-@wp.kernel(enable_backward=False)
-def mesh_signed_distance(
+@wp.func
+def store_query(
     mesh: wp.uint64,
-    points: wp.array(dtype=wp.vec3),
+    query: wp.MeshQueryPoint,
+    x: wp.vec3,
+    p: int,
     max_distance: float,
-    # Data out:
     distance: wp.array(dtype=float),
     gradient: wp.array(dtype=wp.vec3),
     closest: wp.array(dtype=wp.vec3),
     face: wp.array(dtype=int),
     barycentric: wp.array(dtype=wp.vec3),
 ):
-    p = wp.tid()
-    x = points[p]
-    query = wp.mesh_query_point_sign_winding_number(mesh, x, max_distance, 2.0, 0.5)
+    """Write one point's signed distance, its gradient, closest point, face and barycentrics (face -1 and
+    ``max_distance`` when nothing lies within it)."""
     if not query.result:
         distance[p] = max_distance
         gradient[p] = wp.vec3(0.0)
@@ -55,6 +60,29 @@ def mesh_signed_distance(
     closest[p] = c
     face[p] = query.face
     barycentric[p] = wp.vec3(query.u, query.v, 1.0 - query.u - query.v)
+
+
+@wp.kernel(enable_backward=False)
+def mesh_signed_distance(
+    mesh: wp.uint64,
+    sign_method: int,
+    points: wp.array(dtype=wp.vec3),
+    max_distance: float,
+    # Data out:
+    distance: wp.array(dtype=float),
+    gradient: wp.array(dtype=wp.vec3),
+    closest: wp.array(dtype=wp.vec3),
+    face: wp.array(dtype=int),
+    barycentric: wp.array(dtype=wp.vec3),
+):
+    p = wp.tid()
+    x = points[p]
+    if sign_method == SIGN_PARITY:
+        store_query(mesh, wp.mesh_query_point(mesh, x, max_distance), x, p, max_distance, distance, gradient, closest,
+                    face, barycentric)
+    else:
+        store_query(mesh, wp.mesh_query_point_sign_winding_number(mesh, x, max_distance, 2.0, 0.5), x, p,
+                    max_distance, distance, gradient, closest, face, barycentric)
 
 
 @wp.func
@@ -119,23 +147,36 @@ def point_penalty(
 
 
 @wp.kernel(enable_backward=False)
-def scatter_vertex_grad(
+def point_value_backward(
+    adj_value: wp.array(dtype=float),
+    value_grad: wp.array(dtype=wp.vec3),
     faces: wp.array2d(dtype=int),
     face: wp.array(dtype=int),
     barycentric: wp.array(dtype=wp.vec3),
-    point_grad: wp.array(dtype=wp.vec3),
+    with_points: int,
+    with_vertices: int,
     # Data out (accumulated):
+    point_grad: wp.array(dtype=wp.vec3),
     vertex_grad: wp.array(dtype=wp.vec3),
 ):
-    """dL/dv_k += -b_k dL/dx for the three vertices of each point's closest face."""
+    """Backward of a per-point value s_p with d s_p / d x_p = value_grad[p]: dL/dx_p += a_p value_grad[p], and
+    dL/dv_k += -b_k a_p value_grad[p] for the three vertices of the point's closest face (a = adj_value)."""
     p = wp.tid()
+    g = adj_value[p] * value_grad[p]
+    if with_points != 0:
+        point_grad[p] = point_grad[p] + g
     f = face[p]
-    if f < 0:
-        return
-    b = barycentric[p]
-    wp.atomic_add(vertex_grad, faces[f, 0], -b[0] * point_grad[p])
-    wp.atomic_add(vertex_grad, faces[f, 1], -b[1] * point_grad[p])
-    wp.atomic_add(vertex_grad, faces[f, 2], -b[2] * point_grad[p])
+    if with_vertices != 0 and f >= 0:
+        b = barycentric[p]
+        wp.atomic_add(vertex_grad, faces[f, 0], -b[0] * g)
+        wp.atomic_add(vertex_grad, faces[f, 1], -b[1] * g)
+        wp.atomic_add(vertex_grad, faces[f, 2], -b[2] * g)
+
+
+@wp.kernel
+def sum_values(values: wp.array(dtype=float), total: wp.array(dtype=float)):
+    """total[0] += sum of values (a differentiable reduction)."""
+    wp.atomic_add(total, 0, values[wp.tid()])
 
 
 @wp.kernel(enable_backward=False)
@@ -147,16 +188,17 @@ def nearest_within(
     # Data out:
     distance: wp.array(dtype=float),
 ):
-    """Distance from each query to its nearest point within ``radius`` (a huge value when there is none)."""
+    """Distance from each query to its nearest point within ``radius`` (``distance`` keeps its value, e.g. inf,
+    when there is none)."""
     i = wp.tid()
     x = queries[i]
-    best = float(3.0e38)
+    best = distance[i]
     neighbours = wp.hash_grid_query(grid, x, radius)
     j = int(0)
     while wp.hash_grid_query_next(neighbours, j):
         d = wp.length(x - points[j])
-        if d <= radius:
-            best = wp.min(best, d)
+        if d <= radius and d < best:
+            best = d
     distance[i] = best
 
 
@@ -211,3 +253,15 @@ def link_pair_penetration(
                                  frame_pos, frame_quat, b, fa, x, direction, row, grad)
     fk.accumulate_point_jacobian(frame_parent, joint_type, joint_axis, joint_pivot, joint_dof, joint_scale,
                                  frame_pos, frame_quat, b, fb, x, -direction, row, grad)
+
+
+@wp.kernel(enable_backward=False)
+def accumulate_scaled_rows(
+    scale: wp.array(dtype=float),
+    rows: wp.array2d(dtype=float),
+    # Data out (accumulated):
+    out: wp.array2d(dtype=float),
+):
+    """out[b, j] += scale[b] rows[b, j]: the backward of per-configuration values whose gradients are rows."""
+    b, j = wp.tid()
+    out[b, j] = out[b, j] + scale[b] * rows[b, j]

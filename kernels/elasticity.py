@@ -160,16 +160,17 @@ def neo_hookean_hessian(
     # Data out:
     hessian: wp.array3d(dtype=float),
 ):
-    """hessian[t, 3k + a, 3l + b] = d^2 energy[t] / d x_k[a] d x_l[b]."""
+    """hessian[t, 3k + a, 3n + b] = d^2 energy[t] / d x_k[a] d x_n[b]."""
     t, row, col = wp.tid()
     k, a = row // 3, row % 3
-    l, b = col // 3, col % 3
+    n, b = col // 3, col % 3
     f = tet_shape(x, tets[t]) * dm_inv[t]
     g = cofactor(f)
     total = float(0.0)
     for j in range(3):
         for m in range(3):
-            total += neo_hookean_d2psi(f, g, mu[t], lam[t], a, j, b, m) * shape_column(dm_inv[t], k, j) * shape_column(dm_inv[t], l, m)
+            d2psi = neo_hookean_d2psi(f, g, mu[t], lam[t], a, j, b, m)
+            total += d2psi * shape_column(dm_inv[t], k, j) * shape_column(dm_inv[t], n, m)
     hessian[t, row, col] = volume[t] * total
 
 
@@ -209,7 +210,7 @@ def arap_hessian(
     lambda_k = 2 - 4 / (s_i + s_j) (Smith et al. 2019); projection clamps them at 0."""
     t, row, col = wp.tid()
     k, a = row // 3, row % 3
-    l, b = col // 3, col % 3
+    n, b = col // 3, col % 3
     f = tet_shape(x, tets[t]) * dm_inv[t]
     u, s, v = rotation_svd(f)
     t0 = twist(u, v, 0)
@@ -228,7 +229,7 @@ def arap_hessian(
             h = c0 * t0[a, j] * t0[b, m] + c1 * t1[a, j] * t1[b, m] + c2 * t2[a, j] * t2[b, m]
             if a == b and j == m:
                 h += 2.0
-            total += h * shape_column(dm_inv[t], k, j) * shape_column(dm_inv[t], l, m)
+            total += h * shape_column(dm_inv[t], k, j) * shape_column(dm_inv[t], n, m)
     hessian[t, row, col] = volume[t] * total
 
 
@@ -261,24 +262,25 @@ def surface_arap_energy(
     adjacency: wp.array(dtype=int),
     weight: wp.array(dtype=float),
     rotation: wp.array(dtype=wp.mat33),
-    # Data out:
+    cell_weight: wp.array(dtype=float),
+    # Data out (grad accumulated):
     energy: wp.array(dtype=float),
     grad: wp.array(dtype=wp.vec3),
 ):
-    """Cell energy E_i = sum_j w_ij ||e_ij - R_i e'_ij||^2 (e = x_i - x_j, e' = r_i - r_j); with symmetric
-    weights and the fitted rotations, dE/dx_i = sum_j 2 w_ij (2 e_ij - (R_i + R_j) e'_ij)."""
+    """Cell energy E_i = sum_j w_ij ||r_ij||^2, r_ij = e_ij - R_i e'_ij (e = x_i - x_j, e' = r_i - r_j); with the
+    fitted R_i stationary, grad += c_i dE_i/dx: 2 w_ij r_ij into x_i and -2 w_ij r_ij into x_j (c = cell_weight)."""
     i = wp.tid()
     e_total = float(0.0)
     g = wp.vec3(0.0)
     for k in range(adjacency_start[i], adjacency_start[i + 1]):
         j = adjacency[k]
-        e = x[i] - x[j]
-        e_rest = rest[i] - rest[j]
-        r = e - rotation[i] * e_rest
+        r = (x[i] - x[j]) - rotation[i] * (rest[i] - rest[j])
         e_total += weight[k] * wp.dot(r, r)
-        g += 2.0 * weight[k] * (2.0 * e - (rotation[i] + rotation[j]) * e_rest)
+        contribution = 2.0 * cell_weight[i] * weight[k] * r
+        g += contribution
+        wp.atomic_add(grad, j, -contribution)
     energy[i] = e_total
-    grad[i] = g
+    wp.atomic_add(grad, i, g)
 
 
 @wp.kernel(enable_backward=False)
@@ -288,12 +290,13 @@ def laplacian_residual(
     adjacency_start: wp.array(dtype=int),
     adjacency: wp.array(dtype=int),
     weight: wp.array(dtype=float),
-    # Data out:
+    cell_weight: wp.array(dtype=float),
+    # Data out (grad accumulated):
     energy: wp.array(dtype=float),
     grad: wp.array(dtype=wp.vec3),
 ):
     """E_i = ||d_i(x) - d_i(rest)||^2 with Laplacian coordinates d_i(p) = p_i - sum_j w_ij p_j / sum_j w_ij;
-    dE/dx_i += 2 res_i, dE/dx_j -= 2 (w_ij / W_i) res_i."""
+    grad += c_i dE_i/dx: 2 res_i into x_i and -2 (w_ij / W_i) res_i into x_j (c = cell_weight)."""
     i = wp.tid()
     total = float(0.0)
     for k in range(adjacency_start[i], adjacency_start[i + 1]):
@@ -307,7 +310,7 @@ def laplacian_residual(
     if total > 0.0:
         res = (x[i] - mean_x / total) - (rest[i] - mean_rest / total)
     energy[i] = wp.dot(res, res)
-    wp.atomic_add(grad, i, 2.0 * res)
+    wp.atomic_add(grad, i, 2.0 * cell_weight[i] * res)
     for k in range(adjacency_start[i], adjacency_start[i + 1]):
         if total > 0.0:
-            wp.atomic_add(grad, adjacency[k], -2.0 * weight[k] / total * res)
+            wp.atomic_add(grad, adjacency[k], -2.0 * cell_weight[i] * weight[k] / total * res)

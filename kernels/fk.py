@@ -149,6 +149,23 @@ def gather_frames(
     body_quat[b, i] = frame_quat[b, body_frame[i]]
 
 
+@wp.kernel
+def attached_points(
+    # Model:
+    point_frame: wp.array(dtype=int),
+    point_offset: wp.array(dtype=wp.vec3),
+    # Data in:
+    frame_pos: wp.array2d(dtype=wp.vec3),
+    frame_quat: wp.array2d(dtype=wp.quat),
+    # Data out:
+    points: wp.array2d(dtype=wp.vec3),
+):
+    """points[b, p] = X_frame(p) * offset_p: points fixed in frames (link surface samples, any point set)."""
+    b, p = wp.tid()
+    k = point_frame[p]
+    points[b, p] = frame_pos[b, k] + wp.quat_rotate(frame_quat[b, k], point_offset[p])
+
+
 @wp.kernel(enable_backward=False)
 def forward_kinematics_chains(
     # Model (one model, frame indices local):

@@ -16,6 +16,12 @@ PENALTY_FAR = wp.constant(1)
 
 
 @wp.func
+def non_negative(value: float) -> float:
+    """max(value, 0) whose generated adjoint passes the gradient at 0 (wp.max would send it to the constant)."""
+    return wp.where(value < 0.0, 0.0, value)
+
+
+@wp.func
 def sample_opacity(value: float, delta: float, use_alpha: int) -> float:
     """alpha_i = 1 - exp(-sigma_i * delta_i) (seed 004 eq. 3.1), or a given alpha; clamped into [0, 1]."""
     if use_alpha != 0:
@@ -76,7 +82,8 @@ def volume_weights_backward(
 ):
     """Adjoint of ``sample_alpha`` + ``transmittance_scan``, back to front along each ray. With G_i = dL/dT_i:
     G_i = gT_i + m_i gw_i a_i + G_{i+1} (1 - a_i) and dL/da_i = T_i (m_i gw_i - G_{i+1}), m_i = [T_i >= min];
-    da/dsigma = delta (1 - a), da/ddelta = sigma (1 - a) for sigma > 0; da/dalpha = 1 inside (0, 1)."""
+    da/dsigma = delta (1 - a), da/ddelta = sigma (1 - a) for sigma >= 0; da/dalpha = 1 on [0, 1] (the clamps
+    pass gradients at their bounds, as torch's clamp does, so a density of exactly 0 still learns)."""
     r = wp.tid()
     start = offsets[r]
     i = offsets[r + 1] - 1
@@ -88,9 +95,9 @@ def volume_weights_backward(
         g_alpha = t * (gw - g_next)
         g_next = grad_transmittance[i] + gw * a + g_next * (1.0 - a)
         if use_alpha != 0:
-            if values[i] > 0.0 and values[i] < 1.0:
+            if values[i] >= 0.0 and values[i] <= 1.0:
                 grad_values[i] += g_alpha
-        elif values[i] > 0.0:
+        elif values[i] >= 0.0:
             grad_values[i] += g_alpha * delta[i] * (1.0 - a)
             grad_delta[i] += g_alpha * values[i] * (1.0 - a)
         i -= 1
@@ -136,8 +143,8 @@ def composite_two_fields(
         transmittance[start] = 1.0
     for i in range(start, end):
         t = transmittance[i]
-        sa = wp.max(sigma_a[i], 0.0)
-        sb = wp.max(sigma_b[i], 0.0)
+        sa = non_negative(sigma_a[i])
+        sb = non_negative(sigma_b[i])
         keep = wp.exp(-(sa + sb) * delta[i])
         wa = t * (1.0 - wp.exp(-sa * delta[i]))
         wb = t * (1.0 - wp.exp(-sb * delta[i]))

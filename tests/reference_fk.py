@@ -37,12 +37,13 @@ class UrdfReference:
             rpy = [float(v) for v in (origin.get("rpy", "0 0 0") if origin is not None else "0 0 0").split()]
             axis = j.find("axis")
             mimic = j.find("mimic")
-            self.joints[j.get("name")] = dict(
-                type=j.get("type"), parent=j.find("parent").get("link"), child=j.find("child").get("link"),
-                origin=homogeneous(rpy_matrix(*rpy), xyz),
-                axis=[float(v) for v in (axis.get("xyz") if axis is not None else "1 0 0").split()],
-                mimic=None if mimic is None else (mimic.get("joint"), float(mimic.get("multiplier", 1)), float(mimic.get("offset", 0))),
-            )
+            self.joints[j.get("name")] = {
+                "type": j.get("type"), "parent": j.find("parent").get("link"), "child": j.find("child").get("link"),
+                "origin": homogeneous(rpy_matrix(*rpy), xyz),
+                "axis": [float(v) for v in (axis.get("xyz") if axis is not None else "1 0 0").split()],
+                "mimic": None if mimic is None else (mimic.get("joint"), float(mimic.get("multiplier", 1)),
+                                                     float(mimic.get("offset", 0))),
+            }
         self.child_joint = {j["child"]: name for name, j in self.joints.items()}
         links = [l.get("name") for l in robot.findall("link")]
         self.root = root or next(l for l in links if l not in self.child_joint)

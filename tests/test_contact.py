@@ -52,6 +52,7 @@ def test_accumulated_map_and_metrics():
     r = np.array([1, 0, 1, 0], bool)
     iou, f1 = contact.iou_f1(p, r)
     assert iou == pytest.approx(1 / 3) and f1 == pytest.approx(0.5)
-    assert contact.contact_metrics([p, r], [r, r]) == {"miou": pytest.approx((1 / 3 + 1) / 2), "f1": pytest.approx(0.75)}
+    assert contact.contact_metrics([p, r], [r, r]) == {"miou": pytest.approx((1 / 3 + 1) / 2),
+                                                       "f1": pytest.approx(0.75)}
     with pytest.raises(ValueError, match="predicted: expected shape"):
         contact.iou_f1(p[:3], r)

@@ -2,9 +2,9 @@
 
 import numpy as np
 import pytest
+from conftest import cuda_available
 
 import pchands_warp as pw
-from conftest import cuda_available
 
 pytestmark = pytest.mark.skipif(not cuda_available(), reason="no CUDA device")
 
@@ -57,8 +57,10 @@ def test_render_cpu_and_cuda_agree():
                                    render.composite(wa, colors, offsets, device=dev_a), atol=1e-5)
         for mode in ("additive", "mixture"):
             np.testing.assert_allclose(
-                render.composite_two_fields(sigma, colors, sigma[::-1].copy(), colors[::-1].copy(), delta, offsets, mode=mode, device=dev_b),
-                render.composite_two_fields(sigma, colors, sigma[::-1].copy(), colors[::-1].copy(), delta, offsets, mode=mode, device=dev_a),
+                render.composite_two_fields(sigma, colors, sigma[::-1].copy(), colors[::-1].copy(), delta, offsets,
+                                            mode=mode, device=dev_b),
+                render.composite_two_fields(sigma, colors, sigma[::-1].copy(), colors[::-1].copy(), delta, offsets,
+                                            mode=mode, device=dev_a),
                 atol=1e-5)
 
 
@@ -116,10 +118,10 @@ def test_elastic_cpu_and_cuda_agree():
     for material in ("neo_hookean", "arap"):
         cpu = elastic.TetModel(rest, tets, "cpu")
         gpu = elastic.TetModel(rest, tets, "cuda:0")
-        (ea, ga), (eb, gb) = cpu.energy_grad(x, material, 1e4, 4e4), gpu.energy_grad(x, material, 1e4, 4e4)
+        (ea, ga), (eb, gb) = cpu.energy(x, material, 1e4, 4e4), gpu.energy(x, material, 1e4, 4e4)
         # per-tet energies of near-rest tets cancel in float32: compare at the scale of the largest one
-        np.testing.assert_allclose(eb.numpy(), ea.numpy(), rtol=1e-4, atol=1e-6 * np.abs(ea.numpy()).max())
-        np.testing.assert_allclose(gb.numpy(), ga.numpy(), rtol=1e-3, atol=1e-3 * np.abs(ga.numpy()).max())
+        np.testing.assert_allclose(eb, ea, rtol=1e-4, atol=1e-6 * np.abs(ea).max())
+        np.testing.assert_allclose(gb, ga, rtol=1e-3, atol=1e-3 * np.abs(ga).max())
         np.testing.assert_allclose(gpu.hessian(x, material, 1e4, 4e4), cpu.hessian(x, material, 1e4, 4e4),
                                    rtol=1e-3, atol=1e-3 * np.abs(cpu.hessian(x, material, 1e4, 4e4)).max())
 
@@ -127,15 +129,14 @@ def test_elastic_cpu_and_cuda_agree():
 def test_surface_contact_and_self_collision_on_cuda():
     import trimesh
 
-    from pchands_warp.physics import contact
-
-    from pchands_warp.physics import surface
+    from pchands_warp.physics import contact, surface
     from pchands_warp.physics.self_collision import SelfCollision
 
     mesh = trimesh.creation.icosphere(subdivisions=2, radius=0.05)
     x = mesh.vertices + np.random.default_rng(4).normal(scale=0.003, size=mesh.vertices.shape)
     for fn in (surface.surface_arap, surface.laplacian_smoothing):
-        (ea, ga), (eb, gb) = fn(mesh.vertices, mesh.faces, x, device="cpu"), fn(mesh.vertices, mesh.faces, x, device="cuda:0")
+        (ea, ga), (eb, gb) = fn(mesh.vertices, mesh.faces, x, device="cpu"), fn(mesh.vertices, mesh.faces, x,
+                                                                                device="cuda:0")
         np.testing.assert_allclose(eb, ea, rtol=1e-3, atol=1e-9)
         np.testing.assert_allclose(gb, ga, atol=1e-3 * np.abs(ga).max())
     a, b = np.random.default_rng(5).uniform(0, 0.05, (2, 500, 3))
@@ -148,9 +149,9 @@ def test_surface_contact_and_self_collision_on_cuda():
 
 
 def test_simulation_on_cuda_matches_the_cpu():
+    from pchands_warp.sim.runner import Jitter, simulate
     from pchands_warp.sim.scene import PlacedObject, Scene
     from pchands_warp.sim.stage import open_scene
-    from pchands_warp.sim.runner import Jitter, simulate
     from pchands_warp.sim.trajectory import hold
 
     scene = open_scene(Scene("robotiq_2f85", base_pos=(0.3, 0.3, 0.4),
@@ -160,5 +161,6 @@ def test_simulation_on_cuda_matches_the_cpu():
     cpu = simulate(scene, traj, jitter=Jitter(0.0, 0.0), device="cpu").arrays()
     gpu = simulate(scene, traj, worlds=4, jitter=Jitter(0.0, 0.0), device="cuda:0").arrays()
     assert str(gpu["solver"]) == "mujoco-warp" and gpu["object_pose"].shape[1] == 4
-    np.testing.assert_allclose(gpu["object_pose"][-1, :, 0, :3], np.repeat(cpu["object_pose"][-1, :, 0, :3], 4, 0), atol=2e-3)
+    np.testing.assert_allclose(gpu["object_pose"][-1, :, 0, :3], np.repeat(cpu["object_pose"][-1, :, 0, :3], 4, 0),
+                               atol=2e-3)
     np.testing.assert_allclose(gpu["body_q"][-1, 0, 0, :3], cpu["body_q"][-1, 0, 0, :3], atol=1e-3)

@@ -3,8 +3,8 @@
 import numpy as np
 import pytest
 import torch
-
 from numdiff import central_difference
+
 from pchands_warp.physics import elastic
 
 RNG = np.random.default_rng(0)
@@ -138,7 +138,9 @@ def grad64(material, x):
     else:
         ic = np.sum(f * f, axis=(-1, -2))[:, None, None]
         alpha = 1 + MU / LAM - MU / (4 * LAM)
-        cof = np.stack([np.cross(f[..., 1], f[..., 2]), np.cross(f[..., 2], f[..., 0]), np.cross(f[..., 0], f[..., 1])], axis=-1)
+        cof = np.stack([np.cross(f[..., 1], f[..., 2]), np.cross(f[..., 2], f[..., 0]), np.cross(f[..., 0], f[...,
+                                                                                                              1])],
+                                                                                                              axis=-1)
         p = MU * (1 - 1 / (ic + 1)) * f + LAM * (np.linalg.det(f)[:, None, None] - alpha) * cof
     dm = np.stack([CUBE[CUBE_TETS[:, k]] - CUBE[CUBE_TETS[:, 0]] for k in (1, 2, 3)], axis=-1)
     h = vol[:, None, None] * p @ np.swapaxes(np.linalg.inv(dm), -1, -2)
@@ -173,7 +175,8 @@ def test_torch_energy_backward():
     weights = torch.tensor(RNG.normal(size=len(CUBE_TETS)))
     energy, grad = elastic.neo_hookean(CUBE, CUBE_TETS, x, MU, LAM)
     (weights * energy).sum().backward()
-    want = fd_grad(lambda p: float(weights.numpy() @ ref_energy(CUBE, CUBE_TETS, p, "neo_hookean")), x.detach().numpy().copy())
+    want = fd_grad(lambda p: float(weights.numpy() @ ref_energy(CUBE, CUBE_TETS, p, "neo_hookean")),
+                   x.detach().numpy().copy())
     np.testing.assert_allclose(x.grad.numpy(), want, rtol=1e-3, atol=1e-4 * np.abs(want).max())
     assert grad.shape == (8, 3) and not grad.requires_grad
 
@@ -194,7 +197,7 @@ def test_bad_and_empty_inputs():
         elastic.arap_volume(CUBE, CUBE_TETS + 8, CUBE)
     with pytest.raises(ValueError, match="zero volume"):
         elastic.arap_volume(CUBE, np.array([[0, 1, 2, 3]]), CUBE)
-    with pytest.raises(ValueError, match=r"x: expected \[8, 3\]"):
+    with pytest.raises(ValueError, match=r"x: expected shape \[8, 3\]"):
         elastic.arap_volume(CUBE, CUBE_TETS, CUBE[:4])
     with pytest.raises(ValueError, match="x: contains NaN"):
         elastic.arap_volume(CUBE, CUBE_TETS, np.full((8, 3), np.nan))

@@ -1,5 +1,7 @@
 """Loaders and the USD writer: round trips, faithful names, clear errors, whole-or-nothing writes."""
 
+from dataclasses import replace
+
 import numpy as np
 import pytest
 
@@ -35,7 +37,7 @@ def test_urdf_keeps_every_link_and_all_joints(data_dir):
 
 def test_usd_round_trip_of_a_urdf_load(tmp_path, data_dir):
     m = load_urdf(data_dir / "urdf" / "schunk_hand_right.urdf", root="eef_link")
-    m.collision_shapes = [s for s in m.collision_shapes if s.kind != "mesh"]  # the test copies carry no meshes
+    m = replace(m, collision_shapes=[s for s in m.collision_shapes if s.kind != "mesh"])  # the copies carry no meshes
     path = write_manipulator(m, tmp_path / "schunk.usda")
     back = read_manipulator(path)
     assert back.body_names == m.body_names and back.joint_names == m.joint_names
@@ -61,13 +63,13 @@ def test_writer_refuses_to_overwrite(tmp_path, data_dir):
     with pytest.raises(FileExistsError, match="out.usda"):
         write_manipulator(m, target)
     assert target.read_text() == "user data"
-    with pytest.raises(ValueError, match="refusing to overwrite"):
+    with pytest.raises(ValueError, match="is an input of this run"):
         write_manipulator(m, m.source, overwrite=True)
 
 
 def test_writer_leaves_nothing_on_failure(tmp_path):
     m = pw.load_manipulator("robotiq_2f85")
-    m.collision_shapes[0].kind = "torus"
+    m = replace(m, collision_shapes=[replace(m.collision_shapes[0], kind="torus"), *m.collision_shapes[1:]])
     with pytest.raises(ValueError, match="unknown kind 'torus'"):
         write_manipulator(m, tmp_path / "bad.usda")
     assert list(tmp_path.iterdir()) == []
@@ -83,16 +85,37 @@ def test_urdf_export_round_trips(tmp_path, data_dir):
     np.testing.assert_allclose(pw.fk(back, q).anchors, pw.fk(m, q).anchors, atol=1e-6)
 
 
+def test_urdf_export_of_mjcf_bodies_with_several_joints_pivots_and_refs(tmp_path, data_dir):
+    """finger.xml: a body with two joints, joints off their body origin, leaders with a ref, an MJCF equality
+    (ignored). Every body of the URDF lands where the MJCF model puts it."""
+    m = load_mjcf(data_dir / "finger.xml")
+    path = tmp_path / "finger.urdf"
+    path.write_text(to_urdf(m))
+    back = load_urdf(path)
+    assert back.joint_names == m.joint_names
+    q = m.sample(16, seed=2)
+    ours, theirs = pw.fk(m, q), pw.fk(back, q)
+    for i, body in enumerate(m.body_names):
+        j = back.body_index(body)
+        np.testing.assert_allclose(theirs.body_pos[:, j], ours.body_pos[:, i], atol=1e-6, err_msg=body)
+        np.testing.assert_allclose(np.abs(np.sum(theirs.body_quat[:, j] * ours.body_quat[:, i], axis=-1)), 1.0,
+                                   atol=1e-6, err_msg=body)
+
+
 URDF_HEAD = '<robot name="bad"><link name="a"/><link name="b"/>'
 
 
 @pytest.mark.parametrize("body, message", [
     ("<robot", "XML"),
     ('<robot name="x"><link/></robot>', "<link>: has no name"),
-    (URDF_HEAD + '<joint name="j" type="floating"><parent link="a"/><child link="b"/></joint></robot>', "joint 'j': type 'floating'"),
-    (URDF_HEAD + '<joint name="j" type="revolute"><parent link="a"/><child link="b"/></joint></robot>', "joint 'j' <limit>: is required"),
-    (URDF_HEAD + '<joint name="j" type="fixed"><parent link="a"/><child link="c"/></joint></robot>', "link 'c' is not defined"),
-    (URDF_HEAD + '<joint name="j" type="fixed"><parent link="a"/><child link="b"/><origin xyz="1 2"/></joint></robot>', "origin xyz: expected 3 numbers"),
+    (URDF_HEAD + '<joint name="j" type="floating"><parent link="a"/><child link="b"/></joint></robot>',
+     "joint 'j': type 'floating'"),
+    (URDF_HEAD + '<joint name="j" type="revolute"><parent link="a"/><child link="b"/></joint></robot>',
+     "joint 'j' <limit>: is required"),
+    (URDF_HEAD + '<joint name="j" type="fixed"><parent link="a"/><child link="c"/></joint></robot>',
+     "link 'c' is not defined"),
+    (URDF_HEAD + '<joint name="j" type="fixed"><parent link="a"/><child link="b"/><origin xyz="1 2"/></joint></robot>',
+     "origin xyz: expected 3 numbers"),
     (URDF_HEAD + '<joint name="j" type="revolute"><parent link="a"/><child link="b"/><limit lower="0" upper="1"/>'
      '<mimic joint="nope"/></joint></robot>', "mimics 'nope'"),
     ('<sdf/>', "must be <robot>"),
@@ -107,7 +130,8 @@ def test_malformed_urdf_names_file_and_element(tmp_path, body, message):
 
 def test_unsupported_mjcf_joint(tmp_path):
     path = tmp_path / "ball.xml"
-    path.write_text('<mujoco><worldbody><body name="b"><joint name="ball" type="ball"/><geom size="0.01"/></body></worldbody></mujoco>')
+    path.write_text('<mujoco><worldbody><body name="b"><joint name="ball" type="ball"/><geom size="0.01"/></body>'
+                    '</worldbody></mujoco>')
     with pytest.raises(ManipulatorFileError, match="joint 'ball': type mjJNT_BALL is not supported"):
         load_mjcf(path)
 

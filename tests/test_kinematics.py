@@ -3,11 +3,11 @@
 import numpy as np
 import pytest
 import warp as wp
+from reference_fk import UrdfReference, quat_to_matrix
 
 import pchands_warp as pw
 from pchands_warp.io.mjcf import load_mjcf
 from pchands_warp.io.urdf import load_urdf
-from reference_fk import UrdfReference, quat_to_matrix
 
 BUNDLED = pw.bundled_manipulators()
 
@@ -43,7 +43,7 @@ def test_bundled_fk_matches_independent_urdf_reference(name, data_dir):
 def test_urdf_with_floating_base_matches_reference(data_dir):
     path = data_dir / "urdf" / "robotiq_2f85.urdf"
     m = load_urdf(path)
-    assert m.dof == 7 and m.joint_names[:3] == ["x_joint", "y_joint", "z_joint"]
+    assert m.dof == 7 and m.joint_names[:3] == ("x_joint", "y_joint", "z_joint")
     q = m.sample(4, seed=0)
     q[:, :3] *= 0.1  # keep the base within 0.3 m so float32 stays at 1e-6 m
     expected = reference_bodies(UrdfReference(path), m, q)
@@ -52,7 +52,7 @@ def test_urdf_with_floating_base_matches_reference(data_dir):
 
 def test_mimic_joints_follow_their_leader(data_dir):
     m = load_urdf(data_dir / "urdf" / "robotiq_2f85.urdf", root="eef_link")
-    assert m.joint_names == ["r_00outer_knuckle_joint"]
+    assert m.joint_names == ("r_00outer_knuckle_joint",)
     follower = m.frame_joint_name.index("r_02left_inner_finger_joint")
     assert m.joint_dof[follower] == 0 and m.joint_scale[follower] == -1.0
 
@@ -77,8 +77,8 @@ def mujoco_bodies(path, qpos):
 def test_mjcf_fk_matches_mujoco(data_dir):
     path = data_dir / "finger.xml"
     m = load_mjcf(path)
-    assert m.body_names == ["world", "palm", "proximal", "middle", "distal", "thumb"]
-    assert m.joint_names == ["wrist_slide", "mcp_abduct", "mcp_flex", "pip", "dip", "thumb_flex"]
+    assert m.body_names == ("world", "palm", "proximal", "middle", "distal", "thumb")
+    assert m.joint_names == ("wrist_slide", "mcp_abduct", "mcp_flex", "pip", "dip", "thumb_flex")
     np.testing.assert_allclose(m.upper[3], np.deg2rad(110))
     q = m.sample(16, seed=1)
     pos, quat, _ = mujoco_bodies(path, q)
@@ -150,8 +150,7 @@ def test_warp_tape_gradient_matches_jacobian():
     weights = np.random.default_rng(0).normal(size=(4, 22, 3)).astype(np.float32)
     q = wp.array(q_np, dtype=wp.float32, requires_grad=True)
     tape = wp.Tape()
-    with tape:
-        result = pw.fk(m, q)
+    result = pw.fk(m, q, tape=tape)
     tape.backward(grads={result.anchors: wp.array(weights, dtype=wp.vec3)})
     expected = np.einsum("bpc,bpcd->bd", weights, pw.jacobian(m, q_np))
     np.testing.assert_allclose(q.grad.numpy(), expected, atol=1e-5)
@@ -222,12 +221,14 @@ def test_manipulator_without_anchors(data_dir):
 @pytest.mark.parametrize("name", BUNDLED)
 def test_per_output_kernel_matches_per_configuration_kernel(name):
     """The CUDA fast path (one thread per frame or point) equals the tree walk, checked here on the CPU."""
-    from pchands_warp.kinematics.fk import kinematics_model, launch_fk, launch_fk_chains
+    from pchands_warp.core.autodiff import Recorder
+    from pchands_warp.kinematics.fk import chain_frames, walk_frames
+    from pchands_warp.kinematics.model import kinematics_model
 
     m = pw.load_manipulator(name)
-    model = kinematics_model((m,), "cpu")
+    model = kinematics_model(m, "cpu")
     q = wp.array(m.sample(32, seed=9).astype(np.float32), dtype=wp.float32, device="cpu")
-    walk, chains = launch_fk(model, [32], q, False), launch_fk_chains(model, q)
+    walk, chains = walk_frames(Recorder(None, "cpu"), model, q), chain_frames(model, q)
     for a, b in zip(walk, chains):
         np.testing.assert_allclose(b.numpy(), a.numpy(), atol=1e-6)
 

@@ -1,5 +1,7 @@
 """Manipulator model: sampling, re-rooting, anchors."""
 
+from dataclasses import replace
+
 import numpy as np
 import pytest
 
@@ -67,12 +69,12 @@ def test_finger_counts(name, fingers):
 
 
 def test_user_defined_anchors_survive_fk_and_usd(tmp_path, data_dir):
+    from pchands_warp.core.transforms import quat_rotate
     from pchands_warp.io.mjcf import load_mjcf
     from pchands_warp.io.usd import read_manipulator, write_manipulator
-    from pchands_warp.core.transforms import quat_rotate
 
     m = load_urdf(data_dir / "urdf" / "leap_hand_right.urdf", root="eef_link")
-    m.collision_shapes = []
+    m = replace(m, collision_shapes=[])
     bodies = [n for n in m.body_names if not n.startswith("A_")]
     anchors = {f"A_{i:02d}": (bodies[i % len(bodies)], np.array([0.001 * i, 0.0, 0.002])) for i in range(22)}
     custom = m.with_anchors(anchors)
@@ -81,7 +83,8 @@ def test_user_defined_anchors_survive_fk_and_usd(tmp_path, data_dir):
     for i in range(22):
         body, offset = anchors[f"A_{i:02d}"]
         k = m.body_index(body)
-        np.testing.assert_allclose(r.anchors[:, i], r.body_pos[:, k] + quat_rotate(r.body_quat[:, k], offset), atol=1e-6)
+        np.testing.assert_allclose(r.anchors[:, i], r.body_pos[:, k] + quat_rotate(r.body_quat[:, k], offset),
+                                   atol=1e-6)
     back = read_manipulator(write_manipulator(custom, tmp_path / "leap.usda"))
     np.testing.assert_allclose(pw.fk(back, q).anchors, r.anchors, atol=1e-6)
     with pytest.raises(ValueError, match="missing"):

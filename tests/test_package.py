@@ -20,7 +20,8 @@ def test_kernels_import_as_part_of_the_package():
 
 
 def test_wheel_ships_kernels_and_stages(tmp_path):
-    subprocess.run([sys.executable, "-m", "pip", "wheel", "--no-deps", "--no-build-isolation", "-q", "-w", str(tmp_path), str(ROOT)],
+    subprocess.run([sys.executable, "-m", "pip", "wheel", "--no-deps", "--no-build-isolation", "-q", "-w",
+                    str(tmp_path), str(ROOT)],
                    check=True, capture_output=True)
     wheel = next(tmp_path.glob("pchands_warp-*.whl"))
     names = zipfile.ZipFile(wheel).namelist()
@@ -30,7 +31,8 @@ def test_wheel_ships_kernels_and_stages(tmp_path):
 
 
 def run_cli(*args, cwd=None):
-    return subprocess.run([sys.executable, "-m", "pchands_warp.cli.main", *args], capture_output=True, text=True, cwd=cwd,
+    return subprocess.run([sys.executable, "-m", "pchands_warp.cli.main", *args], capture_output=True, text=True,
+                          cwd=cwd,
                           env={"PCHANDS_DEVICE": "cpu", "PATH": "/usr/bin:/bin", "HOME": str(Path.home())})
 
 
@@ -54,8 +56,12 @@ def test_cli_fk_writes_npz_and_refuses_to_overwrite_input(tmp_path):
     data = np.load(tmp_path / "fk.npz")
     assert data["anchors"].shape == (7, 22, 3) and data["keypoints"].shape == (7, 9, 3)
     np.save(tmp_path / "q.npy", data["q"])
+    before = (tmp_path / "q.npy").read_bytes()
     again = run_cli("fk", "robotiq_2f85", "--q", str(tmp_path / "q.npy"), "--out", str(tmp_path / "q.npy"))
-    assert again.returncode != 0 and "overwrite" in again.stderr
+    assert again.returncode == 2 and "expected a .npz file name" in again.stderr
+    assert (tmp_path / "q.npy").read_bytes() == before
+    exists = run_cli("fk", "robotiq_2f85", "--q", str(tmp_path / "q.npy"), "--out", str(tmp_path / "fk.npz"))
+    assert exists.returncode == 2 and "pass --overwrite" in exists.stderr
 
 
 def test_cli_bad_device_is_a_clear_error(tmp_path):
@@ -69,14 +75,15 @@ def test_cli_import_converts_a_urdf_with_hulls(tmp_path):
 
     trimesh.creation.annulus(0.02, 0.03, 0.01).export(tmp_path / "ring.stl")
     (tmp_path / "arm.urdf").write_text(
-        '<robot name="arm"><link name="base"><collision><geometry><box size="0.1 0.2 0.3"/></geometry></collision></link>'
-        '<link name="tip"><collision><origin xyz="0 0 0.1"/><geometry><mesh filename="ring.stl" scale="2 2 2"/></geometry>'
+        '<robot name="arm"><link name="base"><collision><geometry><box size="0.1 0.2 0.3"/></geometry></collision>'
+        '</link><link name="tip"><collision><origin xyz="0 0 0.1"/><geometry>'
+        '<mesh filename="ring.stl" scale="2 2 2"/></geometry>'
         '</collision></link><joint name="hinge" type="revolute"><parent link="base"/><child link="tip"/>'
         '<axis xyz="0 1 1"/><limit lower="-1" upper="1"/></joint></robot>')
     out = run_cli("import", str(tmp_path / "arm.urdf"), "--out", str(tmp_path / "arm.usda"))
     assert out.returncode == 0, out.stderr
     m = pchands_warp.load_manipulator(tmp_path / "arm.usda")
-    assert m.joint_names == ["hinge"] and m.body_names == ["base", "tip"]
+    assert m.joint_names == ("hinge",) and m.body_names == ("base", "tip")
     box = next(s for s in m.collision_shapes if s.kind == "box")
     np.testing.assert_allclose(box.size, [0.1, 0.2, 0.3], rtol=1e-6)
     parts = [s for s in m.collision_shapes if s.kind == "mesh"]

@@ -4,8 +4,8 @@ import numpy as np
 import pytest
 import torch
 import warp as wp
-
 from numdiff import central_difference
+
 from pchands_warp import render
 
 RNG = np.random.default_rng(0)
@@ -33,7 +33,8 @@ def ref_two_fields(sa, ca, sb, cb, d, offsets, mode):
         s = slice(a, b)
         trans = np.exp(-np.concatenate([[0.0], np.cumsum((sa[s] + sb[s]) * d[s])[:-1]]))
         if mode == "additive":
-            c = trans[:, None] * ((1 - np.exp(-sa[s] * d[s]))[:, None] * ca[s] + (1 - np.exp(-sb[s] * d[s]))[:, None] * cb[s])
+            opacity_a, opacity_b = 1 - np.exp(-sa[s] * d[s]), 1 - np.exp(-sb[s] * d[s])
+            c = trans[:, None] * (opacity_a[:, None] * ca[s] + opacity_b[:, None] * cb[s])
         else:
             total = sa[s] + sb[s]
             w = trans * (1 - np.exp(-total * d[s]))
@@ -43,7 +44,8 @@ def ref_two_fields(sa, ca, sb, cb, d, offsets, mode):
 
 
 def ref_penalty(w, t, offsets, kind, distance, scale=1.0):
-    psi = np.maximum(1 - t / distance, 0) if kind == "near" else np.where(t > distance, np.exp((t - distance) / scale) - 1, 0)
+    psi = np.maximum(1 - t / distance, 0) if kind == "near" else np.where(t > distance,
+                                                                          np.exp((t - distance) / scale) - 1, 0)
     return np.array([(w[a:b] * psi[a:b]).sum() for a, b in zip(offsets[:-1], offsets[1:])])
 
 
@@ -95,7 +97,8 @@ def test_empty_and_one_sample_rays():
 
 def test_negative_density_clamps_and_nan_raises():
     sigma, delta = np.array([[-1.0, 2.0, -0.5]]), np.full((1, 3), 0.2)
-    np.testing.assert_array_equal(render.volume_weights(sigma, delta)[0], render.volume_weights(np.maximum(sigma, 0), delta)[0])
+    np.testing.assert_array_equal(render.volume_weights(sigma, delta)[0], render.volume_weights(np.maximum(sigma, 0),
+                                                                                                delta)[0])
     with pytest.raises(ValueError, match="sigma: contains NaN"):
         render.volume_weights(np.array([[np.nan, 1.0]]), np.ones((1, 2)))
     with pytest.raises(ValueError, match="sigma: contains NaN"):
@@ -144,7 +147,8 @@ def test_composite_colour_and_depth():
     offsets, sigma, delta = packed_rays(LENGTHS)
     w, _ = render.volume_weights(sigma, delta, offsets)
     values = np.concatenate([RNG.random((len(sigma), 3)), np.cumsum(delta)[:, None]], axis=1)
-    np.testing.assert_allclose(render.composite(w, values, offsets), ref_composite(w.astype(float), values, offsets), atol=1e-6)
+    np.testing.assert_allclose(render.composite(w, values, offsets), ref_composite(w.astype(float), values, offsets),
+                               atol=1e-6)
 
 
 @pytest.mark.parametrize("mode", ["additive", "mixture"])
@@ -169,7 +173,8 @@ def test_penalties_match_reference():
     offsets, sigma, delta = packed_rays(LENGTHS)
     t = np.concatenate([np.cumsum(delta[a:b]) for a, b in zip(offsets[:-1], offsets[1:])])
     w, _ = render.volume_weights(sigma, delta, offsets)
-    np.testing.assert_allclose(render.near_field_penalty(w, t, 0.6, offsets), ref_penalty(w, t, offsets, "near", 0.6), atol=1e-6)
+    np.testing.assert_allclose(render.near_field_penalty(w, t, 0.6, offsets), ref_penalty(w, t, offsets, "near", 0.6),
+                               atol=1e-6)
     np.testing.assert_allclose(render.far_background_penalty(w, t, 0.8, 0.3, offsets),
                                ref_penalty(w, t, offsets, "far", 0.8, 0.3), atol=1e-6)
     with pytest.raises(ValueError, match="positive"):
@@ -212,7 +217,8 @@ def test_alpha_gradients():
     offsets, _, _ = packed_rays(LENGTHS)
     alpha = RNG.uniform(0.05, 0.9, offsets[-1])
     colors = RNG.random((len(alpha), 3))
-    expected = finite_difference(lambda: ref_composite(ref_weights(alpha, None, offsets, alpha=True)[0], colors, offsets).sum(),
+    expected = finite_difference(lambda: ref_composite(ref_weights(alpha, None, offsets, alpha=True)[0], colors,
+                                                       offsets).sum(),
                                  [alpha, colors])
     got = torch_grads(lambda a, c: render.splat_composite(a, c, torch.tensor(offsets)).sum(), [alpha, colors])
     for g, e in zip(got, expected):
@@ -224,7 +230,8 @@ def test_composite_gradients():
     w, v = RNG.random(len(sigma)), RNG.random((len(sigma), 2))
     g = RNG.normal(size=(len(LENGTHS), 2))
     expected = finite_difference(lambda: (g * ref_composite(w, v, offsets)).sum(), [w, v])
-    got = torch_grads(lambda a, b: (torch.tensor(g, dtype=torch.float32) * render.composite(a, b, torch.tensor(offsets))).sum(), [w, v])
+    weight = torch.tensor(g, dtype=torch.float32)
+    got = torch_grads(lambda a, b: (weight * render.composite(a, b, torch.tensor(offsets))).sum(), [w, v])
     for x, e in zip(got, expected):
         np.testing.assert_allclose(x, e, atol=1e-4)
 
@@ -255,7 +262,8 @@ def test_penalty_gradients_across_switch_points():
 
 def test_gradient_with_respect_to_sigma_alone():
     sigma, delta = RNG.uniform(0.1, 2, (4, 6)), np.full((4, 6), 0.2)
-    expected = finite_difference(lambda: ref_weights(sigma.ravel(), delta.ravel(), np.arange(5) * 6)[0].sum(), [sigma])[0]
+    expected = finite_difference(lambda: ref_weights(sigma.ravel(), delta.ravel(), np.arange(5) * 6)[0].sum(),
+                                 [sigma])[0]
     s = torch.tensor(sigma, dtype=torch.float32, requires_grad=True)
     render.volume_weights(s, torch.tensor(delta, dtype=torch.float32))[0].sum().backward()
     np.testing.assert_allclose(s.grad.numpy(), expected, atol=2e-4)
@@ -266,10 +274,10 @@ def test_warp_tape_gradient():
     sigma = wp.array(sigma_np.astype(np.float32), dtype=wp.float32, requires_grad=True)
     delta = wp.array(delta_np.astype(np.float32), dtype=wp.float32, requires_grad=True)
     tape = wp.Tape()
-    with tape:
-        w, _ = render.volume_weights(sigma, delta)
+    w, _ = render.volume_weights(sigma, delta, tape=tape)
     tape.backward(grads={w: wp.array(np.ones((3, 5), np.float32), dtype=wp.float32)})
-    expected = finite_difference(lambda: ref_weights(sigma_np.ravel(), delta_np.ravel(), np.arange(4) * 5)[0].sum(), [sigma_np])[0]
+    expected = finite_difference(lambda: ref_weights(sigma_np.ravel(), delta_np.ravel(), np.arange(4) * 5)[0].sum(),
+                                 [sigma_np])[0]
     np.testing.assert_allclose(sigma.grad.numpy(), expected, atol=2e-4)
 
 
@@ -330,8 +338,8 @@ def test_mesh_extraction_keeps_the_largest_component_with_proximity_colours():
     assert mesh.is_watertight and mesh.volume > 0
     np.testing.assert_allclose(radii, 0.5, atol=0.02)  # the floater at x = 0.8 is gone
     assert np.all(np.sum(mesh.vertex_normals * mesh.vertices, axis=1) > 0)
-    c = mesh.vertex_attributes["color"]
-    np.testing.assert_allclose(c[:, 0], 1.0, atol=1e-5)
+    c = mesh.visual.vertex_colors[:, :3] / 255.0
+    np.testing.assert_allclose(c[:, 0], 1.0, atol=1 / 255)
     np.testing.assert_allclose(c[:, 1], (mesh.vertices[:, 2] + 1) / 2, atol=0.02)
     everything = render.extract_mesh(density, 25.0, [-1, -1, -1], [1, 1, 1], largest_component=False)
     assert len(everything.split(only_watertight=False)) == 2

@@ -4,13 +4,15 @@ import numpy as np
 import pytest
 import trimesh
 from pxr import Sdf, Usd, UsdGeom, UsdPhysics
+from stage_compare import assert_stages_match
 
+from pchands_warp.io.files import save_stage_atomically
 from pchands_warp.io.objects import bundled_objects, import_mesh_object, object_info
 from pchands_warp.sim.scene import RAD, PlacedObject, Scene, bundled_scenes
 from pchands_warp.sim.stage import describe_stage, open_scene, validate_stage
-from pchands_warp.io.files import save_stage_atomically
 
-YCB = {"tomato_soup_can": 0.349, "mustard_bottle": 0.603, "potted_meat_can": 0.370, "mug": 0.118, "bleach_cleanser": 1.131}
+YCB = {"tomato_soup_can": 0.349, "mustard_bottle": 0.603, "potted_meat_can": 0.370, "mug": 0.118,
+       "bleach_cleanser": 1.131}
 
 
 def test_bundled_objects_carry_mass_parts_and_licence():
@@ -62,7 +64,7 @@ def test_mesh_import_rejects_unknown_formats_and_empty_meshes(tmp_path):
     (tmp_path / "x.txt").write_text("not a mesh")
     with pytest.raises(ValueError, match="x.txt: unsupported mesh format"):
         import_mesh_object(tmp_path / "x.txt", tmp_path, mass=1.0)
-    with pytest.raises(ValueError, match="mass must be positive"):
+    with pytest.raises(ValueError, match="mass must be a positive number"):
         import_mesh_object(_write(trimesh.creation.box((0.1, 0.1, 0.1)), tmp_path / "b.obj"), tmp_path, mass=0.0)
 
 
@@ -128,13 +130,13 @@ def test_validation_names_each_broken_prim():
 @pytest.mark.parametrize("name", ["lift_robotiq_2f85_tomato_soup_can", "relocate_allegro_hand_right_mustard_bottle",
                                   "wipe_shadow_hand_right_table"])
 def test_bundled_example_scenes_are_the_task_scenes(name):
-    from pchands_warp.tasks.carry import example_scene
+    from pchands_warp.tasks import example_scene
 
     assert name in bundled_scenes()
     bundled = open_scene(name)
     assert validate_stage(bundled.stage) == []
     fresh = example_scene(name.split("_")[0]).stage()
-    assert bundled.stage.GetRootLayer().ExportToString() == fresh.GetRootLayer().ExportToString()
+    assert_stages_match(bundled.stage, fresh)
 
 
 def test_stage_writer_leaves_no_partial_file(tmp_path, monkeypatch):

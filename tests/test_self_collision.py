@@ -5,8 +5,8 @@ import pytest
 import trimesh
 
 import pchands_warp as pw
-from pchands_warp.physics.self_collision import SelfCollision, shape_mesh
 from pchands_warp.core.transforms import quat_rotate
+from pchands_warp.physics.self_collision import SelfCollision, shape_mesh
 
 
 @pytest.fixture(scope="module")
@@ -51,7 +51,7 @@ def test_loss_matches_reference(allegro):
     loss, _ = sc.penetration(q[None])
     assert loss[0] > 0
     pairs = sc.pairs[::7]  # a seventh of the pairs, the colliding one among them, keeps trimesh's part short
-    colliding = [p for p, v in zip(sc.pairs, sc._launch(q[None], per_pair=True)[0][0]) if v > 0]
+    colliding = [p for p, v in zip(sc.pairs, sc.per_pair(q[None])[0]) if v > 0]
     pairs = list(dict.fromkeys(colliding + pairs))
     np.testing.assert_allclose(loss[0], reference_loss(sc, q, pairs), rtol=2e-3)
 

@@ -7,9 +7,9 @@ import pytest
 from pxr import Usd, UsdGeom
 
 from pchands_warp.cli.main import main
+from pchands_warp.sim.runner import Jitter, SimulationDiverged, build_model, simulate
 from pchands_warp.sim.scene import PlacedObject, Scene
 from pchands_warp.sim.stage import open_scene
-from pchands_warp.sim.runner import Jitter, SimulationDiverged, build_model, simulate
 from pchands_warp.sim.trajectory import hold, validate
 
 STILL = Jitter(0.0, 0.0)
@@ -18,7 +18,9 @@ STILL = Jitter(0.0, 0.0)
 @pytest.fixture(scope="module")
 def drop_scene():
     """A soup can 3 cm above the table, the gripper parked well away from it."""
-    return open_scene(Scene("robotiq_2f85", base_pos=(0.3, 0.3, 0.4), objects=[PlacedObject("tomato_soup_can", (0.0, 0.0, 0.03))]))
+    return open_scene(Scene("robotiq_2f85", base_pos=(0.3, 0.3, 0.4), objects=[PlacedObject("tomato_soup_can", (0.0,
+                                                                                                                0.0,
+                                                                                                                0.03))]))
 
 
 def _hold(scene, seconds):
@@ -63,7 +65,8 @@ def test_divergence_stops_with_the_step_and_body_and_keeps_the_record(drop_scene
     far = drop_scene.base0.copy()
     far[2] += 9.0  # a base target 9 m away: the PD drive flings the gripper
     traj = validate(m, [0.0, 0.004, 0.5], np.stack([q, q, q]), np.stack([drop_scene.base0, far, far]))
-    with pytest.raises(SimulationDiverged, match=r"diverged at step \d+: body /World/robotiq_2f85/\w+ in world 0") as err:
+    with pytest.raises(SimulationDiverged,
+                       match=r"diverged at step \d+: body /World/robotiq_2f85/\w+ in world 0") as err:
         simulate(drop_scene, traj, jitter=STILL, control_every=1)
     record = err.value.record
     assert 1 <= len(record) <= err.value.step + 1
@@ -110,12 +113,30 @@ def test_sim_command_writes_the_result(drop_scene, tmp_path, capsys):
     assert not (tmp_path / "x.npz").exists()
 
 
-def test_task_command_prints_one_json_object(capsys, monkeypatch):
-    import pchands_warp.tasks.carry as tasks
+def test_task_command_runs_wipe_and_prints_one_json_object(capsys):
+    assert main(["task", "wipe", "--worlds", "1", "--json"]) == 0
+    result = json.loads(capsys.readouterr().out)
+    assert result["task"] == "wipe" and result["worlds"] == 1 and result["success_rate"] == 1.0
+    assert result["contact_fraction"] >= 0.9 and len(result["mean_normal_force_n"]) == 4
+    assert all(f > 0.5 for f in result["mean_normal_force_n"].values())
 
-    monkeypatch.setitem(tasks.RUNNERS, "lift", lambda **kw: {"task": "lift", "worlds": kw["worlds"], "success_rate": 1.0})
-    assert main(["task", "lift", "--worlds", "2", "--seed", "1", "--json"]) == 0
-    assert json.loads(capsys.readouterr().out) == {"task": "lift", "worlds": 2, "success_rate": 1.0}
+
+def test_relocate_carries_the_bottle_to_its_target():
+    from pchands_warp.tasks import relocate
+
+    result = relocate(worlds=1)
+    assert result["success_rate"] == 1.0 and result["max_distance_m"] <= 0.08
+
+
+def test_a_non_mujoco_solver_records_poses_and_nan_forces():
+    scene = open_scene(Scene("allegro_hand_right", base_pos=(0.3, 0.3, 0.4),
+                             objects=[PlacedObject("tomato_soup_can", (0.0, 0.0, 0.03))]))
+    with pytest.warns(UserWarning, match="contact forces are not exported"):
+        record = simulate(scene, _hold(scene, 0.2), solver="xpbd", jitter=STILL)
+    a = record.arrays()
+    assert str(a["solver"]) == "xpbd" and np.isnan(a["contact_force"]).all()
+    assert np.isfinite(a["body_q"]).all()
+    assert a["object_pose"][-1, 0, 0, 2] < a["object_pose"][0, 0, 0, 2]  # the can falls towards the table
 
 
 def test_scene_commands(tmp_path, capsys):

@@ -3,8 +3,8 @@
 import numpy as np
 import pytest
 import trimesh
-
 from numdiff import central_difference
+
 from pchands_warp.physics import surface
 
 RNG = np.random.default_rng(0)
@@ -73,7 +73,8 @@ def test_cotangent_weights_of_a_quad():
         u, v = b - a, c - a
         return u @ v / np.linalg.norm(np.cross(u, v))
 
-    np.testing.assert_allclose(diagonal, 0.5 * (cot(rest[1], rest[0], rest[2]) + cot(rest[3], rest[0], rest[2])), rtol=1e-6)
+    np.testing.assert_allclose(diagonal, 0.5 * (cot(rest[1], rest[0], rest[2]) + cot(rest[3], rest[0], rest[2])),
+                               rtol=1e-6)
 
 
 def test_bad_inputs():
@@ -81,5 +82,7 @@ def test_bad_inputs():
         surface.surface_arap(MESH.vertices, MESH.faces, MESH.vertices, "harmonic")
     with pytest.raises(ValueError, match="x: expected shape"):
         surface.laplacian_smoothing(MESH.vertices, MESH.faces, MESH.vertices[:3])
-    with pytest.raises(ValueError, match="faces: expected"):
+    with pytest.raises(ValueError, match="faces: indices must lie in"):
         surface.laplacian_smoothing(MESH.vertices, MESH.faces + 1000, MESH.vertices)
+    with pytest.raises(ValueError, match="regulariser"):
+        surface.SurfaceModel(MESH.vertices, MESH.faces).energy(MESH.vertices, "bending")

@@ -5,16 +5,18 @@ import pytest
 import torch
 
 from pchands_warp import load_manipulator
-from pchands_warp.grasp.scripted import TIPS, aperture
+from pchands_warp.core.transforms import quat_to_matrix
 from pchands_warp.kinematics.ik import solve_anchors
+from pchands_warp.model.anchors import FINGERTIPS as TIPS
+from pchands_warp.model.anchors import aperture
 from pchands_warp.synergy.model import SynergyModel, weighted_rigid_fit
 from pchands_warp.synergy.report import metrics, spearman, sweep_figure, sweep_stage
-from pchands_warp.core.transforms import quat_to_matrix
 
-NAMES = ["robotiq_2f85", "google_gripper", "kinova_3f_right", "armar_hand_right", "allegro_hand_right", "human_hand_right"]
+NAMES = ["robotiq_2f85", "google_gripper", "kinova_3f_right", "armar_hand_right", "allegro_hand_right",
+         "human_hand_right"]
 
 
-SMALL = dict(samples_per_manipulator=500, epochs=60, align_rounds=1, align_epochs=10, batch=128, seed=0)
+SMALL = {"samples_per_manipulator": 500, "epochs": 60, "align_rounds": 1, "align_epochs": 10, "batch": 128, "seed": 0}
 
 
 @pytest.fixture(scope="module")
@@ -43,7 +45,7 @@ def test_ik_recovers_reachable_anchors_within_limits():
     result = solve_anchors(m, targets, iterations=60)
     assert np.all(result.q >= m.lower) and np.all(result.q <= m.upper)
     assert np.median(result.error[:, list(TIPS)]) < 2e-3
-    with pytest.raises(ValueError, match=r"targets must have shape \[B, 22, 3\]"):
+    with pytest.raises(ValueError, match=r"targets: expected shape \[B, 22, 3\]"):
         solve_anchors(m, targets[:, :5])
 
 
@@ -87,7 +89,8 @@ def test_pc1_closes_every_manipulator_and_the_sweep_transfers(model):
 
 def test_without_the_coherence_term_pc1_means_different_motions(model):
     plain = SynergyModel.fit(NAMES, **SMALL, coherence=0.0)
-    corr = {name: r["corr_pc1_aperture"] for name, r in metrics(plain, samples=300, ik_samples=5)["manipulators"].items()}
+    corr = {name: r["corr_pc1_aperture"] for name, r in metrics(plain, samples=300,
+                                                                ik_samples=5)["manipulators"].items()}
     assert max(corr.values()) > 0 > min(corr.values())  # PC1 closes some manipulators and opens others
 
 
@@ -102,7 +105,8 @@ def test_sweep_rebound_reference():
 def test_reconstruction_improves_with_more_synergies(model):
     m = model.manipulators[model.index("allegro_hand_right")]
     anchors = model.aligned_anchors("allegro_hand_right", m.sample(200, seed=8))
-    err = {k: np.linalg.norm(model.decode_anchors("allegro_hand_right", model.encode_anchors("allegro_hand_right", anchors, k))
+    err = {k: np.linalg.norm(model.decode_anchors("allegro_hand_right", model.encode_anchors("allegro_hand_right",
+                                                                                             anchors, k))
                              - anchors, axis=-1).mean() for k in (1, 2, 10)}
     assert err[10] < err[2] < err[1]
 
@@ -168,7 +172,7 @@ def test_sweep_pictures(model, tmp_path):
 
 
 def test_lift_closing_along_pc1(model):
-    from pchands_warp.synergy.report import lift_along_pc1
+    from pchands_warp.tasks.synergy_lift import lift_along_pc1
 
     result = lift_along_pc1(model, ["robotiq_2f85"])["robotiq_2f85"]
     assert result["success_rate"] == 1.0 and result["min_final_rise_m"] >= 0.08

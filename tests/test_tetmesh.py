@@ -4,9 +4,7 @@ import numpy as np
 import pytest
 import trimesh
 
-from pchands_warp.physics import elastic
-
-from pchands_warp.physics import tetmesh
+from pchands_warp.physics import elastic, tetmesh
 
 
 def test_tetrahedralize_fills_the_surface_with_positive_tets():

@@ -28,7 +28,8 @@ def main() -> int:
         print(f"{args.source}: no */model.urdf found", file=sys.stderr)
         return 1
     for urdf in tqdm(urdfs, desc="manipulators"):
-        import_manipulator(urdf, args.out / f"{urdf.parent.name}.usda", root="eef_link", name=urdf.parent.name, overwrite=True)
+        import_manipulator(urdf, args.out / f"{urdf.parent.name}.usda", root="eef_link", name=urdf.parent.name,
+                           overwrite=True)
     shutil.copyfile(args.source / "LICENSE", args.out / "LICENSE")
     return 0
 

@@ -9,7 +9,7 @@ viewer show exactly what `pchands task` simulates.
 import sys
 from pathlib import Path
 
-from pchands_warp.tasks.carry import TASKS, example_scene, example_scene_name
+from pchands_warp.tasks import TASKS, example_scene, example_scene_name
 
 OUT = Path(__file__).resolve().parents[1] / "stages_usd" / "scenes"
 

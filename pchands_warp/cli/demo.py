@@ -7,18 +7,15 @@ from pathlib import Path
 
 import numpy as np
 
-from pchands_warp.kinematics.fk import fk_many
 from pchands_warp.io.library import bundled_manipulators, load_manipulator
+from pchands_warp.kinematics.fk import fk_many
 
 PLOT_CONFIGS = 3
 
 
 def fk_report(out_dir, samples: int = 1000, seed: int = 0, device: str | None = None) -> dict[str, Path]:
     """Write ``fk_table.md`` (per-manipulator shape, timing and anchor extent) and ``anchors.png``."""
-    import matplotlib
-
-    matplotlib.use("Agg")
-    import matplotlib.pyplot as plt
+    from matplotlib.figure import Figure
 
     out_dir = Path(out_dir)
     out_dir.mkdir(parents=True, exist_ok=True)
@@ -45,7 +42,7 @@ def fk_report(out_dir, samples: int = 1000, seed: int = 0, device: str | None = 
     table.write_text("\n".join(rows) + "\n")
 
     cols = 4
-    fig = plt.figure(figsize=(4 * cols, 4 * int(np.ceil(len(manipulators) / cols))))
+    fig = Figure(figsize=(4 * cols, 4 * int(np.ceil(len(manipulators) / cols))))
     for k, (m, r) in enumerate(zip(manipulators, results)):
         ax = fig.add_subplot(int(np.ceil(len(manipulators) / cols)), cols, k + 1, projection="3d")
         for c in range(PLOT_CONFIGS):
@@ -65,28 +62,25 @@ def fk_report(out_dir, samples: int = 1000, seed: int = 0, device: str | None = 
     fig.tight_layout()
     png = out_dir / "anchors.png"
     fig.savefig(png, dpi=80)
-    plt.close(fig)
     return {"table": table, "plot": png}
 
 
-def lift_report(out_dir, seed: int = 0) -> dict[str, Path]:
+def lift_report(out_dir, seed: int = 0, overwrite: bool = False) -> dict[str, Path]:
     """The lift task in one CPU world: ``lift.usda`` (playback), ``lift.npz``, ``lift.json`` and ``lift_height.png``."""
     import json
 
-    import matplotlib
-
-    matplotlib.use("Agg")
-    import matplotlib.pyplot as plt
+    from matplotlib.figure import Figure
 
     from pchands_warp.io.files import save_png_atomically, save_text_atomically
-    from pchands_warp.tasks.carry import lift
+    from pchands_warp.tasks import lift
 
     out_dir = Path(out_dir)
-    result = lift(worlds=1, seed=seed, device="cpu", progress=True, out=out_dir / "lift")
+    result = lift(worlds=1, seed=seed, device="cpu", progress=True, out=out_dir / "lift", overwrite=overwrite)
     save_text_atomically(out_dir / "lift.json", json.dumps(result, indent=2) + "\n")
     with np.load(out_dir / "lift.npz") as traces:
         t, z, q = traces["time"], traces["object_com"][:, 0, 0, 2], traces["joint_q"][:, 0, 0]
-    fig, ax = plt.subplots(figsize=(6, 3.2))
+    fig = Figure(figsize=(6, 3.2))
+    ax = fig.subplots()
     ax.plot(t, 100 * (z - z[0]), label="can centre of mass rise (cm)")
     ax.plot(t, 10 * q, label="gripper joint (rad x 10)")
     ax.axhline(100 * 0.08, ls="--", c="grey", lw=0.8, label="success: 8 cm")
@@ -96,3 +90,31 @@ def lift_report(out_dir, seed: int = 0) -> dict[str, Path]:
     save_png_atomically(fig, out_dir / "lift_height.png")
     return {"json": out_dir / "lift.json", "stage": out_dir / "lift.usda", "plot": out_dir / "lift_height.png",
             "result": result}
+
+
+def cmd_demo(args) -> int:
+    from pchands_warp.io.files import check_output_dir
+
+    out = check_output_dir(args.out, overwrite=args.overwrite)
+    paths = fk_report(out, samples=args.samples, device=args.device)
+    print(Path(paths["table"]).read_text())
+    print(f"report: {paths['table']} and {paths['plot']}")
+    if not args.no_sim:
+        lift = lift_report(out, overwrite=args.overwrite)
+        r = lift["result"]
+        print(f"lift ({r['manipulator']}, {r['object']}, 1 world on the CPU): success {r['success_rate']:.0%}, "
+              f"can rose {100 * r['mean_final_rise_m']:.1f} cm -> {lift['stage']} (playback), {lift['plot']}, "
+              f"{lift['json']}")
+    return 0
+
+
+def add_commands(sub) -> None:
+    from pchands_warp.cli.common import add_device, add_overwrite, positive_int
+
+    p = sub.add_parser("demo", help="the main job on the bundled data: FK + anchors report, and a lift simulation")
+    p.add_argument("--out", type=Path, default=Path("out/demo"))
+    p.add_argument("--samples", type=positive_int, default=1000)
+    add_device(p)
+    p.add_argument("--no-sim", action="store_true", help="skip the lift simulation")
+    add_overwrite(p)
+    p.set_defaults(run=cmd_demo)

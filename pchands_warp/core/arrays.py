@@ -1,12 +1,21 @@
-"""Array kinds at the API boundary: numpy, torch or Warp in, the same kind out."""
+"""Array kinds at the API boundary: numpy, torch or Warp in, the same kind out.
+
+numpy input is copied to the device and results are copied back; torch tensors and Warp arrays are viewed
+where they live (``wp.from_torch`` / ``wp.to_torch``), never copied through the host. Host arrays (numpy and
+torch CPU tensors) are checked for NaN and infinity; device arrays are trusted, since checking them would
+synchronise the device.
+"""
 
 from __future__ import annotations
 
 import numpy as np
 import warp as wp
 
+FLOAT_DTYPES = {wp.float32: 1, wp.vec2: 2, wp.vec3: 3, wp.vec4: 4, wp.quat: 4, wp.transform: 7, wp.mat33: 9}
+
 
 def kind_of(x) -> str:
+    """"warp", "torch" or "numpy" (anything else array-like counts as numpy)."""
     if isinstance(x, wp.array):
         return "warp"
     if type(x).__module__.startswith("torch"):
@@ -14,86 +23,128 @@ def kind_of(x) -> str:
     return "numpy"
 
 
-def check_matrix(name: str, x, columns: int) -> tuple[int, int]:
-    """Validate a ``[B, columns]`` batch; returns its shape. Raises ValueError naming the array."""
-    shape = tuple(x.shape)
-    if len(shape) != 2 or shape[1] != columns:
-        raise ValueError(f"{name}: expected shape [B, {columns}], got {list(shape)}")
+def common_kind(**arrays) -> str:
+    """The one kind of several named inputs (None entries ignored); mixing kinds is an error."""
+    kinds = {name: kind_of(x) for name, x in arrays.items() if x is not None}
+    if len(set(kinds.values())) > 1:
+        listed = ", ".join(f"{n} ({k})" for n, k in kinds.items())
+        raise ValueError(f"inputs mix array kinds: {listed}; pass all numpy, all torch or all Warp")
+    return next(iter(kinds.values()), "numpy")
+
+
+def shape_of(x) -> tuple[int, ...]:
+    """Shape of any kind, Warp vector dtypes counting as a last axis (a ``vec3`` array [N] is [N, 3])."""
+    if kind_of(x) == "warp":
+        width = FLOAT_DTYPES.get(x.dtype, 1)
+        return tuple(x.shape) + ((width,) if width > 1 else ())
+    return tuple(np.shape(x))
+
+
+def check_shape(name: str, x, expected: tuple) -> tuple[int, ...]:
+    """Check ``x`` against ``expected`` (ints, or strings naming free axes); returns the shape.
+
+    Raises ValueError naming the array, the expected and the actual shape.
+    """
+    shape = shape_of(x)
+    if len(shape) != len(expected) or any(isinstance(e, int) and e != s for e, s in zip(expected, shape)):
+        want = ", ".join(str(e) for e in expected)
+        raise ValueError(f"{name}: expected shape [{want}], got {list(shape)}")
     return shape
 
 
-def to_warp_float(name: str, x, device: str, requires_grad: bool = False) -> wp.array:
-    """A float32 2-D Warp array on ``device`` viewing (or holding a copy of) ``x``."""
+def is_host(x) -> bool:
     kind = kind_of(x)
-    if kind == "warp":
-        if x.dtype != wp.float32:
-            raise ValueError(f"{name}: expected a float32 Warp array, got {x.dtype.__name__}")
-        if str(x.device) != device:
-            raise ValueError(f"{name}: array is on {x.device}, the call runs on {device}")
-        return x
-    check_finite(name, x)
-    if kind == "torch":
-        return wp.from_torch(x.detach().float().contiguous(), requires_grad=requires_grad)
-    return wp.array(np.asarray(x, dtype=np.float32), dtype=wp.float32, device=device, requires_grad=requires_grad)
+    return kind == "numpy" or (kind == "torch" and x.device.type == "cpu")
 
 
 def check_finite(name: str, x) -> None:
-    """Raise ValueError naming ``name`` if a numpy or torch array holds NaN or inf (Warp arrays are trusted)."""
+    """Raise ValueError naming ``name`` if a host array holds NaN or inf (device arrays are trusted)."""
     kind = kind_of(x)
+    if kind == "torch" and x.device.type == "cpu":
+        import torch
+
+        if x.is_floating_point() and not bool(torch.isfinite(x).all()):
+            raise ValueError(f"{name}: contains NaN or infinite values")
+    elif kind == "numpy":
+        values = np.asarray(x)
+        if not np.issubdtype(values.dtype, np.number) and values.dtype != np.bool_:
+            raise ValueError(f"{name}: expected numbers, got an array of {values.dtype}")
+        if np.issubdtype(values.dtype, np.floating) and not np.all(np.isfinite(values)):
+            raise ValueError(f"{name}: contains NaN or infinite values")
+
+
+def check_indices(name: str, x, upper: int) -> None:
+    """Integer indices in [0, upper): values are checked before any cast (a float or a huge value is refused,
+    not wrapped). Device arrays are trusted."""
+    kind = kind_of(x)
+    if kind == "numpy":
+        values = np.asarray(x)
+        whole = np.issubdtype(values.dtype, np.floating) and np.all(np.isfinite(values)) and \
+            np.all(values == np.round(values))
+        integral = np.issubdtype(values.dtype, np.integer) or whole
+        if values.size and not integral:
+            raise ValueError(f"{name}: expected integer indices, got {values.dtype} values")
+        if values.size and (values.min() < 0 or values.max() >= upper):
+            raise ValueError(f"{name}: indices must lie in [0, {upper}), got [{values.min()}, {values.max()}]")
+    elif kind == "torch" and x.device.type == "cpu" and x.numel():
+        if x.is_floating_point():
+            raise ValueError(f"{name}: expected integer indices, got {x.dtype}")
+        low, high = int(x.min()), int(x.max())
+        if low < 0 or high >= upper:
+            raise ValueError(f"{name}: indices must lie in [0, {upper}), got [{low}, {high}]")
+
+
+def to_warp(name: str, x, dtype, device: str, requires_grad: bool = False) -> wp.array:
+    """A Warp array of ``dtype`` on ``device`` viewing ``x`` (numpy input is copied).
+
+    ``dtype`` is a float or int scalar type or a float vector type; a vector dtype takes the input's last axis
+    (``[N, 3]`` for ``wp.vec3``). torch input must already be on ``device`` and is viewed without a copy
+    (float64 tensors are cast on the device); Warp input must match the dtype (a float32 ``[N, 3]`` array is
+    viewed as ``vec3``).
+    """
+    kind = kind_of(x)
+    width = FLOAT_DTYPES.get(dtype, 1)
+    integer = dtype in (wp.int32, wp.vec4i)
+    if kind == "warp":
+        if str(x.device) != device:
+            raise ValueError(f"{name}: array is on {x.device}, the call runs on {device}")
+        if x.dtype == dtype:
+            return x
+        if width > 1 and x.dtype == wp.float32 and x.ndim >= 2 and x.shape[-1] == width and x.is_contiguous:
+            return x.view(dtype).reshape(x.shape[:-1])
+        raise ValueError(f"{name}: expected a Warp array of {dtype.__name__}, got {x.dtype.__name__}")
     if kind == "torch":
         import torch
 
-        if not bool(torch.isfinite(x).all()):
-            raise ValueError(f"{name}: contains NaN or infinite values")
-    elif kind == "numpy" and not np.all(np.isfinite(np.asarray(x, dtype=np.float64))):
-        raise ValueError(f"{name}: contains NaN or infinite values")
+        t = x.detach()
+        if integer:
+            t = t.to(torch.int32)
+        elif t.dtype != torch.float32:
+            t = t.to(torch.float32)
+        if str(wp.device_from_torch(t.device)) != device:
+            raise ValueError(f"{name}: tensor is on {t.device}, the call runs on {device}")
+        t = t.contiguous()
+        if dtype == wp.vec4i:
+            return wp.from_torch(t, dtype=wp.vec4i, requires_grad=False)
+        return wp.from_torch(t, dtype=dtype if width > 1 else None, requires_grad=requires_grad)
+    host = np.ascontiguousarray(np.asarray(x, dtype=np.int32 if integer else np.float32))
+    return wp.array(host, dtype=dtype, device=device, requires_grad=requires_grad)
 
 
-def host_rows(name: str, x, columns: int, dtype) -> np.ndarray:
-    """Host copy of an ``[N, columns]`` array of any kind as ``dtype``; raises ValueError naming ``name`` for a
-    wrong shape or, for floats, NaN or inf."""
-    kind = kind_of(x)
-    values = x.detach().cpu().numpy() if kind == "torch" else x.numpy() if kind == "warp" else np.asarray(x)
-    if values.ndim != 2 or values.shape[1] != columns:
-        raise ValueError(f"{name}: expected shape [N, {columns}], got {list(values.shape)}")
-    if np.issubdtype(values.dtype, np.floating) and not np.all(np.isfinite(values)):
-        raise ValueError(f"{name}: contains NaN or infinite values")
-    return values.astype(dtype)
+def export(x: wp.array, kind: str):
+    """Return Warp output ``x`` as ``kind``: numpy (a copy), torch (a view) or the Warp array itself.
 
-
-def flatten(x):
-    """A 1-D view (a copy only where the layout needs one) of any array kind."""
-    kind = kind_of(x)
-    if kind == "warp":
-        return x.flatten()
-    return x.reshape(-1) if kind == "torch" else np.asarray(x).reshape(-1)
-
-
-def reshape(x, shape):
-    return x.reshape(tuple(shape))
-
-
-def run_warp(fn, inputs: dict, device: str, kind: str):
-    """``fn(*warp_arrays, requires_grad=bool) -> tuple of Warp arrays`` on named inputs, all of ``kind``.
-
-    torch inputs that require grad run through the tape bridge (differentiable); Warp inputs with
-    ``requires_grad`` record onto the caller's ``wp.Tape``. NaN or inf in numpy/torch input is an error.
+    Vector dtypes become a last axis in numpy and torch (``vec3 [N]`` -> ``[N, 3]``).
     """
-    if kind == "torch" and any(t.requires_grad for t in inputs.values()):
-        from pchands_warp.core.autodiff import tape_apply
-
-        for name, t in inputs.items():
-            check_finite(name, t)
-        return tape_apply(lambda *arrays: fn(*arrays, requires_grad=True), *inputs.values())
-    arrays = [to_warp_float(name, t, device) for name, t in inputs.items()]
-    requires_grad = kind == "warp" and any(a.requires_grad for a in arrays)
-    return tuple(export(o, kind) for o in fn(*arrays, requires_grad=requires_grad))
-
-
-def export(x: wp.array, kind: str, like=None):
-    """Return Warp output ``x`` as ``kind``: numpy (a copy), torch (zero-copy view) or the Warp array itself."""
     if kind == "warp":
         return x
     if kind == "torch":
-        return wp.to_torch(x)
+        return wp.to_torch(x, requires_grad=False)
     return x.numpy().copy()
+
+
+def to_host(x, dtype=None) -> np.ndarray:
+    """A host numpy copy of any kind (for building models once, never on a per-call path)."""
+    kind = kind_of(x)
+    values = x.detach().cpu().numpy() if kind == "torch" else x.numpy() if kind == "warp" else np.asarray(x)
+    return values if dtype is None else values.astype(dtype)

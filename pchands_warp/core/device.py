@@ -1,4 +1,8 @@
-"""The one place that picks a Warp device and configures Warp (kernel cache, logging)."""
+"""The one place that picks a Warp device; CPU launches split over the cores.
+
+Library code changes no process-wide Warp setting: the ``pchands`` command sets Warp's kernel cache
+(``configure_warp``) and log level before anything runs; a Python user keeps Warp's own defaults.
+"""
 
 from __future__ import annotations
 
@@ -8,7 +12,6 @@ from concurrent.futures import ThreadPoolExecutor
 from pathlib import Path
 
 import numpy as np
-
 import warp as wp
 
 ENV_DEVICE = "PCHANDS_DEVICE"
@@ -27,14 +30,11 @@ def kernel_cache_dir() -> Path:
 
 
 def init_warp() -> None:
-    """Initialise Warp once, quietly, with the project's kernel cache."""
+    """Initialise Warp once (with whatever configuration the caller set)."""
     global _initialised
-    if _initialised:
-        return
-    wp.config.log_level = wp.LOG_WARNING
-    wp.config.kernel_cache_dir = str(kernel_cache_dir())
-    wp.init()
-    _initialised = True
+    if not _initialised:
+        wp.init()
+        _initialised = True
 
 
 def available_devices() -> list[str]:
@@ -54,7 +54,8 @@ def resolve_device(device: str | None = None) -> str:
     name = "cuda:0" if requested == "cuda" else str(requested)
     if name not in available_devices():
         source = "device argument" if device else f"${ENV_DEVICE}"
-        raise ValueError(f"{source}: device '{requested}' does not exist here; available: {', '.join(available_devices())}")
+        raise ValueError(f"{source}: device '{requested}' does not exist here; "
+                         f"available: {', '.join(available_devices())}")
     return name
 
 

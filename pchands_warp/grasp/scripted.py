@@ -15,26 +15,14 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from pchands_warp.kinematics.fk import fk
-from pchands_warp.model.manipulator import Manipulator
 from pchands_warp.core.transforms import quat_from_matrix
-
-THUMB_TIP, INDEX_TIP, LITTLE_TIP = 3, 7, 19
-TIPS = (3, 7, 11, 15, 19)
-PALM = (20, 21)
+from pchands_warp.kinematics.fk import fk
+from pchands_warp.model.anchors import FINGER_BASES, FINGERTIPS, INDEX_TIP, LITTLE_TIP, PALM, THUMB_TIP, aperture
+from pchands_warp.model.manipulator import Manipulator
 
 
 def open_configuration(m: Manipulator) -> np.ndarray:
-    return np.clip(np.zeros(m.dof), m.lower, m.upper)
-
-
-def aperture(anchors):
-    """Grip aperture ``[B]`` of anchors ``[B, 22, 3]``: mean distance from the thumb tip to the other fingertips.
-
-    Written with array operations numpy arrays and torch tensors share, so the synergy loss can differentiate it.
-    """
-    offsets = anchors[:, list(TIPS[1:])] - anchors[:, THUMB_TIP:THUMB_TIP + 1]
-    return ((offsets ** 2).sum(axis=-1) ** 0.5).mean(axis=1)
+    return m.clipped_zero
 
 
 def closing_configuration(m: Manipulator, sweeps: int = 2) -> np.ndarray:
@@ -65,7 +53,7 @@ def grasp_frame(m: Manipulator) -> GraspFrame:
     q_open, q_closed = open_configuration(m), closing_configuration(m)
     a = fk(m, np.stack([q_open, q_closed]).astype(np.float32), device="cpu").anchors.astype(np.float64)
     opened, closed = a[0], a[1]
-    point = closed[list(TIPS)].mean(axis=0)
+    point = closed[list(FINGERTIPS)].mean(axis=0)
     palm = opened[list(PALM)].mean(axis=0)
     approach = point - palm
     approach /= np.linalg.norm(approach)
@@ -92,14 +80,14 @@ def palm_frame(m: Manipulator) -> PalmFrame:
     frame = grasp_frame(m)
     a = fk(m, frame.q_open[None].astype(np.float32), device="cpu").anchors[0].astype(np.float64)
     palm = a[list(PALM)].mean(axis=0)
-    finger = a[list(TIPS[1:])].mean(axis=0) - palm
+    finger = a[list(FINGERTIPS[1:])].mean(axis=0) - palm
     spread = a[LITTLE_TIP] - a[INDEX_TIP]
     normal = np.cross(finger, spread)
     normal *= np.sign(normal.dot(frame.approach)) / np.linalg.norm(normal)
     finger -= finger.dot(normal) * normal
     finger /= np.linalg.norm(finger)
     thumb_side = -float(np.sign(spread.dot(np.cross(normal, finger))))
-    return PalmFrame(a[[4, 8, 12, 16]].mean(axis=0), normal, finger, thumb_side)
+    return PalmFrame(a[list(FINGER_BASES)].mean(axis=0), normal, finger, thumb_side)
 
 
 def base_pose_for(frame: GraspFrame, point_world, approach_world, spread_world) -> np.ndarray:

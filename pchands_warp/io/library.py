@@ -56,3 +56,8 @@ def load_manipulator(path_or_name, root: str | None = None) -> Manipulator:
     from pchands_warp.io.usd import read_manipulator
 
     return read_manipulator(path, root=root)
+
+
+def as_manipulator(manipulator) -> Manipulator:
+    """A ``Manipulator`` as it is, or one loaded from a bundled name or file (the one place a name is resolved)."""
+    return manipulator if isinstance(manipulator, Manipulator) else load_manipulator(manipulator)

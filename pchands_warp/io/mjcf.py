@@ -8,8 +8,8 @@ from pathlib import Path
 import numpy as np
 
 from pchands_warp.core.errors import ManipulatorFileError
-from pchands_warp.model.manipulator import Link, Manipulator, Motion, build_manipulator
 from pchands_warp.core.transforms import quat_from_wxyz, quat_to_matrix
+from pchands_warp.model.manipulator import Link, Manipulator, Motion, build_manipulator
 
 
 def load_mjcf(path, root: str | None = None) -> Manipulator:
@@ -43,8 +43,11 @@ def load_mjcf(path, root: str | None = None) -> Manipulator:
             jname = name_of(mujoco.mjtObj.mjOBJ_JOINT, j, "joint")
             kind = mujoco.mjtJoint(int(model.jnt_type[j]))
             if kind not in (hinge, slide):
-                raise ManipulatorFileError(path, f"joint '{jname}'", f"type {kind.name} is not supported (hinge and slide only)")
-            lower, upper = model.jnt_range[j] if model.jnt_limited[j] else ((-np.pi, np.pi) if kind == hinge else (-np.inf, np.inf))
+                raise ManipulatorFileError(path, f"joint '{jname}'",
+                                           f"type {kind.name} is not supported (hinge and slide only)")
+            lower, upper = model.jnt_range[j] if model.jnt_limited[j] else ((-np.pi,
+                                                                             np.pi) if kind == hinge else (-np.inf,
+                                                                                                           np.inf))
             # MuJoCo moves a joint by (qpos - qpos0); qpos0 is the joint's ref.
             ref = float(model.qpos0[model.jnt_qposadr[j]])
             motions.append(Motion(jname, "revolute" if kind == hinge else "prismatic", model.jnt_axis[j].copy(),

@@ -8,8 +8,8 @@ from pathlib import Path
 import numpy as np
 
 from pchands_warp.core.errors import ManipulatorFileError
+from pchands_warp.core.transforms import quat_from_axis_angle, quat_from_rpy, quat_to_matrix, transform_multiply
 from pchands_warp.model.manipulator import CollisionShape, Link, Manipulator, Motion, build_manipulator
-from pchands_warp.core.transforms import quat_from_rpy, quat_to_matrix
 
 SUPPORTED_JOINTS = ("revolute", "continuous", "prismatic", "fixed")
 
@@ -56,7 +56,8 @@ def _collisions(path: Path, link_name: str, elem) -> list[CollisionShape]:
             scale = _floats(path, f"{where} mesh scale", shape.get("scale"), 3, np.ones(3))
             shapes.append(CollisionShape(link_name, "mesh", pos, quat, scale, mesh_path=str(path.parent / relative)))
         elif shape.tag == "box":
-            shapes.append(CollisionShape(link_name, "box", pos, quat, _floats(path, f"{where} box size", shape.get("size"), 3)))
+            shapes.append(CollisionShape(link_name, "box", pos, quat, _floats(path, f"{where} box size",
+                                                                              shape.get("size"), 3)))
         elif shape.tag == "sphere":
             r = _floats(path, f"{where} sphere radius", shape.get("radius"), 1)[0]
             shapes.append(CollisionShape(link_name, "sphere", pos, quat, np.array([r, r, r])))
@@ -80,8 +81,10 @@ def _inertial(path, link_name: str, elem) -> tuple[float, np.ndarray, np.ndarray
     tensor = np.zeros((3, 3))
     inertia = inertial.find("inertia")
     if inertia is not None:
-        v = {k: _floats(path, f"{where} inertia {k}", inertia.get(k), 1, [0.0])[0] for k in ("ixx", "ixy", "ixz", "iyy", "iyz", "izz")}
-        tensor = np.array([[v["ixx"], v["ixy"], v["ixz"]], [v["ixy"], v["iyy"], v["iyz"]], [v["ixz"], v["iyz"], v["izz"]]])
+        v = {k: _floats(path, f"{where} inertia {k}", inertia.get(k), 1, [0.0])[0] for k in ("ixx", "ixy", "ixz",
+                                                                                             "iyy", "iyz", "izz")}
+        tensor = np.array([[v["ixx"], v["ixy"], v["ixz"]], [v["ixy"], v["iyy"], v["iyz"]], [v["ixz"], v["iyz"],
+                                                                                            v["izz"]]])
         rot = quat_to_matrix(quat)
         tensor = rot @ tensor @ rot.T
     return float(mass), com, tensor
@@ -115,7 +118,8 @@ def load_urdf(path, root: str | None = None) -> Manipulator:
         if not name:
             raise ManipulatorFileError(path, "<joint>", "has no name")
         if kind not in SUPPORTED_JOINTS:
-            raise ManipulatorFileError(path, f"joint '{name}'", f"type '{kind}' is not supported (expected one of {SUPPORTED_JOINTS})")
+            raise ManipulatorFileError(path, f"joint '{name}'",
+                                       f"type '{kind}' is not supported (expected one of {SUPPORTED_JOINTS})")
         parent, child = elem.find("parent"), elem.find("child")
         if parent is None or child is None or not parent.get("link") or not child.get("link"):
             raise ManipulatorFileError(path, f"joint '{name}'", "needs <parent link=…> and <child link=…>")
@@ -123,12 +127,14 @@ def load_urdf(path, root: str | None = None) -> Manipulator:
             if end not in link_elems:
                 raise ManipulatorFileError(path, f"joint '{name}'", f"link '{end}' is not defined")
         if child.get("link") in incoming:
-            raise ManipulatorFileError(path, f"joint '{name}'", f"link '{child.get('link')}' already has a parent joint")
+            raise ManipulatorFileError(path, f"joint '{name}'",
+                                       f"link '{child.get('link')}' already has a parent joint")
         pos, quat = _origin(path, f"joint '{name}'", elem)
         motions = []
         if kind != "fixed":
             axis_elem = elem.find("axis")
-            axis = _floats(path, f"joint '{name}' axis xyz", None if axis_elem is None else axis_elem.get("xyz"), 3, [1.0, 0.0, 0.0])
+            axis = _floats(path, f"joint '{name}' axis xyz", None if axis_elem is None else axis_elem.get("xyz"), 3,
+                           [1.0, 0.0, 0.0])
             if kind == "continuous":
                 lower, upper = -np.pi, np.pi
             else:
@@ -147,17 +153,20 @@ def load_urdf(path, root: str | None = None) -> Manipulator:
                 mult = _floats(path, f"joint '{name}' mimic multiplier", mimic_elem.get("multiplier"), 1, [1.0])[0]
                 off = _floats(path, f"joint '{name}' mimic offset", mimic_elem.get("offset"), 1, [0.0])[0]
                 mimic = (mimic_elem.get("joint"), float(mult), float(off))
-            motions.append(Motion(name, "prismatic" if kind == "prismatic" else "revolute", axis, np.zeros(3), float(lower), float(upper), mimic))
+            motions.append(Motion(name, "prismatic" if kind == "prismatic" else "revolute", axis, np.zeros(3),
+                                  float(lower), float(upper), mimic))
             joint_order.append(name)
         incoming[child.get("link")] = (name, parent.get("link"), pos, quat, motions)
 
     links, shapes = [], []
     for name, elem in link_elems.items():
-        joint_name, parent, pos, quat, motions = incoming.get(name, ("", None, np.zeros(3), np.array([0.0, 0.0, 0.0, 1.0]), []))
+        joint_name, parent, pos, quat, motions = incoming.get(name, ("", None, np.zeros(3), np.array([0.0, 0.0, 0.0,
+                                                                                                      1.0]), []))
         mass, com, inertia = _inertial(path, name, elem)
         links.append(Link(name, parent, joint_name, pos, quat, motions, mass, com, inertia))
         shapes.extend(_collisions(path, name, elem))
-    return build_manipulator(robot.get("name") or path.stem, str(path), links, joint_order, root=root, collision_shapes=shapes)
+    return build_manipulator(robot.get("name") or path.stem, str(path), links, joint_order, root=root,
+                             collision_shapes=shapes)
 
 
 def _rpy(quat: np.ndarray) -> np.ndarray:
@@ -168,33 +177,61 @@ def _rpy(quat: np.ndarray) -> np.ndarray:
     return np.array([np.arctan2(-r[1, 2], r[1, 1]), pitch, 0.0])
 
 
+def _urdf_link_names(m: Manipulator) -> list[str]:
+    """One URDF link per frame: a body keeps its name, the extra frames of a multi-joint body become
+    ``<body>__<joint>`` (URDF holds one joint per link)."""
+    return [name.replace("/", "__") for name in m.frame_names]
+
+
+def _xyz(v) -> str:
+    return " ".join(f"{float(x):.12g}" for x in v)
+
+
 def to_urdf(m: Manipulator) -> str:
-    """Kinematics-only URDF text of ``m`` (links, joints, limits, mimics) for tools that read URDF."""
-    from pchands_warp.model.manipulator import JOINT_FIXED, JOINT_PRISMATIC
+    """Kinematics-only URDF text of ``m`` (links, joints, limits, mimics) for tools that read URDF.
+
+    Every frame becomes a link (the extra frames of an MJCF body with several joints too); a joint whose axis
+    passes through a pivot off its frame origin becomes the joint at the pivot plus a fixed link back from it;
+    a leader's own offset (MJCF ref) is folded into its origin. FK of the URDF equals FK of ``m`` on every body.
+    """
+    from pchands_warp.kernels.fk import JOINT_FIXED, JOINT_PRISMATIC
 
     robot = ET.Element("robot", name=m.name)
-    for name in m.body_names:
-        ET.SubElement(robot, "link", name=name)
+    links = _urdf_link_names(m)
+    ET.SubElement(robot, "link", name=links[0])
     dof_frame = m.dof_frame
-    for i in range(1, m.n_bodies):
-        f = m.body_frame[i]
-        if m.frame_parent[f] != f - 1 and m.frame_names[f - 1].startswith(m.body_names[i] + "/"):
-            raise ValueError(f"{m.name}: body '{m.body_names[i]}' has several joints; URDF holds one per link")
-        if np.any(m.joint_pivot[f] != 0.0):
-            raise ValueError(f"{m.name}: joint '{m.frame_joint_name[f]}' has an off-origin pivot, which URDF cannot hold")
+    for f in range(1, m.n_frames):
         kind = {JOINT_FIXED: "fixed", JOINT_PRISMATIC: "prismatic"}.get(int(m.joint_type[f]), "revolute")
-        joint = ET.SubElement(robot, "joint", name=m.frame_joint_name[f] or f"{m.body_names[i]}_joint", type=kind)
-        ET.SubElement(joint, "parent", link=m.frame_names[m.frame_parent[f]])
-        ET.SubElement(joint, "child", link=m.body_names[i])
-        ET.SubElement(joint, "origin", xyz=" ".join(f"{v:.9g}" for v in m.frame_origin_pos[f]),
-                      rpy=" ".join(f"{v:.9g}" for v in _rpy(m.frame_origin_quat[f])))
-        if kind == "fixed":
-            continue
+        pos, quat = m.frame_origin_pos[f], m.frame_origin_quat[f]
+        pivot = m.joint_pivot[f]
         d = int(m.joint_dof[f])
-        ET.SubElement(joint, "axis", xyz=" ".join(f"{v:.9g}" for v in m.joint_axis[f]))
-        ET.SubElement(joint, "limit", lower=f"{m.lower[d]:.9g}", upper=f"{m.upper[d]:.9g}", effort="0", velocity="0")
-        if dof_frame[d] != f:
-            ET.SubElement(joint, "mimic", joint=m.frame_joint_name[dof_frame[d]], multiplier=f"{m.joint_scale[f]:.9g}",
-                          offset=f"{m.joint_offset[f]:.9g}")
+        leader = kind != "fixed" and dof_frame[d] == f
+        if leader and m.joint_offset[f] != 0.0:  # J(q + offset) = J(offset) J(q): a constant motion first
+            offset = m.joint_offset[f]
+            motion = (m.joint_axis[f] * offset, np.array([0.0, 0.0, 0.0, 1.0])) if kind == "prismatic" else \
+                transform_multiply(pivot, quat_from_axis_angle(m.joint_axis[f], offset), -pivot, [0.0, 0.0, 0.0, 1.0])
+            pos, quat = transform_multiply(pos, quat, *motion)
+        child = links[f] if not np.any(pivot != 0.0) else f"{links[f]}__pivot"
+        if child != links[f]:
+            pos, quat = transform_multiply(pos, quat, pivot, [0.0, 0.0, 0.0, 1.0])
+        ET.SubElement(robot, "link", name=child)
+        joint = ET.SubElement(robot, "joint", name=m.frame_joint_name[f] or f"{links[f]}_joint", type=kind)
+        ET.SubElement(joint, "parent", link=links[m.frame_parent[f]])
+        ET.SubElement(joint, "child", link=child)
+        ET.SubElement(joint, "origin", xyz=_xyz(pos), rpy=_xyz(_rpy(quat)))
+        if kind != "fixed":
+            ET.SubElement(joint, "axis", xyz=_xyz(m.joint_axis[f]))
+            ET.SubElement(joint, "limit", lower=f"{m.lower[d]:.12g}", upper=f"{m.upper[d]:.12g}", effort="0",
+                          velocity="0")
+            if not leader:
+                ET.SubElement(joint, "mimic", joint=m.frame_joint_name[dof_frame[d]],
+                              multiplier=f"{m.joint_scale[f]:.12g}",
+                              offset=f"{m.joint_offset[f]:.12g}")
+        if child != links[f]:
+            ET.SubElement(robot, "link", name=links[f])
+            back = ET.SubElement(robot, "joint", name=f"{links[f]}__pivot_back", type="fixed")
+            ET.SubElement(back, "parent", link=child)
+            ET.SubElement(back, "child", link=links[f])
+            ET.SubElement(back, "origin", xyz=_xyz(-pivot), rpy="0 0 0")
     ET.indent(robot)
     return ET.tostring(robot, encoding="unicode")

@@ -15,31 +15,38 @@ import numpy as np
 from pxr import Gf, Sdf, Tf, Usd, UsdGeom, UsdPhysics
 
 from pchands_warp.core.errors import ManipulatorFileError
-from pchands_warp.model.manipulator import JOINT_FIXED, JOINT_PRISMATIC, CollisionShape, Link, Manipulator, Motion, build_manipulator
-from pchands_warp.io.files import gf_quatd, gf_quatf, save_stage_atomically, valid_identifier
-from pchands_warp.core.transforms import (quat_between, quat_from_matrix, quat_rotate, quat_to_matrix,
-                         transform_inverse, transform_multiply)
+from pchands_warp.core.transforms import (
+    quat_between,
+    quat_from_matrix,
+    quat_rotate,
+    quat_to_matrix,
+    transform_inverse,
+    transform_multiply,
+)
+from pchands_warp.io.convex import with_convex_collision
+from pchands_warp.io.files import check_output, save_stage_atomically
+from pchands_warp.io.stage import gf_quatd, gf_quatf, new_stage, np_quat, set_custom, valid_identifier, write_mass
+from pchands_warp.kernels.fk import JOINT_FIXED, JOINT_PRISMATIC
+from pchands_warp.model.manipulator import CollisionShape, Link, Manipulator, Motion, build_manipulator
 
 FORMAT = "pchands_warp.manipulator/1"
+USD_SUFFIXES = (".usda", ".usd", ".usdc")
 X_AXIS = np.array([1.0, 0.0, 0.0])
+DEGREES = 180.0 / np.pi
 
 
-def _np_quat(q) -> np.ndarray:
-    im = q.GetImaginary()
-    return np.array([im[0], im[1], im[2], q.GetReal()], dtype=np.float64)
+# ---- writing ---------------------------------------------------------------------------------------------
 
-
-def _frame_pose(m: Manipulator, q0: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+def _rest_poses(m: Manipulator) -> tuple[np.ndarray, np.ndarray]:
+    """Body poses at q = 0 clipped to the limits (the pose the stage is authored at)."""
     from pchands_warp.kinematics.fk import fk
 
-    result = fk(m, q0[None], device="cpu")
+    result = fk(m, m.clipped_zero[None], device="cpu")
     return result.body_pos[0].astype(np.float64), result.body_quat[0].astype(np.float64)
 
 
 def _write_shape(stage, path: Sdf.Path, shape: CollisionShape) -> None:
     if shape.kind == "mesh":
-        if shape.vertices is None:
-            raise ValueError(f"collision mesh of body '{shape.body}' has no vertices (read {shape.mesh_path} first)")
         gprim = UsdGeom.Mesh.Define(stage, path)
         gprim.CreatePointsAttr([Gf.Vec3f(*map(float, v)) for v in shape.vertices])
         gprim.CreateFaceVertexCountsAttr([3] * len(shape.faces))
@@ -65,114 +72,135 @@ def _write_shape(stage, path: Sdf.Path, shape: CollisionShape) -> None:
     UsdPhysics.CollisionAPI.Apply(gprim.GetPrim())
 
 
-def write_manipulator(m: Manipulator, path, overwrite: bool = False) -> Path:
-    """Write ``m`` as a USD stage at ``path`` (atomically: whole or not at all).
-
-    Every body becomes a rigid body posed at q = 0 clipped to the limits; one joint per non-root body.
-    """
-    path = Path(path)
-    if path.exists() and not overwrite:
-        raise FileExistsError(f"{path}: exists; pass overwrite=True to replace it")
-    if Path(m.source).resolve() == path.resolve():
-        raise ValueError(f"{path}: refusing to overwrite the file this manipulator was loaded from")
-    multi = [m.body_names[i] for i in range(m.n_bodies) if i and m.frame_parent[m.body_frame[i]] == m.body_frame[i] - 1
-             and m.frame_names[m.body_frame[i] - 1].startswith(m.body_names[i] + "/")]
-    if multi:
-        raise ValueError(f"{m.source}: bodies {multi} have several joints; a USD stage holds one joint per body")
-
-    stage = Usd.Stage.CreateInMemory()
-    UsdGeom.SetStageUpAxis(stage, UsdGeom.Tokens.z)
-    UsdGeom.SetStageMetersPerUnit(stage, 1.0)
-    UsdPhysics.SetStageKilogramsPerUnit(stage, 1.0)
+def _write_root(stage, m: Manipulator):
     root = UsdGeom.Xform.Define(stage, "/" + valid_identifier(m.name))
     stage.SetDefaultPrim(root.GetPrim())
     UsdPhysics.ArticulationRootAPI.Apply(root.GetPrim())
     rp = root.GetPrim()
-    rp.CreateAttribute("pchands:format", Sdf.ValueTypeNames.String, custom=True).Set(FORMAT)
-    rp.CreateAttribute("pchands:name", Sdf.ValueTypeNames.String, custom=True).Set(m.name)
-    rp.CreateAttribute("pchands:rootBody", Sdf.ValueTypeNames.String, custom=True).Set(m.body_names[0])
-    rp.CreateAttribute("pchands:eefBody", Sdf.ValueTypeNames.String, custom=True).Set(m.eef_body)
+    for attr, value in (("format", FORMAT), ("name", m.name), ("rootBody", m.body_names[0]), ("eefBody", m.eef_body)):
+        set_custom(rp, f"pchands:{attr}", value)
     if m.has_anchors:
         frame_body = {int(f): name for f, name in zip(m.body_frame, m.body_names)}
-        rp.CreateAttribute("pchands:anchorBodies", Sdf.ValueTypeNames.StringArray, custom=True).Set(
-            [frame_body[int(f)] for f in m.anchor_frame])
-        rp.CreateAttribute("pchands:anchorOffsets", Sdf.ValueTypeNames.Double3Array, custom=True).Set(
-            [Gf.Vec3d(*map(float, o)) for o in m.anchor_offset])
+        set_custom(rp, "pchands:anchorBodies", [frame_body[int(f)] for f in m.anchor_frame],
+                   Sdf.ValueTypeNames.StringArray)
+        set_custom(rp, "pchands:anchorOffsets", [Gf.Vec3d(*map(float, o)) for o in m.anchor_offset],
+                   Sdf.ValueTypeNames.Double3Array)
+    return root
 
-    pos, quat = _frame_pose(m, np.clip(np.zeros(m.dof), m.lower, m.upper))
-    body_path = {}
+
+def _unique_paths(m: Manipulator, names, parent: Sdf.Path, what: str) -> dict[str, Sdf.Path]:
+    """Prim paths of ``names`` below ``parent``; names that become the same USD identifier are an error."""
+    paths: dict[str, Sdf.Path] = {}
+    seen: dict[Sdf.Path, str] = {}
+    for name in names:
+        path = parent.AppendChild(valid_identifier(name))
+        if path in seen:
+            raise ValueError(f"{m.source}: {what} '{seen[path]}' and '{name}' both become the USD name '{path.name}'")
+        seen[path], paths[name] = name, path
+    return paths
+
+
+def _write_bodies(stage, root, m: Manipulator) -> dict[str, Sdf.Path]:
+    pos, quat = _rest_poses(m)
+    body_path = _unique_paths(m, m.body_names, root.GetPath(), "bodies")
     for i, name in enumerate(m.body_names):
-        prim_path = root.GetPath().AppendChild(valid_identifier(name))
-        if prim_path in body_path.values():
-            raise ValueError(f"{m.source}: body names collide as USD identifiers: '{name}'")
-        body_path[name] = prim_path
-        xf = UsdGeom.Xform.Define(stage, prim_path)
+        xf = UsdGeom.Xform.Define(stage, body_path[name])
         xf.AddTranslateOp(UsdGeom.XformOp.PrecisionDouble).Set(Gf.Vec3d(*map(float, pos[i])))
         xf.AddOrientOp(UsdGeom.XformOp.PrecisionDouble).Set(gf_quatd(quat[i]))
         prim = xf.GetPrim()
         if valid_identifier(name) != name:
-            prim.CreateAttribute("pchands:name", Sdf.ValueTypeNames.String, custom=True).Set(name)
+            set_custom(prim, "pchands:name", name)
         UsdPhysics.RigidBodyAPI.Apply(prim)
         if m.body_mass[i] > 0:
-            mass = UsdPhysics.MassAPI.Apply(prim)
-            mass.CreateMassAttr(float(m.body_mass[i]))
-            mass.CreateCenterOfMassAttr(Gf.Vec3f(*map(float, m.body_com[i])))
-            values, vectors = np.linalg.eigh(m.body_inertia[i])
-            if np.linalg.det(vectors) < 0:
-                vectors[:, 0] *= -1
-            mass.CreateDiagonalInertiaAttr(Gf.Vec3f(*map(float, np.maximum(values, 0.0))))
-            mass.CreatePrincipalAxesAttr(gf_quatf(quat_from_matrix(vectors)))
+            write_mass(prim, m.body_mass[i], m.body_com[i], m.body_inertia[i])
     for k, shape in enumerate(m.collision_shapes):
         _write_shape(stage, body_path[shape.body].AppendChild(f"collision_{k}"), shape)
+    return body_path
 
+
+def _define_joint(stage, path: Sdf.Path, kind: int):
+    if kind == JOINT_FIXED:
+        return UsdPhysics.FixedJoint.Define(stage, path)
+    if kind == JOINT_PRISMATIC:
+        return UsdPhysics.PrismaticJoint.Define(stage, path)
+    return UsdPhysics.RevoluteJoint.Define(stage, path)
+
+
+def _write_limits_and_mimic(joint, m: Manipulator, f: int, name: str, joint_path: dict[int, Sdf.Path]) -> None:
+    joint.CreateAxisAttr(UsdPhysics.Tokens.x)
+    d = int(m.joint_dof[f])
+    unit = 1.0 if m.joint_type[f] == JOINT_PRISMATIC else DEGREES
+    bounds = sorted([m.joint_scale[f] * m.lower[d] + m.joint_offset[f],
+                     m.joint_scale[f] * m.upper[d] + m.joint_offset[f]])
+    joint.CreateLowerLimitAttr(float(bounds[0] * unit))
+    joint.CreateUpperLimitAttr(float(bounds[1] * unit))
+    leader = m.dof_frame[d]
+    if leader == f:
+        if m.joint_offset[f] != 0.0:
+            raise ValueError(f"{m.source}: joint '{name}' has an offset of its own (MJCF ref), which a USD stage "
+                             "cannot hold")
+        return
+    prim = joint.GetPrim()
+    prim.AddAppliedSchema("NewtonMimicAPI")
+    prim.CreateRelationship("newton:mimicJoint", custom=False).SetTargets([joint_path[leader]])
+    prim.CreateAttribute("newton:mimicCoef0", Sdf.ValueTypeNames.Float,
+                         custom=False).Set(float(m.joint_offset[f] * unit))
+    prim.CreateAttribute("newton:mimicCoef1", Sdf.ValueTypeNames.Float, custom=False).Set(float(m.joint_scale[f]))
+
+
+def _write_joints(stage, root, m: Manipulator, body_path: dict[str, Sdf.Path]) -> None:
     joints = UsdGeom.Scope.Define(stage, root.GetPath().AppendChild("joints"))
-    dof_frame = m.dof_frame
-    joint_path = {}
+    frame_body = {int(f): name for f, name in zip(m.body_frame, m.body_names)}
+    names = {m.body_frame[i]: m.frame_joint_name[m.body_frame[i]] or f"{m.body_names[i]}_joint"
+             for i in range(1, m.n_bodies)}
+    paths = _unique_paths(m, list(names.values()), joints.GetPath(), "joints")
+    joint_path = {f: paths[n] for f, n in names.items()}
     for i in range(1, m.n_bodies):
-        f = m.body_frame[i]
-        parent_body = m.body_names[list(m.body_frame).index(m.frame_parent[f])]
-        name = m.frame_joint_name[f] or f"{m.body_names[i]}_joint"
-        jpath = joints.GetPath().AppendChild(valid_identifier(name))
-        joint_path[f] = jpath
-        kind = m.joint_type[f]
+        f = int(m.body_frame[i])
+        name, kind = names[f], int(m.joint_type[f])
         align = np.array([0.0, 0.0, 0.0, 1.0]) if kind == JOINT_FIXED else quat_between(X_AXIS, m.joint_axis[f])
         pivot = m.joint_pivot[f]
-        if kind == JOINT_FIXED:
-            joint = UsdPhysics.FixedJoint.Define(stage, jpath)
-        elif kind == JOINT_PRISMATIC:
-            joint = UsdPhysics.PrismaticJoint.Define(stage, jpath)
-        else:
-            joint = UsdPhysics.RevoluteJoint.Define(stage, jpath)
+        joint = _define_joint(stage, joint_path[f], kind)
         p0, q0 = transform_multiply(m.frame_origin_pos[f], m.frame_origin_quat[f], pivot, align)
-        joint.CreateBody0Rel().SetTargets([body_path[parent_body]])
+        joint.CreateBody0Rel().SetTargets([body_path[frame_body[int(m.frame_parent[f])]]])
         joint.CreateBody1Rel().SetTargets([body_path[m.body_names[i]]])
         joint.CreateLocalPos0Attr(Gf.Vec3f(*map(float, p0)))
         joint.CreateLocalRot0Attr(gf_quatf(q0))
         joint.CreateLocalPos1Attr(Gf.Vec3f(*map(float, pivot)))
         joint.CreateLocalRot1Attr(gf_quatf(align))
         if valid_identifier(name) != name:
-            joint.GetPrim().CreateAttribute("pchands:name", Sdf.ValueTypeNames.String, custom=True).Set(name)
-        if kind == JOINT_FIXED:
-            continue
-        joint.CreateAxisAttr(UsdPhysics.Tokens.x)
-        d = int(m.joint_dof[f])
-        unit = 1.0 if kind == JOINT_PRISMATIC else 180.0 / np.pi
-        bounds = sorted([m.joint_scale[f] * m.lower[d] + m.joint_offset[f], m.joint_scale[f] * m.upper[d] + m.joint_offset[f]])
-        joint.CreateLowerLimitAttr(float(bounds[0] * unit))
-        joint.CreateUpperLimitAttr(float(bounds[1] * unit))
-        if dof_frame[d] == f and m.joint_offset[f] != 0.0:
-            raise ValueError(f"{m.source}: joint '{name}' has an offset of its own (MJCF ref), which a USD stage cannot hold")
-        if dof_frame[d] != f:
-            prim = joint.GetPrim()
-            prim.AddAppliedSchema("NewtonMimicAPI")
-            leader = dof_frame[d]
-            prim.CreateRelationship("newton:mimicJoint", custom=False).SetTargets(
-                [joint_path.get(leader) or joints.GetPath().AppendChild(valid_identifier(m.frame_joint_name[leader]))])
-            prim.CreateAttribute("newton:mimicCoef0", Sdf.ValueTypeNames.Float, custom=False).Set(float(m.joint_offset[f] * unit))
-            prim.CreateAttribute("newton:mimicCoef1", Sdf.ValueTypeNames.Float, custom=False).Set(float(m.joint_scale[f]))
+            set_custom(joint.GetPrim(), "pchands:name", name)
+        if kind != JOINT_FIXED:
+            _write_limits_and_mimic(joint, m, f, name, joint_path)
 
-    return save_stage_atomically(stage, path)
 
+def _several_joint_bodies(m: Manipulator) -> list[str]:
+    return [m.body_names[i] for i in range(1, m.n_bodies) if m.frame_parent[m.body_frame[i]] == m.body_frame[i] - 1
+            and m.frame_names[m.body_frame[i] - 1].startswith(m.body_names[i] + "/")]
+
+
+def manipulator_stage(m: Manipulator) -> Usd.Stage:
+    """``m`` as an in-memory USD stage (layout in the module docstring); unread collision meshes are read from
+    the paths the model gives and replaced by convex parts."""
+    multi = _several_joint_bodies(m)
+    if multi:
+        raise ValueError(f"{m.source}: bodies {multi} have several joints; a USD stage holds one joint per body")
+    m = with_convex_collision(m)
+    stage = new_stage()
+    root = _write_root(stage, m)
+    body_path = _write_bodies(stage, root, m)
+    _write_joints(stage, root, m, body_path)
+    return stage
+
+
+def write_manipulator(m: Manipulator, path, overwrite: bool = False) -> Path:
+    """Write ``m`` as a USD stage at ``path`` (whole or not at all; an existing file only with ``overwrite``,
+    never the file ``m`` was loaded from)."""
+    path = check_output(path, USD_SUFFIXES, inputs=[m.source], overwrite=overwrite, flag="overwrite=True")
+    return save_stage_atomically(manipulator_stage(m), path)
+
+
+# ---- reading ---------------------------------------------------------------------------------------------
 
 def _prim_name(prim) -> str:
     attr = prim.GetAttribute("pchands:name")
@@ -206,8 +234,94 @@ def _read_shape(path, body: str, prim) -> CollisionShape | None:
         return CollisionShape(body, "sphere", pos, quat, np.array([r, r, r]))
     if prim.IsA(UsdGeom.Cylinder):
         c = UsdGeom.Cylinder(prim)
-        return CollisionShape(body, "cylinder", pos, quat, np.array([c.GetRadiusAttr().Get(), c.GetHeightAttr().Get(), 0.0]))
+        return CollisionShape(body, "cylinder", pos, quat, np.array([c.GetRadiusAttr().Get(), c.GetHeightAttr().Get(),
+                                                                     0.0]))
     raise ManipulatorFileError(path, str(prim.GetPath()), f"unsupported collision prim type '{prim.GetTypeName()}'")
+
+
+def _read_bodies(path, top) -> tuple[dict[str, Link], dict[Sdf.Path, str], list[CollisionShape]]:
+    links: dict[str, Link] = {}
+    prim_body: dict[Sdf.Path, str] = {}
+    shapes = []
+    for prim in top.GetChildren():
+        if not prim.HasAPI(UsdPhysics.RigidBodyAPI):
+            continue
+        name = _prim_name(prim)
+        mass, com, inertia = 0.0, np.zeros(3), np.zeros((3, 3))
+        if prim.HasAPI(UsdPhysics.MassAPI):
+            api = UsdPhysics.MassAPI(prim)
+            mass = float(api.GetMassAttr().Get())
+            com = np.array(api.GetCenterOfMassAttr().Get(), dtype=np.float64)
+            rot = quat_to_matrix(np_quat(api.GetPrincipalAxesAttr().Get()))
+            inertia = rot @ np.diag(np.array(api.GetDiagonalInertiaAttr().Get(), dtype=np.float64)) @ rot.T
+        links[name] = Link(name, None, "", np.zeros(3), np.array([0.0, 0.0, 0.0, 1.0]), [], mass, com, inertia)
+        prim_body[prim.GetPath()] = name
+        shapes.extend(s for s in (_read_shape(path, name, c) for c in prim.GetChildren()) if s is not None)
+    return links, prim_body, shapes
+
+
+def _read_motion(path, prim, name: str) -> Motion:
+    revolute = prim.IsA(UsdPhysics.RevoluteJoint)
+    if not revolute and not prim.IsA(UsdPhysics.PrismaticJoint):
+        raise ManipulatorFileError(path, f"joint {prim.GetPath()}",
+                                   f"joint type '{prim.GetTypeName()}' is not supported")
+    typed = UsdPhysics.RevoluteJoint(prim) if revolute else UsdPhysics.PrismaticJoint(prim)
+    axis = quat_rotate(np_quat(typed.GetLocalRot1Attr().Get()), np.eye(3)["XYZ".index(str(typed.GetAxisAttr().Get()))])
+    unit = 1.0 / DEGREES if revolute else 1.0
+    lower, upper = typed.GetLowerLimitAttr().Get(), typed.GetUpperLimitAttr().Get()
+    return Motion(name, "revolute" if revolute else "prismatic", axis, np.array(typed.GetLocalPos1Attr().Get(), float),
+                  -np.inf if lower is None else lower * unit, np.inf if upper is None else upper * unit)
+
+
+def _read_joints(path, top, links: dict[str, Link], prim_body: dict[Sdf.Path, str]):
+    """Parents, origins and motions of the links from the joints scope; (joint order, mimic joints to resolve)."""
+    joint_order, pending_mimic = [], []
+    scope = top.GetChild("joints")
+    for prim in scope.GetChildren() if scope else []:
+        joint = UsdPhysics.Joint(prim)
+        if not joint:
+            continue
+        ends = [joint.GetBody0Rel().GetTargets(), joint.GetBody1Rel().GetTargets()]
+        if any(len(t) != 1 or t[0] not in prim_body for t in ends):
+            raise ManipulatorFileError(path, f"joint {prim.GetPath()}", "body0 and body1 must each name one body of "
+                                       "this manipulator")
+        p0, q0 = np.array(joint.GetLocalPos0Attr().Get(), float), np_quat(joint.GetLocalRot0Attr().Get())
+        p1, q1 = np.array(joint.GetLocalPos1Attr().Get(), float), np_quat(joint.GetLocalRot1Attr().Get())
+        origin = transform_multiply(p0, q0, *transform_inverse(p1, q1))
+        name = _prim_name(prim)
+        link = links[prim_body[ends[1][0]]]
+        link.parent, link.joint_name, link.origin_pos, link.origin_quat = prim_body[ends[0][0]], name, *origin
+        if prim.IsA(UsdPhysics.FixedJoint):
+            continue
+        motion = _read_motion(path, prim, name)
+        rel = prim.GetRelationship("newton:mimicJoint")
+        if rel and rel.HasAuthoredTargets():
+            pending_mimic.append((motion, prim, 1.0 / DEGREES if prim.IsA(UsdPhysics.RevoluteJoint) else 1.0))
+        link.motions.append(motion)
+        joint_order.append(name)
+    return joint_order, pending_mimic
+
+
+def _resolve_mimics(stage, path, pending) -> None:
+    for motion, prim, unit in pending:
+        targets = prim.GetRelationship("newton:mimicJoint").GetTargets()
+        if len(targets) != 1 or not stage.GetPrimAtPath(targets[0]):
+            raise ManipulatorFileError(path, f"joint {prim.GetPath()} newton:mimicJoint", "must target one joint")
+        motion.mimic = (_prim_name(stage.GetPrimAtPath(targets[0])),
+                        float(prim.GetAttribute("newton:mimicCoef1").Get()),
+                        float(prim.GetAttribute("newton:mimicCoef0").Get()) * unit)
+
+
+def _read_anchors(path, top) -> dict | None:
+    bodies = top.GetAttribute("pchands:anchorBodies")
+    if not (bodies and bodies.HasAuthoredValue()):
+        return None
+    offsets = np.array(top.GetAttribute("pchands:anchorOffsets").Get(), dtype=np.float64)
+    names = list(bodies.Get())
+    if offsets.shape != (len(names), 3):
+        raise ManipulatorFileError(path, f"{top.GetPath()} pchands:anchorOffsets",
+                                   f"expected {len(names)} offsets like pchands:anchorBodies, got {len(offsets)}")
+    return {f"A_{i:02d}": (b, offsets[i]) for i, b in enumerate(names)}
 
 
 def read_manipulator(path, root: str | None = None, prim_path: str | None = None) -> Manipulator:
@@ -220,85 +334,24 @@ def read_manipulator(path, root: str | None = None, prim_path: str | None = None
         stage = Usd.Stage.Open(str(path))
     except Tf.ErrorException as err:
         raise ManipulatorFileError(path, "USD", str(err).strip()) from None
-    return manipulator_from_prim(stage, path, stage.GetPrimAtPath(prim_path) if prim_path else stage.GetDefaultPrim(), root)
+    return manipulator_from_prim(stage, path, stage.GetPrimAtPath(prim_path) if prim_path else stage.GetDefaultPrim(),
+                                 root)
 
 
 def manipulator_from_prim(stage, path, top, root: str | None = None) -> Manipulator:
-    """The manipulator whose top prim (``pchands:format`` = manipulator) is ``top`` in an open stage read from ``path``."""
+    """The manipulator whose top prim (``pchands:format`` = manipulator) is ``top`` in an open stage read from
+    ``path``."""
     if not top or top.GetAttribute("pchands:format").Get() != FORMAT:
         where = str(top.GetPath()) if top else "default prim"
         raise ManipulatorFileError(path, where, f"is not a manipulator stage (pchands:format = '{FORMAT}' missing)")
-    links: dict[str, Link] = {}
-    prim_body: dict[Sdf.Path, str] = {}
-    shapes = []
-    for prim in top.GetChildren():
-        if not prim.HasAPI(UsdPhysics.RigidBodyAPI):
-            continue
-        name = _prim_name(prim)
-        mass_api = UsdPhysics.MassAPI(prim)
-        mass, com, inertia = 0.0, np.zeros(3), np.zeros((3, 3))
-        if prim.HasAPI(UsdPhysics.MassAPI):
-            mass = float(mass_api.GetMassAttr().Get())
-            com = np.array(mass_api.GetCenterOfMassAttr().Get(), dtype=np.float64)
-            rot = quat_to_matrix(_np_quat(mass_api.GetPrincipalAxesAttr().Get()))
-            inertia = rot @ np.diag(np.array(mass_api.GetDiagonalInertiaAttr().Get(), dtype=np.float64)) @ rot.T
-        links[name] = Link(name, None, "", np.zeros(3), np.array([0.0, 0.0, 0.0, 1.0]), [], mass, com, inertia)
-        prim_body[prim.GetPath()] = name
-        shapes.extend(s for s in (_read_shape(path, name, c) for c in prim.GetChildren()) if s is not None)
-
-    joint_order = []
-    joints_scope = top.GetChild("joints")
-    pending_mimic = []
-    for prim in joints_scope.GetChildren() if joints_scope else []:
-        joint = UsdPhysics.Joint(prim)
-        if not joint:
-            continue
-        where = f"joint {prim.GetPath()}"
-        ends = [joint.GetBody0Rel().GetTargets(), joint.GetBody1Rel().GetTargets()]
-        if any(len(t) != 1 or t[0] not in prim_body for t in ends):
-            raise ManipulatorFileError(path, where, "body0 and body1 must each name one body of this manipulator")
-        parent, child = prim_body[ends[0][0]], prim_body[ends[1][0]]
-        p0, q0 = np.array(joint.GetLocalPos0Attr().Get(), float), _np_quat(joint.GetLocalRot0Attr().Get())
-        p1, q1 = np.array(joint.GetLocalPos1Attr().Get(), float), _np_quat(joint.GetLocalRot1Attr().Get())
-        origin = transform_multiply(p0, q0, *transform_inverse(p1, q1))
-        name = _prim_name(prim)
-        link = links[child]
-        link.parent, link.joint_name, link.origin_pos, link.origin_quat = parent, name, origin[0], origin[1]
-        if prim.IsA(UsdPhysics.FixedJoint):
-            continue
-        revolute = prim.IsA(UsdPhysics.RevoluteJoint)
-        if not revolute and not prim.IsA(UsdPhysics.PrismaticJoint):
-            raise ManipulatorFileError(path, where, f"joint type '{prim.GetTypeName()}' is not supported")
-        token = (UsdPhysics.RevoluteJoint(prim) if revolute else UsdPhysics.PrismaticJoint(prim)).GetAxisAttr().Get()
-        axis = quat_rotate(q1, np.eye(3)["XYZ".index(str(token))])
-        typed = UsdPhysics.RevoluteJoint(prim) if revolute else UsdPhysics.PrismaticJoint(prim)
-        unit = np.pi / 180.0 if revolute else 1.0
-        lower, upper = typed.GetLowerLimitAttr().Get(), typed.GetUpperLimitAttr().Get()
-        motion = Motion(name, "revolute" if revolute else "prismatic", axis, p1,
-                        -np.inf if lower is None else lower * unit, np.inf if upper is None else upper * unit)
-        mimic_rel = prim.GetRelationship("newton:mimicJoint")
-        if mimic_rel and mimic_rel.HasAuthoredTargets():
-            pending_mimic.append((motion, prim, unit))
-        link.motions.append(motion)
-        joint_order.append(name)
-    for motion, prim, unit in pending_mimic:
-        targets = prim.GetRelationship("newton:mimicJoint").GetTargets()
-        if len(targets) != 1 or not stage.GetPrimAtPath(targets[0]):
-            raise ManipulatorFileError(path, f"joint {prim.GetPath()} newton:mimicJoint", "must target one joint")
-        motion.mimic = (_prim_name(stage.GetPrimAtPath(targets[0])),
-                        float(prim.GetAttribute("newton:mimicCoef1").Get()),
-                        float(prim.GetAttribute("newton:mimicCoef0").Get()) * unit)
-
-    anchors = None
-    bodies_attr = top.GetAttribute("pchands:anchorBodies")
-    if bodies_attr and bodies_attr.HasAuthoredValue():
-        offsets = np.array(top.GetAttribute("pchands:anchorOffsets").Get(), dtype=np.float64)
-        anchors = {f"A_{i:02d}": (b, offsets[i]) for i, b in enumerate(bodies_attr.Get())}
+    links, prim_body, shapes = _read_bodies(path, top)
+    joint_order, pending_mimic = _read_joints(path, top, links, prim_body)
+    _resolve_mimics(stage, path, pending_mimic)
     name_attr = top.GetAttribute("pchands:name")
     return build_manipulator(
         name_attr.Get() if name_attr and name_attr.HasAuthoredValue() else top.GetName(),
         str(path), list(links.values()), joint_order,
         root=root or top.GetAttribute("pchands:rootBody").Get(),
         eef_body=top.GetAttribute("pchands:eefBody").Get(),
-        anchors=anchors, collision_shapes=shapes,
+        anchors=_read_anchors(path, top), collision_shapes=shapes,
     )

@@ -1,19 +1,22 @@
-"""Batched forward kinematics, anchors, keypoints and point Jacobians (kernels in ``kernels/fk.py``)."""
+"""Batched forward kinematics, anchors, keypoints, attached points and point Jacobians (kernels in
+``kernels/fk.py``)."""
 
 from __future__ import annotations
 
-import functools
+from collections.abc import Sequence
 from dataclasses import dataclass
-from typing import Any, Sequence
+from typing import Any
 
 import numpy as np
 import warp as wp
 
-from pchands_warp.core.arrays import check_matrix, export, kind_of, to_warp_float
-from pchands_warp.core.device import device_of, init_warp, launch_ranges, resolve_device, run_ranges
+from pchands_warp.core.arrays import check_finite, check_shape, export, kind_of, to_warp
+from pchands_warp.core.autodiff import Recorder, apply
+from pchands_warp.core.device import device_of, launch_ranges, resolve_device, run_ranges
 from pchands_warp.kernels import fk as kernels
-from pchands_warp.model.manipulator import JOINT_FIXED, N_ANCHORS, N_KEYPOINTS, Manipulator
-from pchands_warp.core.transforms import transform_multiply
+from pchands_warp.kinematics.model import KinematicsModel, PointSet, chain_model, combined_model, kinematics_model
+from pchands_warp.model.anchors import N_ANCHORS, N_KEYPOINTS
+from pchands_warp.model.manipulator import Manipulator
 
 
 @dataclass
@@ -21,131 +24,54 @@ class FKResult:
     """FK outputs in the manipulator's root frame, batch first.
 
     body_pos ``[B, n_bodies, 3]``, body_quat ``[B, n_bodies, 4]`` (x, y, z, w), anchors ``[B, 22, 3]`` and
-    keypoints ``[B, 9, 3]`` (None when the manipulator has no anchors). Same array kind as ``q``.
+    keypoints ``[B, 9, 3]`` (None when the manipulator has no anchors), points ``[B, P, 3]`` (the ``points=``
+    set, else None). Same array kind as ``q``.
     """
 
     body_pos: Any
     body_quat: Any
     anchors: Any
     keypoints: Any
+    points: Any = None
 
 
-@dataclass(eq=False)
-class KinematicsModel:
-    """The static arrays of one or more manipulators, concatenated and resident on one device."""
+def walk_frames(rec: Recorder, model: KinematicsModel, q: wp.array, segments: Sequence[int] | None = None):
+    """Frame poses ``[B, max_frames]`` and model points of every configuration: one thread per configuration
+    walking its tree (``segments[s]`` configurations of model ``s`` in order; default: one model). Without a
+    tape the CPU launch is split over the cores."""
+    batch = q.shape[0]
+    frame_pos = rec.alloc((batch, model.max_frames), wp.vec3)
+    frame_quat = rec.alloc((batch, model.max_frames), wp.quat)
+    points = rec.alloc((batch, model.max_points), wp.vec3)
+    if not batch:
+        return frame_pos, frame_quat, points
+    if segments is None:
+        start, index = model.whole_batch
+        bounds = None
+    else:
+        bounds = np.cumsum([0, *segments]).astype(np.int32)
+        start = wp.array(bounds, dtype=wp.int32, device=model.device)
+        index = wp.array(np.arange(len(segments), dtype=np.int32), dtype=wp.int32, device=model.device)
+    if rec.differentiable:
+        rec.launch(kernels.forward_kinematics, batch, [*model.inputs(), start, index, q], [frame_pos, frame_quat,
+                                                                                           points])
+        return frame_pos, frame_quat, points
 
-    manipulators: tuple[Manipulator, ...]
-    device: str
-    arrays: dict[str, wp.array]
-    max_frames: int
-    max_points: int
-    max_dof: int
+    def launch(lo: int, hi: int) -> None:
+        def rows(a):
+            return a if (lo, hi) == (0, batch) or not a.shape[1] else a[lo:hi]
 
-    def inputs(self) -> list[wp.array]:
-        a = self.arrays
-        return [a[k] for k in ("model_frame_start", "model_point_start", "frame_parent", "frame_origin", "joint_type",
-                               "joint_axis", "joint_pivot", "joint_dof", "joint_scale", "joint_offset", "point_frame",
-                               "point_offset")]
+        first = start if bounds is None or lo == 0 else wp.array(np.clip(bounds - lo, 0, hi - lo).astype(np.int32),
+                                                       dtype=wp.int32, device=model.device)
+        wp.launch(kernels.forward_kinematics, dim=hi - lo, inputs=[*model.inputs(), first, index, rows(q)],
+                  outputs=[rows(frame_pos), rows(frame_quat), rows(points)], device=model.device)
 
-
-def model_points(m: Manipulator) -> tuple[np.ndarray, np.ndarray]:
-    """The FK point list of a manipulator: 22 anchors then 9 keypoints (empty without anchors)."""
-    if not m.has_anchors:
-        return np.zeros(0, np.int32), np.zeros((0, 3))
-    return np.concatenate([m.anchor_frame, m.keypoint_frame]), np.concatenate([m.anchor_offset, m.keypoint_offset])
-
-
-def _f32(x, dtype=wp.float32, *, device: str) -> wp.array:
-    return wp.array(np.asarray(x, np.float32), dtype=dtype, device=device)
-
-
-def _i32(x, *, device: str) -> wp.array:
-    return wp.array(np.asarray(x, np.int32), dtype=wp.int32, device=device)
-
-
-@functools.lru_cache(maxsize=64)
-def kinematics_model(manipulators: tuple[Manipulator, ...], device: str) -> KinematicsModel:
-    """Pack ``manipulators`` for ``device`` (cached: a manipulator is uploaded once per device)."""
-    init_warp()
-    frames = np.cumsum([0] + [m.n_frames for m in manipulators]).astype(np.int32)
-    points = [model_points(m) for m in manipulators]
-    point_start = np.cumsum([0] + [len(p[0]) for p in points]).astype(np.int32)
-    cat = lambda attr: np.concatenate([getattr(m, attr) for m in manipulators])  # noqa: E731
-    origin = np.concatenate([cat("frame_origin_pos"), cat("frame_origin_quat")], axis=1)
-    f32 = functools.partial(_f32, device=device)
-    i32 = functools.partial(_i32, device=device)
-    arrays = {
-        "model_frame_start": i32(frames),
-        "model_point_start": i32(point_start),
-        "frame_parent": i32(cat("frame_parent")),
-        "frame_origin": f32(origin, wp.transform),
-        "joint_type": i32(cat("joint_type")),
-        "joint_axis": f32(cat("joint_axis"), wp.vec3),
-        "joint_pivot": f32(cat("joint_pivot"), wp.vec3),
-        "joint_dof": i32(cat("joint_dof")),
-        "joint_scale": f32(cat("joint_scale")),
-        "joint_offset": f32(cat("joint_offset")),
-        "point_frame": i32(np.concatenate([p[0] for p in points])),
-        "point_offset": f32(np.concatenate([p[1] for p in points]).reshape(-1, 3), wp.vec3),
-        "body_frame": [i32(m.body_frame) for m in manipulators],
-    }
-    return KinematicsModel(manipulators, device, arrays, int(max(m.n_frames for m in manipulators)),
-                           int(np.diff(point_start).max(initial=0)),
-                           int(max(m.dof for m in manipulators)))
+    run_ranges(launch_ranges(model.device, batch), launch)
+    return frame_pos, frame_quat, points
 
 
-@dataclass(eq=False)
-class ChainModel:
-    """Per-target joint chains of one manipulator for ``forward_kinematics_chains`` (frames, then FK points)."""
-
-    arrays: list[wp.array]
-    n_frames: int
-    n_targets: int
-
-
-@functools.lru_cache(maxsize=64)
-def chain_model(m: Manipulator, device: str) -> ChainModel:
-    """For every target: the moving frames on its root path (top-down) and its constant tail transform.
-
-    A moving frame j contributes ``pre_j * J_j(q)`` with ``pre_j`` the fixed transform from the previous moving
-    frame above it to j's joint; a target ends with the fixed transform from its last moving frame to itself.
-    """
-    identity = (np.zeros(3), np.array([0.0, 0.0, 0.0, 1.0]))
-    moving = m.joint_type != JOINT_FIXED
-    anchor_of = np.full(m.n_frames, -1)  # nearest moving frame at or above f
-    tail = [identity] * m.n_frames  # fixed transform from anchor_of[f] (or the root) to f
-    pre = [identity] * m.n_frames
-    for f in range(m.n_frames):
-        parent = m.frame_parent[f]
-        up_pos, up_quat = tail[parent] if parent >= 0 else identity
-        up_anchor = anchor_of[parent] if parent >= 0 else -1
-        step = transform_multiply(up_pos, up_quat, m.frame_origin_pos[f], m.frame_origin_quat[f])
-        if moving[f]:
-            pre[f], anchor_of[f], tail[f] = step, f, identity
-        else:
-            anchor_of[f], tail[f] = up_anchor, step
-    above = [anchor_of[m.frame_parent[f]] if m.frame_parent[f] >= 0 else -1 for f in range(m.n_frames)]
-    point_frame, point_offset = model_points(m)
-    targets = [(f, np.zeros(3)) for f in range(m.n_frames)] + list(zip(point_frame, point_offset))
-    starts, chains, tails = [0], [], []
-    for f, offset in targets:
-        path, j = [], anchor_of[f]
-        while j >= 0:
-            path.append(j)
-            j = above[j]
-        chains.extend(reversed(path))
-        starts.append(len(chains))
-        tails.append(np.concatenate(transform_multiply(*tail[f], np.asarray(offset, float), identity[1])))
-    f32 = functools.partial(_f32, device=device)
-    i32 = functools.partial(_i32, device=device)
-    arrays = [i32(starts), i32(chains if chains else [0]), f32([np.concatenate(p) for p in pre], wp.transform),
-              i32(m.joint_type), f32(m.joint_axis, wp.vec3), f32(m.joint_pivot, wp.vec3), i32(m.joint_dof),
-              f32(m.joint_scale), f32(m.joint_offset), f32(tails, wp.transform)]
-    return ChainModel(arrays, m.n_frames, len(targets))
-
-
-def launch_fk_chains(model: KinematicsModel, q: wp.array):
-    """Forward-only FK of one manipulator with one thread per (configuration, frame or point)."""
+def chain_frames(model: KinematicsModel, q: wp.array):
+    """Forward-only FK of one manipulator with one thread per (configuration, frame or point), coalesced."""
     m = model.manipulators[0]
     chains = chain_model(m, model.device)
     batch = q.shape[0]
@@ -153,87 +79,80 @@ def launch_fk_chains(model: KinematicsModel, q: wp.array):
     frame_quat = wp.empty((batch, m.n_frames), dtype=wp.quat, device=model.device)
     points = wp.empty((batch, model.max_points), dtype=wp.vec3, device=model.device)
     if batch:
-        wp.launch(kernels.forward_kinematics_chains, dim=(batch, chains.n_targets), inputs=[*chains.arrays, m.n_frames, q],
+        wp.launch(kernels.forward_kinematics_chains, dim=(batch, chains.n_targets), inputs=[*chains.inputs(), q],
                   outputs=[frame_pos, frame_quat, points], device=model.device)
     return frame_pos, frame_quat, points
 
 
-def launch_fk(model: KinematicsModel, segments: Sequence[int], q: wp.array, requires_grad: bool):
-    """One launch over all configurations; ``segments[s]`` configurations of model ``s`` in order."""
-    batch = q.shape[0]
-    # The kernel writes every frame and point of each configuration's own model; gradients need zeroed buffers.
-    alloc = functools.partial(wp.zeros if requires_grad else wp.empty, device=model.device, requires_grad=requires_grad)
-    frame_pos = alloc((batch, model.max_frames), dtype=wp.vec3)
-    frame_quat = alloc((batch, model.max_frames), dtype=wp.quat)
-    points = alloc((batch, model.max_points), dtype=wp.vec3)
-    bounds = np.cumsum([0, *segments]).astype(np.int32)
-    index = wp.array(np.arange(len(segments), dtype=np.int32), dtype=wp.int32, device=model.device)
-
-    def launch(lo: int, hi: int) -> None:
-        rows = (lambda a: a) if (lo, hi) == (0, batch) else (lambda a: a[lo:hi] if a.shape[1] else a)
-        start = wp.array(np.clip(bounds - lo, 0, hi - lo).astype(np.int32), dtype=wp.int32, device=model.device)
-        wp.launch(kernels.forward_kinematics, dim=hi - lo, inputs=[*model.inputs(), start, index, rows(q)],
-                  outputs=[rows(frame_pos), rows(frame_quat), rows(points)], device=model.device)
-
-    run_ranges(launch_ranges(model.device, batch, split=not requires_grad), launch)
-    return frame_pos, frame_quat, points
+def frames(rec: Recorder, model: KinematicsModel, q: wp.array):
+    """Frame poses and model points: the per-output kernel on CUDA without gradients (coalesced writes), else
+    the tree walk (fewest operations; its generated adjoint gives the gradients)."""
+    if rec.differentiable or not wp.get_device(model.device).is_cuda:
+        return walk_frames(rec, model, q)
+    return chain_frames(model, q)
 
 
-def _bodies(model: KinematicsModel, s: int, frame_pos, frame_quat, requires_grad: bool):
+def body_poses(rec: Recorder, model: KinematicsModel, frame_pos, frame_quat, s: int = 0):
     """Body poses from frame poses (a gather only when an MJCF body owns several frames)."""
     m = model.manipulators[s]
-    if np.array_equal(m.body_frame, np.arange(m.n_frames)) and m.n_frames == model.max_frames:
+    if np.array_equal(m.body_frame, np.arange(m.n_frames)) and m.n_frames == frame_pos.shape[1]:
         return frame_pos, frame_quat
     batch = frame_pos.shape[0]
-    body_pos = wp.zeros((batch, m.n_bodies), dtype=wp.vec3, device=model.device, requires_grad=requires_grad)
-    body_quat = wp.zeros((batch, m.n_bodies), dtype=wp.quat, device=model.device, requires_grad=requires_grad)
+    body_pos = rec.alloc((batch, m.n_bodies), wp.vec3, zero=True)
+    body_quat = rec.alloc((batch, m.n_bodies), wp.quat, zero=True)
     if batch:
-        wp.launch(kernels.gather_frames, dim=(batch, m.n_bodies), inputs=[model.arrays["body_frame"][s], frame_pos, frame_quat],
-                  outputs=[body_pos, body_quat], device=model.device)
+        rec.launch(kernels.gather_frames, (batch, m.n_bodies), [model.body_frame[s], frame_pos, frame_quat],
+                   [body_pos, body_quat])
     return body_pos, body_quat
 
 
-def _fk_warp(model: KinematicsModel, q: wp.array, requires_grad: bool) -> tuple[wp.array, wp.array, wp.array | None]:
-    """Body poses and the point array (anchors then keypoints; None without anchors) of one manipulator.
-
-    On CUDA without gradients, one thread per output (coalesced writes); else one thread per configuration
-    walking the tree once (fewest operations, and differentiable through wp.Tape).
-    """
-    if requires_grad or not wp.get_device(model.device).is_cuda:
-        frame_pos, frame_quat, points = launch_fk(model, [q.shape[0]], q, requires_grad)
-    else:
-        frame_pos, frame_quat, points = launch_fk_chains(model, q)
-    body_pos, body_quat = _bodies(model, 0, frame_pos, frame_quat, requires_grad)
-    return body_pos, body_quat, points if model.manipulators[0].has_anchors else None
+def attach(rec: Recorder, points: PointSet, device: str, frame_pos, frame_quat) -> wp.array:
+    """World (root-frame) positions ``[B, P]`` of a point set from frame poses."""
+    out = rec.alloc((frame_pos.shape[0], len(points)), wp.vec3)
+    if frame_pos.shape[0] and len(points):
+        rec.launch(kernels.attached_points, (frame_pos.shape[0], len(points)), [*points.on(device), frame_pos,
+                   frame_quat], [out])
+    return out
 
 
-def split_points(points):
-    """(anchors, keypoints) views of an FK point array ``[B, 31, 3]``."""
-    if points is None:
-        return None, None
-    return points[:, :N_ANCHORS], points[:, N_ANCHORS:N_ANCHORS + N_KEYPOINTS]
+def check_configurations(m: Manipulator, q) -> None:
+    """``q`` must be a ``[B, dof]`` array of finite numbers (a list is taken as a numpy array)."""
+    check_shape("q", q, ("B", m.dof))
+    check_finite("q", q)
 
 
-def fk(manipulator: Manipulator, q, device: str | None = None) -> FKResult:
+def fk(manipulator: Manipulator, q, device: str | None = None, points: PointSet | None = None,
+       tape: wp.Tape | None = None) -> FKResult:
     """Forward kinematics of ``q [B, dof]`` (numpy, torch or Warp); returns the same kind (see FKResult).
 
-    Differentiable: a Warp ``q`` with ``requires_grad`` records onto the caller's ``wp.Tape``; a torch ``q``
-    that requires grad joins the autograd graph. Runs on ``device`` (default: ``q``'s device for torch and
-    Warp input, else ``resolve_device()``).
+    ``points`` (a ``PointSet``) are placed with the bodies, e.g. samples of the link surfaces. Differentiable:
+    a torch ``q`` that requires grad joins the autograd graph; a Warp ``q`` with ``requires_grad`` records onto
+    ``tape``. Runs on ``device`` (default: ``q``'s device for torch and Warp input, else ``resolve_device()``).
     """
-    check_matrix("q", q, manipulator.dof)
+    if kind_of(q) == "numpy":
+        q = np.asarray(q, dtype=np.float64) if not isinstance(q, np.ndarray) else q
+    check_configurations(manipulator, q)
     device = device_of(q, device)
-    model = kinematics_model((manipulator,), device)
-    kind = kind_of(q)
-    if kind == "torch" and q.requires_grad:
-        from pchands_warp.core.autodiff import tape_apply
+    model = kinematics_model(manipulator, device)
+    m = manipulator
 
-        outputs = tape_apply(lambda q_wp: _fk_warp(model, q_wp, True), q)
-        return FKResult(outputs[0], outputs[1], *split_points(outputs[2] if len(outputs) == 3 else None))
-    body_pos, body_quat, points = _fk_warp(model, to_warp_float("q", q, device), kind == "warp" and q.requires_grad)
-    if kind != "warp" and points is not None:
-        points = export(points, kind)
-    return FKResult(export(body_pos, kind), export(body_quat, kind), *split_points(points))
+    def op(rec: Recorder, q_wp: wp.array):
+        frame_pos, frame_quat, model_points = frames(rec, model, q_wp)
+        outputs = list(body_poses(rec, model, frame_pos, frame_quat))
+        if m.has_anchors:
+            outputs.append(model_points)
+        if points is not None:
+            outputs.append(attach(rec, points, device, frame_pos, frame_quat))
+        return outputs
+
+    out = list(apply(op, {"q": q}, {"q": wp.float32}, device, tape=tape, check=False))
+    body_pos, body_quat = out[0], out[1]
+    extra = out.pop() if points is not None else None
+    anchors = keypoints = None
+    if m.has_anchors:
+        model_points = out[2]
+        anchors, keypoints = model_points[:, :N_ANCHORS], model_points[:, N_ANCHORS:N_ANCHORS + N_KEYPOINTS]
+    return FKResult(body_pos, body_quat, anchors, keypoints, extra)
 
 
 def fk_many(batches: Sequence[tuple[Manipulator, Any]], device: str | None = None) -> list[FKResult]:
@@ -241,17 +160,22 @@ def fk_many(batches: Sequence[tuple[Manipulator, Any]], device: str | None = Non
 
     Arrays in and out are numpy. This is how the PCHands data set (16+ manipulators × 10,000) is computed.
     """
+    if not batches:
+        return []
     device = resolve_device(device)
     manipulators = tuple(m for m, _ in batches)
-    model = kinematics_model(manipulators, device)
+    model = combined_model(manipulators, device)
     qs = []
     for i, (m, q) in enumerate(batches):
-        check_matrix(f"batches[{i}] q ({m.name})", q, m.dof)
+        q = np.asarray(q, dtype=np.float64)
+        check_shape(f"batches[{i}] q ({m.name})", q, ("B", m.dof))
+        check_finite(f"batches[{i}] q ({m.name})", q)
         padded = np.zeros((len(q), model.max_dof), np.float32)
         padded[:, : m.dof] = q
         qs.append(padded)
-    q_all = to_warp_float("q", np.concatenate(qs) if qs else np.zeros((0, model.max_dof)), device)
-    frame_pos, frame_quat, points = (x.numpy() for x in launch_fk(model, [len(q) for q in qs], q_all, False))
+    q_all = to_warp("q", np.concatenate(qs), wp.float32, device)
+    outputs = walk_frames(Recorder(None, device), model, q_all, [len(q) for q in qs])
+    frame_pos, frame_quat, points = (x.numpy() for x in outputs)
     results, row = [], 0
     for m, q in zip(manipulators, qs):
         rows = slice(row, row + len(q))
@@ -263,36 +187,28 @@ def fk_many(batches: Sequence[tuple[Manipulator, Any]], device: str | None = Non
     return results
 
 
-def point_set(manipulator: Manipulator, points: str) -> tuple[np.ndarray, np.ndarray]:
-    """(frame, offset) arrays of a named point set: "anchors", "keypoints" or "bodies"."""
-    if points == "bodies":
-        return manipulator.body_frame, np.zeros((manipulator.n_bodies, 3))
-    if points in ("anchors", "keypoints"):
-        if not manipulator.has_anchors:
-            raise ValueError(f"manipulator '{manipulator.name}' has no anchors, so no {points}")
-        if points == "anchors":
-            return manipulator.anchor_frame, manipulator.anchor_offset
-        return manipulator.keypoint_frame, manipulator.keypoint_offset
-    raise ValueError(f"points must be 'anchors', 'keypoints' or 'bodies', got '{points}'")
-
-
-def jacobian(manipulator: Manipulator, q, points: str = "anchors", device: str | None = None):
-    """Jacobian ``[B, n_points, 3, dof]`` of a point set (see ``point_set``) w.r.t. ``q [B, dof]``; same kind as q."""
-    check_matrix("q", q, manipulator.dof)
+def points_and_jacobian(manipulator: Manipulator, q, points: str | PointSet = "anchors", device: str | None = None):
+    """Positions ``[B, n_points, 3]`` and Jacobian ``[B, n_points, 3, dof]`` of a point set ("anchors",
+    "keypoints", "bodies" or a ``PointSet``) at ``q [B, dof]``, from one FK pass; same kind as q (not itself
+    differentiable)."""
+    check_configurations(manipulator, q)
     device = device_of(q, device)
-    model = kinematics_model((manipulator,), device)
+    model = kinematics_model(manipulator, device)
     kind = kind_of(q)
-    frame, offset = point_set(manipulator, points)
-    q_wp = to_warp_float("q", q, device)
-    frame_pos, frame_quat, _ = launch_fk(model, [q_wp.shape[0]], q_wp, False)
-    jac = wp.zeros((q_wp.shape[0] * len(frame) * 3, manipulator.dof), dtype=wp.float32, device=device)
-    if q_wp.shape[0] and manipulator.dof:
-        a = model.arrays
-        n = manipulator.n_frames
-        wp.launch(kernels.point_jacobian, dim=(q_wp.shape[0], len(frame)),
-                  inputs=[a["frame_parent"][:n], a["joint_type"][:n], a["joint_axis"][:n], a["joint_pivot"][:n],
-                          a["joint_dof"][:n], a["joint_scale"][:n],
-                          wp.array(np.asarray(frame, np.int32), dtype=wp.int32, device=device),
-                          wp.array(np.asarray(offset, np.float32), dtype=wp.vec3, device=device), frame_pos, frame_quat],
-                  outputs=[jac], device=device)
-    return export(jac.reshape((q_wp.shape[0], len(frame), 3, manipulator.dof)), kind)
+    point_set = points if isinstance(points, PointSet) else PointSet.named(manipulator, points)
+    q_wp = to_warp("q", q, wp.float32, device)
+    batch, n = q_wp.shape[0], len(point_set)
+    rec = Recorder(None, device)
+    frame_pos, frame_quat, _ = walk_frames(rec, model, q_wp)
+    positions = attach(rec, point_set, device, frame_pos, frame_quat)
+    jac = wp.zeros((batch * n * 3, manipulator.dof), dtype=wp.float32, device=device)
+    if batch and manipulator.dof and n:
+        wp.launch(kernels.point_jacobian, dim=(batch, n),
+                  inputs=[*model.joint_arrays(), *point_set.on(device), frame_pos, frame_quat], outputs=[jac],
+                  device=device)
+    return export(positions, kind), export(jac.reshape((batch, n, 3, manipulator.dof)), kind)
+
+
+def jacobian(manipulator: Manipulator, q, points: str | PointSet = "anchors", device: str | None = None):
+    """Jacobian ``[B, n_points, 3, dof]`` of a point set w.r.t. ``q [B, dof]`` (see ``points_and_jacobian``)."""
+    return points_and_jacobian(manipulator, q, points, device)[1]

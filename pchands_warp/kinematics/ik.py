@@ -1,8 +1,8 @@
-"""Batched inverse kinematics on anchors: damped least squares over the spine's FK Jacobian, under joint limits.
+"""Batched inverse kinematics on points: damped least squares over the spine's FK Jacobian, under joint limits.
 
-Minimises Σ_a w_a ‖p_a(q) − target_a‖² per configuration; each iteration solves
+Minimises Σ_p w_p ‖x_p(q) − target_p‖² per configuration; each iteration solves
 (Jᵀ W J + λ² I) Δq = Jᵀ W e for every batch row at once and clips q to the limits. Written here rather than
-taken from Newton's IK module because it works on the ``Manipulator`` anchors and the batched Warp FK Jacobian
+taken from Newton's IK module because it works on the ``Manipulator`` point sets and the batched Warp FK Jacobian
 that every other pipeline uses, with no second model of the hand.
 """
 
@@ -12,35 +12,49 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from pchands_warp.kinematics.fk import fk, jacobian
+from pchands_warp.kinematics.fk import points_and_jacobian
+from pchands_warp.kinematics.model import PointSet
+from pchands_warp.model.anchors import N_ANCHORS
 from pchands_warp.model.manipulator import Manipulator
 
 
 @dataclass
 class IKResult:
     q: np.ndarray  # [B, dof]
-    error: np.ndarray  # [B, 22] final distance per anchor (m)
+    error: np.ndarray  # [B, P] final distance per point (m)
     iterations: int
 
 
-def solve_anchors(m: Manipulator, targets: np.ndarray, weights: np.ndarray | None = None, q0: np.ndarray | None = None,
-                  iterations: int = 40, damping: float = 0.01, device: str | None = "cpu") -> IKResult:
-    """Joint angles ``[B, dof]`` whose anchors reach ``targets [B, 22, 3]`` (end-effector frame) within limits."""
+def solve_points(m: Manipulator, points: str | PointSet, targets, weights=None, q0=None, iterations: int = 40,
+                 damping: float = 0.01, device: str | None = "cpu") -> IKResult:
+    """Joint angles ``[B, dof]`` whose points (a ``PointSet`` or "anchors"/"keypoints") reach ``targets
+    [B, P, 3]`` (root frame) within the joint limits; ``q0 [dof]`` or ``[B, dof]`` starts the iteration
+    (default: the middle of the limits)."""
+    point_set = points if isinstance(points, PointSet) else PointSet.named(m, points)
+    n = len(point_set)
     targets = np.asarray(targets, dtype=np.float64)
-    if targets.ndim != 3 or targets.shape[1:] != (22, 3):
-        raise ValueError(f"targets must have shape [B, 22, 3], got {list(targets.shape)}")
+    if targets.ndim != 3 or targets.shape[1:] != (n, 3):
+        raise ValueError(f"targets: expected shape [B, {n}, 3], got {list(targets.shape)}")
     b = len(targets)
-    w = np.ones(22) if weights is None else np.asarray(weights, dtype=np.float64)
-    w3 = np.repeat(w, 3)
+    w3 = np.repeat(np.ones(n) if weights is None else np.asarray(weights, dtype=np.float64), 3)
     mid = np.clip(0.5 * (m.lower + m.upper), m.lower, m.upper)
     q = np.broadcast_to(mid if q0 is None else q0, (b, m.dof)).astype(np.float64).copy()
     eye = damping ** 2 * np.eye(m.dof)
     for _ in range(iterations):
-        anchors = fk(m, q.astype(np.float32), device=device).anchors.astype(np.float64)
-        e = (targets - anchors).reshape(b, 66)
-        jac = jacobian(m, q.astype(np.float32), device=device).astype(np.float64).reshape(b, 66, m.dof)
+        x, jac = points_and_jacobian(m, q.astype(np.float32), point_set, device=device)
+        e = (targets - x.astype(np.float64)).reshape(b, 3 * n)
+        jac = jac.astype(np.float64).reshape(b, 3 * n, m.dof)
         jtw = np.transpose(jac, (0, 2, 1)) * w3
         dq = np.linalg.solve(jtw @ jac + eye, (jtw @ e[..., None]))[..., 0]
         q = np.clip(q + dq, m.lower, m.upper)
-    anchors = fk(m, q.astype(np.float32), device=device).anchors.astype(np.float64)
-    return IKResult(q, np.linalg.norm(anchors - targets, axis=-1), iterations)
+    x, _ = points_and_jacobian(m, q.astype(np.float32), point_set, device=device)
+    return IKResult(q, np.linalg.norm(x.astype(np.float64) - targets, axis=-1), iterations)
+
+
+def solve_anchors(m: Manipulator, targets, weights=None, q0=None, iterations: int = 40, damping: float = 0.01,
+                  device: str | None = "cpu") -> IKResult:
+    """``solve_points`` on the 22 anchors: targets ``[B, 22, 3]`` in the end-effector frame."""
+    targets = np.asarray(targets, dtype=np.float64)
+    if targets.ndim != 3 or targets.shape[1:] != (N_ANCHORS, 3):
+        raise ValueError(f"targets: expected shape [B, {N_ANCHORS}, 3], got {list(targets.shape)}")
+    return solve_points(m, "anchors", targets, weights, q0, iterations, damping, device)

@@ -64,7 +64,8 @@ def human_hand_urdf(hand_length: float = HAND_LENGTH, name: str = "human_hand_ri
     L = hand_length
     parts = [f'<?xml version="1.0"?>\n<robot name="{name}">\n', _link("eef_link", 0.001),
              _link("palm_base_link", 0.4, f'<collision><origin xyz="0 0 {0.2 * L:.5f}"/><geometry>'
-                                          f'<box size="{0.42 * L:.5f} {0.14 * L:.5f} {0.4 * L:.5f}"/></geometry></collision>'),
+                                          f'<box size="{0.42 * L:.5f} {0.14 * L:.5f} {0.4 * L:.5f}"/>'
+                                          '</geometry></collision>'),
              _joint("wrist_fixed", "fixed", "eef_link", "palm_base_link", *EEF_TO_PALM)]
     for f, (meta, prox, mid, dist) in FINGER_BONES.items():
         x, lengths = FINGER_X[f] * L, (prox * L, mid * L, dist * L)
@@ -84,7 +85,8 @@ def human_hand_urdf(hand_length: float = HAND_LENGTH, name: str = "human_hand_ri
     meta, prox, dist = (b * L for b in THUMB_BONES)
     thumb = ["thumb_base", "thumb_metacarpal", "thumb_proximal", "thumb_distal"]
     parts.append(_link(thumb[0], 0.005))
-    parts.append(_joint("thumb_rot", "revolute", "palm_base_link", thumb[0], f"{0.13 * L:.5f} {-0.045 * L:.5f} {0.13 * L:.5f}",
+    parts.append(_joint("thumb_rot", "revolute", "palm_base_link", thumb[0],
+                        f"{0.13 * L:.5f} {-0.045 * L:.5f} {0.13 * L:.5f}",
                         rpy="-0.7854 0 -1.5708", axis="0 0 -1", limits=THUMB_LIMITS["rot"]))
     chain = (("cmc", "0 1 0", 0.0, meta), ("mcp", "1 0 0", meta, prox), ("ip", "1 0 0", prox, dist))
     for k, (joint, axis, offset, length) in enumerate(chain):

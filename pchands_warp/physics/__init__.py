@@ -1,1 +1,1 @@
-"""physics."""
+"""Elasticity, surface regularisers, collision penalties, contacts, self-collision and tet meshing."""

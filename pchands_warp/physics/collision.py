@@ -1,106 +1,226 @@
 """Collision penalties of points against triangle meshes (kernels in ``kernels/collision.py``).
 
-``CollisionMesh(vertices [V, 3], faces [F, 3])`` builds Warp's BVH once; the module-level functions build one
-per call. Points are ``[P, 3]`` numpy, torch or Warp arrays; results come back as the same kind. Signed distance
-is negative inside, with its sign from the winding number (robust where the mesh is not quite watertight).
-torch inputs are differentiable: w.r.t. the points, and w.r.t. the vertices when they require grad.
+``CollisionMesh(vertices [V, 3], faces [F, 3])`` builds Warp's BVH once; ``update(vertices)`` refits it in
+place when the mesh deforms; the module-level functions build one per call. Points are ``[P, 3]`` numpy, torch
+or Warp arrays; results come back as the same kind (torch and Warp without host copies). Signed distance is
+negative inside. Its sign comes from the parity of ray crossings on closed, consistently oriented meshes
+(exact, and the fast query), and from the generalised winding number on open meshes, with a warning; a closed
+mesh whose faces point inwards is refused. Values are differentiable w.r.t. the points, and w.r.t.
+the vertices when they are passed (``vertices=``): torch autograd, or ``tape=`` for Warp arrays.
 """
 
 from __future__ import annotations
 
+import warnings
+from dataclasses import dataclass
+
 import numpy as np
 import warp as wp
 
-from pchands_warp.core.arrays import host_rows, kind_of
+from pchands_warp.core.arrays import check_finite, check_indices, check_shape, kind_of, to_host, to_warp
+from pchands_warp.core.autodiff import Recorder, apply
 from pchands_warp.core.device import device_of
 from pchands_warp.kernels import collision as kernels
 
-PENETRATION, CLEARANCE, SIGMOID = 0, 1, 2
+PENETRATION, CLEARANCE, SIGMOID = kernels.PENALTY_PENETRATION, kernels.PENALTY_CLEARANCE, kernels.PENALTY_SIGMOID
 DEFAULT_CLEARANCE = 0.005  # m (seed 003 A.2)
 DEFAULT_STEEPNESS = 20.0  # 1/m (seed 004 eq. 3.8)
+FAR = 1.0e6  # m: the query radius (everything)
+
+
+@dataclass
+class Query:
+    """Closest-point query results as Warp arrays: distance [P] (signed), gradient [P] vec3 (d distance / d
+    point), closest [P] vec3, face [P] int (-1: none found), barycentric [P] vec3."""
+
+    distance: wp.array
+    gradient: wp.array
+    closest: wp.array
+    face: wp.array
+    barycentric: wp.array
+
+
+def mesh_topology(vertices: np.ndarray, faces: np.ndarray) -> tuple[bool, float]:
+    """(closed, signed volume) of a triangle mesh: closed = every edge shared by exactly two faces with opposite
+    directions (consistently oriented, no holes); the volume is positive when the faces point outwards."""
+    edges = np.concatenate([faces[:, [0, 1]], faces[:, [1, 2]], faces[:, [2, 0]]])
+    directed = edges[:, 0] * (faces.max(initial=0) + 1) + edges[:, 1]
+    reverse = edges[:, 1] * (faces.max(initial=0) + 1) + edges[:, 0]
+    closed = len(np.unique(directed)) == len(directed) and bool(np.all(np.isin(reverse, directed)))
+    a, b, c = vertices[faces[:, 0]], vertices[faces[:, 1]], vertices[faces[:, 2]]
+    volume = float(np.einsum("ij,ij->i", a, np.cross(b, c)).sum() / 6.0)
+    return closed, volume
 
 
 class CollisionMesh:
     """A triangle mesh on a device, ready for closest-point and signed-distance queries."""
 
-    def __init__(self, vertices, faces, device: str | None = None):
+    def __init__(self, vertices, faces, device: str | None = None, name: str = "mesh"):
         self.device = device_of(vertices, device)
-        self.vertices_input = vertices
-        v = host_rows("vertices", vertices, 3, np.float32)
-        f = host_rows("faces", faces, 3, np.int32)
-        if len(f) and (f.min() < 0 or f.max() >= len(v)):
-            raise ValueError(f"faces: indices must lie in [0, {len(v)}), got [{f.min()}, {f.max()}]")
-        if not len(f):
+        n_vertices = check_shape("vertices", vertices, ("V", 3))[0]
+        n_faces = check_shape("faces", faces, ("F", 3))[0]
+        check_finite("vertices", vertices)
+        check_indices("faces", faces, n_vertices)
+        if not n_faces:
             raise ValueError("faces: a collision mesh needs at least one triangle")
-        self.n_vertices = len(v)
-        self.faces = wp.array(f, dtype=wp.int32, device=self.device)
-        self.mesh = wp.Mesh(points=wp.array(v, dtype=wp.vec3, device=self.device),
-                            indices=wp.array(f.ravel(), dtype=wp.int32, device=self.device), support_winding_number=True)
+        faces_host = to_host(faces, np.int64)
+        closed, volume = mesh_topology(to_host(vertices, np.float64), faces_host)
+        if closed and volume < 0:
+            raise ValueError(f"{name}: the faces point inwards (signed volume {volume:.3g} m^3 < 0), so inside and "
+                             "outside would swap; reverse their order (faces[:, ::-1])")
+        if not closed:
+            warnings.warn(f"{name}: the mesh is not closed and consistently oriented; signed distances take their "
+                          "sign from the generalised winding number, uncertain near its holes", stacklevel=2)
+        self.closed = closed
+        self.sign_method = kernels.SIGN_PARITY if closed else kernels.SIGN_WINDING
+        self.n_vertices = n_vertices
+        self.faces = wp.array(faces_host.astype(np.int32), dtype=wp.int32, device=self.device)
+        points = wp.clone(to_warp("vertices", vertices, wp.vec3, self.device))
+        self.mesh = wp.Mesh(points=points, indices=self.faces.flatten(), support_winding_number=not closed)
 
-    def query(self, points, max_distance: float = 1.0e6) -> dict[str, wp.array]:
-        """Warp arrays: distance [P], gradient [P, 3] (d distance / d point), closest [P, 3], face [P], barycentric [P, 3]."""
-        p = host_rows("points", points, 3, np.float32)
-        n = len(p)
-        out = {"distance": wp.empty(n, dtype=wp.float32, device=self.device),
-               "gradient": wp.empty(n, dtype=wp.vec3, device=self.device),
-               "closest": wp.empty(n, dtype=wp.vec3, device=self.device),
-               "face": wp.empty(n, dtype=wp.int32, device=self.device),
-               "barycentric": wp.empty(n, dtype=wp.vec3, device=self.device)}
+    @property
+    def sign(self) -> str:
+        """Which sign query runs: "parity" (closed meshes) or "winding" (open meshes)."""
+        return "parity" if self.sign_method == kernels.SIGN_PARITY else "winding"
+
+    def update(self, vertices) -> None:
+        """Move the vertices (same topology) and refit the BVH in place."""
+        check_shape("vertices", vertices, (self.n_vertices, 3))
+        wp.copy(self.mesh.points, to_warp("vertices", vertices, wp.vec3, self.device))
+        self.mesh.refit()
+
+    def _query(self, points: wp.array) -> Query:
+        n = points.shape[0]
+        q = Query(*(wp.empty(n, dtype=dt, device=self.device)
+                    for dt in (wp.float32, wp.vec3, wp.vec3, wp.int32, wp.vec3)))
         if n:
-            wp.launch(kernels.mesh_signed_distance, dim=n, inputs=[self.mesh.id, wp.array(p, dtype=wp.vec3, device=self.device),
-                      float(max_distance)], outputs=list(out.values()), device=self.device)
-        return out
+            wp.launch(kernels.mesh_signed_distance, dim=n, inputs=[self.mesh.id, self.sign_method, points, FAR],
+                      outputs=[q.distance, q.gradient, q.closest, q.face, q.barycentric], device=self.device)
+        return q
 
-    def vertex_gradient(self, query: dict, point_grad: np.ndarray) -> np.ndarray:
-        """``[V, 3]``: how the loss whose point gradients are ``point_grad [P, 3]`` changes with the vertices."""
-        grad = wp.zeros(self.n_vertices, dtype=wp.vec3, device=self.device)
-        if len(point_grad):
-            wp.launch(kernels.scatter_vertex_grad, dim=len(point_grad),
-                      inputs=[self.faces, query["face"], query["barycentric"],
-                              wp.array(np.asarray(point_grad, np.float32), dtype=wp.vec3, device=self.device)],
-                      outputs=[grad], device=self.device)
-        return grad.numpy()
+    def query(self, points) -> Query:
+        """The closest-point query of ``points [P, 3]`` (any kind) as Warp arrays (not differentiable)."""
+        check_shape("points", points, ("P", 3))
+        check_finite("points", points)
+        return self._query(to_warp("points", points, wp.vec3, self.device))
 
-    def signed_distance(self, points):
+    def _per_point(self, points, vertices, tape, value_of):
+        """Run a per-point value ``value_of(rec, query) -> (value [P], d value / d point [P] vec3)`` on
+        ``points`` (and ``vertices``, refitting the mesh to them), differentiable through both."""
+        check_shape("points", points, ("P", 3))
+        inputs, dtypes = {"points": points}, {"points": wp.vec3}
+        if vertices is not None:
+            check_shape("vertices", vertices, (self.n_vertices, 3))
+            inputs["vertices"], dtypes["vertices"] = vertices, wp.vec3
+
+        def op(rec: Recorder, p_wp: wp.array, v_wp: wp.array | None = None):
+            if v_wp is not None:
+                wp.copy(self.mesh.points, v_wp)
+                self.mesh.refit()
+            q = self._query(p_wp)
+            value, value_grad = value_of(rec, q)
+
+            def backward():
+                with_v = v_wp is not None and v_wp.grad is not None
+                if (p_wp.grad is None and not with_v) or not p_wp.shape[0]:
+                    return
+                empty = wp.empty(0, dtype=wp.vec3, device=self.device)
+                wp.launch(kernels.point_value_backward, dim=p_wp.shape[0],
+                          inputs=[value.grad, value_grad, self.faces.reshape((-1, 3)), q.face, q.barycentric,
+                                  int(p_wp.grad is not None), int(with_v)],
+                          outputs=[p_wp.grad if p_wp.grad is not None else empty, v_wp.grad if with_v else empty],
+                          device=self.device)
+
+            rec.backward(backward, [p_wp, v_wp, value])
+            return value, value_grad
+
+        return apply(op, inputs, dtypes, self.device, tape=tape, nondiff=(1,))
+
+    def signed_distance(self, points, vertices=None, tape: wp.Tape | None = None):
         """Signed distance ``[P]`` of each point (negative inside); same kind as ``points``."""
-        if kind_of(points) == "torch":
-            from pchands_warp.physics.torch_collision import signed_distance_autograd
+        def value_of(rec, q):
+            distance = rec.alloc(q.distance.shape[0], wp.float32)
+            wp.copy(distance, q.distance)
+            return distance, q.gradient
 
-            return signed_distance_autograd(self, points)
-        d = self.query(points)["distance"]
-        return d if kind_of(points) == "warp" else d.numpy()
+        return self._per_point(points, vertices, tape, value_of)[0]
 
-    def penalty(self, points, mode: int, threshold: float = DEFAULT_CLEARANCE, steepness: float = DEFAULT_STEEPNESS):
-        """``(loss, grad [P, 3])`` of a per-point penalty on the signed distance, summed over points."""
-        if kind_of(points) == "torch":
-            from pchands_warp.physics.torch_collision import penalty_autograd
+    def penalty_values(self, points, mode: int, threshold: float = DEFAULT_CLEARANCE,
+                       steepness: float = DEFAULT_STEEPNESS, vertices=None, tape: wp.Tape | None = None):
+        """``(value [P], grad [P, 3])`` of a per-point penalty on the signed distance (see ``penalty``)."""
+        if threshold < 0 or steepness <= 0:
+            raise ValueError(f"threshold must be >= 0 and steepness > 0, got {threshold} and {steepness}")
 
-            return penalty_autograd(self, points, mode, threshold, steepness)
-        loss, grad, _ = self.penalty_arrays(points, mode, threshold, steepness)
-        if kind_of(points) == "warp":
-            return wp.array([loss], dtype=wp.float32, device=self.device), wp.array(grad, dtype=wp.vec3, device=self.device)
-        return loss, grad
+        def value_of(rec, q):
+            n = q.distance.shape[0]
+            value = rec.alloc(n, wp.float32)
+            grad = wp.empty(n, dtype=wp.vec3, device=self.device)
+            if n:
+                wp.launch(kernels.point_penalty, dim=n, inputs=[q.distance, q.gradient, mode, float(threshold),
+                          float(steepness)], outputs=[value, grad], device=self.device)
+            return value, grad
 
-    def penalty_hessian(self, points, mode: int, threshold: float = DEFAULT_CLEARANCE, steepness: float = DEFAULT_STEEPNESS):
+        return self._per_point(points, vertices, tape, value_of)
+
+    def penalty(self, points, mode: int, threshold: float = DEFAULT_CLEARANCE, steepness: float = DEFAULT_STEEPNESS,
+                vertices=None, tape: wp.Tape | None = None):
+        """``(loss, grad [P, 3])``: the per-point penalty summed over points (a float for numpy input, a scalar
+        tensor for torch, a [1] array for Warp) and its closed-form gradient w.r.t. each point."""
+        value, grad = self.penalty_values(points, mode, threshold, steepness, vertices, tape)
+        return total(value, tape), grad
+
+    def penalty_hessian(self, points, mode: int, threshold: float = DEFAULT_CLEARANCE,
+                        steepness: float = DEFAULT_STEEPNESS):
         """Per-point Hessians ``[P, 3, 3]`` of the penalty (see ``kernels.collision.point_penalty_hessian``)."""
         q = self.query(points)
-        n = q["distance"].shape[0]
+        n = q.distance.shape[0]
         out = wp.empty(n, dtype=wp.mat33, device=self.device)
         if n:
-            wp.launch(kernels.point_penalty_hessian, dim=n, inputs=[q["distance"], q["gradient"], mode, float(threshold),
+            wp.launch(kernels.point_penalty_hessian, dim=n, inputs=[q.distance, q.gradient, mode, float(threshold),
                       float(steepness)], outputs=[out], device=self.device)
-        return out.numpy()
+        kind = kind_of(points)
+        return out.numpy() if kind == "numpy" else (out if kind == "warp" else wp.to_torch(out, requires_grad=False))
 
-    def penalty_arrays(self, points, mode: int, threshold: float, steepness: float):
-        """(loss as float, point gradient [P, 3] numpy, the query) — the shared core of ``penalty``."""
+    def contact_attraction(self, points, weights=None):
+        """``(loss, grad [P, 3])`` with loss = sum_k w_k ||p_k - a_k||^2, a_k the nearest surface point (held
+        fixed, so the gradient is 2 w_k (p_k - a_k)); same kind as ``points`` (torch: differentiable)."""
         q = self.query(points)
-        n = q["distance"].shape[0]
-        value = wp.empty(n, dtype=wp.float32, device=self.device)
-        grad = wp.empty(n, dtype=wp.vec3, device=self.device)
-        if n:
-            wp.launch(kernels.point_penalty, dim=n, inputs=[q["distance"], q["gradient"], mode, float(threshold), float(steepness)],
-                      outputs=[value, grad], device=self.device)
-        return float(value.numpy().astype(np.float64).sum()), grad.numpy(), q
+        kind = kind_of(points)
+        n = q.distance.shape[0]
+        if kind == "torch":
+            import torch
+
+            closest = wp.to_torch(q.closest, requires_grad=False).to(points.dtype)
+            w = torch.ones(n, dtype=points.dtype, device=points.device) if weights is None else weights
+            check_shape("weights", w, (n,))
+            diff = points - closest
+            return (w * (diff * diff).sum(dim=1)).sum(), (2.0 * w[:, None] * diff).detach()
+        p = to_host(points, np.float64)
+        w = np.ones(n) if weights is None else np.asarray(weights, dtype=np.float64).reshape(-1)
+        check_shape("weights", w, (n,))
+        diff = p - q.closest.numpy()
+        loss, grad = float(np.sum(w * np.sum(diff * diff, axis=1))), 2.0 * w[:, None] * diff
+        if kind == "warp":
+            return (wp.array([loss], dtype=wp.float32, device=self.device),
+                    wp.array(grad.astype(np.float32), dtype=wp.vec3, device=self.device))
+        return loss, grad
+
+
+def total(values, tape: wp.Tape | None = None):
+    """The sum of per-point values: a float (numpy), a scalar tensor (torch, differentiable) or a [1] Warp array
+    (recorded on ``tape`` when the values carry gradients)."""
+    kind = kind_of(values)
+    if kind == "numpy":
+        return float(np.asarray(values, dtype=np.float64).sum())
+    if kind == "torch":
+        return values.sum()
+    out = wp.zeros(1, dtype=wp.float32, device=values.device, requires_grad=values.requires_grad)
+    if values.shape[0]:
+        wp.launch(kernels.sum_values, dim=values.shape[0], inputs=[values], outputs=[out], device=values.device,
+                  record_tape=False)
+        if tape is not None and values.requires_grad:
+            tape.record_launch(kernels.sum_values, values.shape[0], 0, [values], [out], values.device)
+    return out
 
 
 def signed_distance(vertices, faces, points, *, device: str | None = None):
@@ -114,7 +234,8 @@ def penetration(vertices, faces, points, *, device: str | None = None):
 
 
 def clearance(vertices, faces, points, threshold: float = DEFAULT_CLEARANCE, *, device: str | None = None):
-    """``(loss, grad [P, 3])`` with loss = sum_p [threshold - d_p]_+^2: points closer than ``threshold`` (seed 003 A.2)."""
+    """``(loss, grad [P, 3])`` with loss = sum_p [threshold - d_p]_+^2: points closer than ``threshold``
+    (seed 003 A.2)."""
     return CollisionMesh(vertices, faces, device or device_of(points)).penalty(points, CLEARANCE, threshold=threshold)
 
 
@@ -125,10 +246,4 @@ def sigmoid_contact(vertices, faces, points, steepness: float = DEFAULT_STEEPNES
 
 def contact_attraction(vertices, faces, points, weights=None, *, device: str | None = None):
     """``(loss, grad [P, 3])`` with loss = sum_k w_k ||p_k - a_k||^2, a_k the nearest surface point (held fixed)."""
-    mesh = CollisionMesh(vertices, faces, device or device_of(points))
-    p = host_rows("points", points, 3, np.float64)
-    w = np.ones(len(p)) if weights is None else np.asarray(weights, dtype=np.float64).reshape(-1)
-    if w.shape != (len(p),):
-        raise ValueError(f"weights: expected shape [{len(p)}], got {list(np.shape(weights))}")
-    diff = p - mesh.query(points)["closest"].numpy()
-    return float(np.sum(w * np.sum(diff * diff, axis=1))), 2.0 * w[:, None] * diff
+    return CollisionMesh(vertices, faces, device or device_of(points)).contact_attraction(points, weights)

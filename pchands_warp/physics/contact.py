@@ -6,7 +6,8 @@ from __future__ import annotations
 import numpy as np
 import warp as wp
 
-from pchands_warp.core.device import resolve_device
+from pchands_warp.core.arrays import check_finite, check_shape, common_kind, export, kind_of, to_warp
+from pchands_warp.core.device import device_of
 from pchands_warp.kernels import collision as kernels
 
 CONTACT_THRESHOLD = 0.004  # m (seed 004 §4.5.2)
@@ -14,7 +15,8 @@ EXIT_MARGIN = 0.01  # m wider exit threshold (seed 003 A.2)
 MIN_SEGMENT_FRAMES = 10
 
 
-def label_contacts(distance, enter, exit_margin: float = EXIT_MARGIN, min_frames: int = MIN_SEGMENT_FRAMES) -> np.ndarray:
+def label_contacts(distance, enter, exit_margin: float = EXIT_MARGIN,
+                   min_frames: int = MIN_SEGMENT_FRAMES) -> np.ndarray:
     """Active contacts ``[T, K]`` from distances ``[T, K]`` (frames × tracks, e.g. fingertips).
 
     A track enters contact at distance <= ``enter`` (scalar or ``[K]``), stays in contact until the distance
@@ -39,28 +41,30 @@ def label_contacts(distance, enter, exit_margin: float = EXIT_MARGIN, min_frames
     return active
 
 
-def proximity_distance(queries, points, radius: float = CONTACT_THRESHOLD, *, device=None) -> np.ndarray:
-    """Distance ``[N]`` from each query point to the nearest of ``points [M, 3]``, inf beyond ``radius``
-    (Warp hash-grid queries)."""
-    device = resolve_device(device)
-    q = np.asarray(queries, dtype=np.float32).reshape(-1, 3)
-    p = np.asarray(points, dtype=np.float32).reshape(-1, 3)
-    if radius <= 0:
+def proximity_distance(queries, points, radius: float = CONTACT_THRESHOLD, *, device=None):
+    """Distance ``[N]`` from each query point ``[N, 3]`` to the nearest of ``points [M, 3]``, inf beyond
+    ``radius`` (Warp hash-grid queries); same kind as ``queries`` (torch and Warp without host copies)."""
+    if not radius > 0:
         raise ValueError(f"radius: must be positive, got {radius}")
-    out = np.full(len(q), np.inf)
-    if not len(q) or not len(p):
-        return out
-    grid = wp.HashGrid(128, 128, 128, device=device)
-    points_wp = wp.array(p, dtype=wp.vec3, device=device)
-    grid.build(points_wp, radius)
-    distance = wp.empty(len(q), dtype=wp.float32, device=device)
-    wp.launch(kernels.nearest_within, dim=len(q), inputs=[grid.id, points_wp, wp.array(q, dtype=wp.vec3, device=device), float(radius)],
-              outputs=[distance], device=device)
-    d = distance.numpy().astype(np.float64)
-    return np.where(d > radius, np.inf, d)
+    device = device_of(queries, device)
+    n = check_shape("queries", queries, ("N", 3))[0]
+    m = check_shape("points", points, ("M", 3))[0]
+    common_kind(queries=queries, points=points)
+    for name, x in (("queries", queries), ("points", points)):
+        check_finite(name, x)
+    kind = kind_of(queries)
+    distance = wp.full(n, float("inf"), dtype=wp.float32, device=device)
+    if n and m:
+        grid = wp.HashGrid(128, 128, 128, device=device)
+        points_wp = to_warp("points", points, wp.vec3, device)
+        grid.build(points_wp, radius)
+        wp.launch(kernels.nearest_within, dim=n, inputs=[grid.id, points_wp, to_warp("queries", queries, wp.vec3,
+                                                                                     device),
+                  float(radius)], outputs=[distance], device=device)
+    return export(distance, kind)
 
 
-def contact_map(points, other, threshold: float = CONTACT_THRESHOLD, *, device=None) -> np.ndarray:
+def contact_map(points, other, threshold: float = CONTACT_THRESHOLD, *, device=None):
     """Instantaneous contact map ``[N]`` (bool): points within ``threshold`` of any point of ``other``."""
     return proximity_distance(points, other, threshold, device=device) < threshold
 

@@ -1,8 +1,13 @@
 """Tetrahedral elasticity energies, gradients and Hessian blocks (kernels in ``kernels/elasticity.py``).
 
 Shapes: ``rest, x [V, 3]``, ``tets [T, 4]`` (int), energies ``[T]`` already multiplied by the rest volume,
-gradients ``[V, 3]``, Hessians ``[T, 12, 12]`` (rows and columns ordered x0, y0, z0, x1, …). numpy or Warp
-arrays in, the same kind out; torch tensors come back as torch, with the energy differentiable w.r.t. ``x``.
+gradients ``[V, 3]``, Hessians ``[T, 12, 12]`` (rows and columns ordered x0, y0, z0, x1, …). numpy, torch or
+Warp arrays in, the same kind out (torch and Warp without host copies). The energy is differentiable w.r.t.
+``x``: a torch ``x`` that requires grad joins the autograd graph, a Warp ``x`` with ``requires_grad`` records
+onto ``tape=``. The returned gradient is the closed form of the summed energy (not itself differentiable).
+
+Build a ``TetModel`` once for a rest shape and call it every iteration; the module-level functions build one
+per call.
 """
 
 from __future__ import annotations
@@ -10,9 +15,12 @@ from __future__ import annotations
 import numpy as np
 import warp as wp
 
-from pchands_warp.core.arrays import host_rows, kind_of
+from pchands_warp.core.arrays import check_finite, check_indices, check_shape, common_kind, export, kind_of, to_warp
+from pchands_warp.core.autodiff import Recorder, apply
 from pchands_warp.core.device import device_of
 from pchands_warp.kernels import elasticity as kernels
+
+MATERIALS = ("neo_hookean", "arap")
 
 
 def lame_parameters(young: float, poisson: float) -> tuple[float, float]:
@@ -20,66 +28,112 @@ def lame_parameters(young: float, poisson: float) -> tuple[float, float]:
     lambda = E nu / ((1 + nu)(1 - 2 nu)). These are the parameters ``neo_hookean`` takes as given."""
     if not -1.0 < poisson < 0.5:
         raise ValueError(f"poisson: must lie in (-1, 0.5), got {poisson}")
+    if not np.isfinite(young) or young <= 0:
+        raise ValueError(f"young: must be a positive finite modulus (Pa), got {young}")
     return young / (2.0 * (1.0 + poisson)), young * poisson / ((1.0 + poisson) * (1.0 - 2.0 * poisson))
 
 
 class TetModel:
-    """A rest shape and its tets on a device: D_m^{-1} and rest volumes computed once."""
+    """A rest shape and its tets on a device: ``dm_inv [T]`` (D_m^{-1}) and rest ``volume [T]`` computed once.
+
+    ``rest [V, 3]`` and ``tets [T, 4]`` may be numpy, torch or Warp (device arrays are viewed, not copied; their
+    indices are trusted). A rest tet of zero volume is an error.
+    """
+
+    device: str
+    n_vertices: int
+    n_tets: int
+    tets: wp.array  # [T] vec4i
+    dm_inv: wp.array  # [T] mat33
+    volume: wp.array  # [T] float
 
     def __init__(self, rest, tets, device: str | None = None):
         self.device = device_of(rest, device)
-        r = host_rows("rest", rest, 3, np.float32)
-        t = host_rows("tets", tets, 4, np.int32)
-        if len(t) and (t.min() < 0 or t.max() >= len(r)):
-            raise ValueError(f"tets: indices must lie in [0, {len(r)}), got [{t.min()}, {t.max()}]")
-        self.n_vertices, self.n_tets = len(r), len(t)
-        self.tets = wp.array(t, dtype=wp.vec4i, device=self.device)
-        self.dm_inv = wp.empty(len(t), dtype=wp.mat33, device=self.device)
-        self.volume = wp.empty(len(t), dtype=wp.float32, device=self.device)
-        if len(t):
-            wp.launch(kernels.rest_shapes, dim=len(t), inputs=[wp.array(r, dtype=wp.vec3, device=self.device), self.tets],
+        n_vertices = check_shape("rest", rest, ("V", 3))[0]
+        n_tets = check_shape("tets", tets, ("T", 4))[0]
+        check_finite("rest", rest)
+        check_indices("tets", tets, n_vertices)
+        self.n_vertices, self.n_tets = n_vertices, n_tets
+        self.tets = to_warp("tets", tets, wp.vec4i, self.device)
+        self.dm_inv = wp.empty(n_tets, dtype=wp.mat33, device=self.device)
+        self.volume = wp.empty(n_tets, dtype=wp.float32, device=self.device)
+        self._unit = wp.ones(n_tets, dtype=wp.float32, device=self.device)
+        if n_tets:
+            wp.launch(kernels.rest_shapes, dim=n_tets, inputs=[to_warp("rest", rest, wp.vec3, self.device), self.tets],
                       outputs=[self.dm_inv, self.volume], device=self.device)
-        flat = self.volume.numpy() < 1e-18
-        if flat.any():
-            raise ValueError(f"tets: rest tets {np.flatnonzero(flat)[:5].tolist()} have zero volume")
+            kind = "torch" if kind_of(rest) == "torch" else "numpy"  # a Warp rest shape is checked on the host
+            flat = export(self.volume, kind) < 1e-18
+            if bool(flat.any()):
+                first = (flat.nonzero()[:5].reshape(-1) if kind == "torch" else np.flatnonzero(flat)[:5]).tolist()
+                raise ValueError(f"tets: rest tets {first} have zero volume")
 
     def per_tet(self, name: str, value) -> wp.array:
-        values = np.broadcast_to(np.asarray(value, dtype=np.float32), (self.n_tets,))
-        if not np.all(np.isfinite(values)):
-            raise ValueError(f"{name}: contains NaN or infinite values")
-        return wp.array(np.ascontiguousarray(values), dtype=wp.float32, device=self.device)
+        """A scalar or a ``[T]`` array of a per-tet parameter as a Warp array on the model's device."""
+        if np.ndim(value) == 0 and kind_of(value) == "numpy":
+            if not np.isfinite(float(value)):
+                raise ValueError(f"{name}: must be finite, got {value}")
+            return wp.full(self.n_tets, float(value), dtype=wp.float32, device=self.device)
+        check_shape(name, value, (self.n_tets,))
+        check_finite(name, value)
+        if getattr(value, "requires_grad", False):
+            raise ValueError(f"{name}: gradients w.r.t. material parameters are not provided; pass a constant")
+        return to_warp(name, value, wp.float32, self.device)
 
-    def energy_grad(self, x, material: str, mu=None, lam=None, tet_weight=None):
-        """(energy [T], grad [V, 3]) as Warp arrays; ``grad = sum_t tet_weight[t] d energy[t] / d x``."""
-        xs = wp.array(host_rows("x", x, 3, np.float32), dtype=wp.vec3, device=self.device)
-        if xs.shape[0] != self.n_vertices:
-            raise ValueError(f"x: expected [{self.n_vertices}, 3] like rest, got [{xs.shape[0]}, 3]")
-        energy = wp.empty(self.n_tets, dtype=wp.float32, device=self.device)
-        grad = wp.zeros(self.n_vertices, dtype=wp.vec3, device=self.device)
-        weight = self.per_tet("tet_weight", 1.0 if tet_weight is None else tet_weight)
-        if self.n_tets:
-            if material == "neo_hookean":
-                wp.launch(kernels.neo_hookean_energy, dim=self.n_tets, inputs=[xs, self.tets, self.dm_inv, self.volume,
-                          self.per_tet("mu", mu), self.per_tet("lam", lam), weight], outputs=[energy, grad], device=self.device)
-            else:
-                wp.launch(kernels.arap_energy, dim=self.n_tets, inputs=[xs, self.tets, self.dm_inv, self.volume, weight],
+    def _materials(self, material: str, mu, lam) -> list[wp.array]:
+        if material not in MATERIALS:
+            raise ValueError(f"material: expected one of {MATERIALS}, got '{material}'")
+        return [self.per_tet("mu", mu), self.per_tet("lam", lam)] if material == "neo_hookean" else []
+
+    def _energy_kernel(self, material: str):
+        return kernels.neo_hookean_energy if material == "neo_hookean" else kernels.arap_energy
+
+    def energy(self, x, material: str = "neo_hookean", mu=None, lam=None, tape: wp.Tape | None = None):
+        """``(energy [T], grad [V, 3])`` at deformed positions ``x [V, 3]``; same kind as ``x``."""
+        check_shape("x", x, (self.n_vertices, 3))
+        params = self._materials(material, mu, lam)
+        kernel = self._energy_kernel(material)
+
+        def op(rec: Recorder, x_wp: wp.array):
+            energy = rec.alloc(self.n_tets, wp.float32)
+            grad = wp.zeros(self.n_vertices, dtype=wp.vec3, device=self.device)
+            if self.n_tets:
+                wp.launch(kernel, dim=self.n_tets, inputs=[x_wp, self.tets, self.dm_inv, self.volume, *params,
+                                                           self._unit],
                           outputs=[energy, grad], device=self.device)
-        return energy, grad
 
-    def hessian(self, x, material: str, mu=None, lam=None, project_spd: bool = False) -> np.ndarray:
-        xs = wp.array(host_rows("x", x, 3, np.float32), dtype=wp.vec3, device=self.device)
+            def backward():  # d(sum_t g_t E_t)/dx: the same kernel with the upstream gradient as tet weights
+                if x_wp.grad is not None and self.n_tets:
+                    scratch = wp.empty(self.n_tets, dtype=wp.float32, device=self.device)
+                    wp.launch(kernel, dim=self.n_tets, inputs=[x_wp, self.tets, self.dm_inv, self.volume, *params,
+                              energy.grad], outputs=[scratch, x_wp.grad], device=self.device)
+
+            rec.backward(backward, [x_wp, energy])
+            return energy, grad
+
+        return apply(op, {"x": x}, {"x": wp.vec3}, self.device, tape=tape, nondiff=(1,))
+
+    def hessian(self, x, material: str = "neo_hookean", mu=None, lam=None, project_spd: bool = False):
+        """Per-tet ``[T, 12, 12]`` Hessian blocks of the energies at ``x``; same kind as ``x``."""
+        check_shape("x", x, (self.n_vertices, 3))
+        check_finite("x", x)
+        params = self._materials(material, mu, lam)
+        kind = common_kind(x=x)
         out = wp.zeros((self.n_tets, 12, 12), dtype=wp.float32, device=self.device)
         if self.n_tets:
+            x_wp = to_warp("x", x, wp.vec3, self.device)
             if material == "neo_hookean":
-                wp.launch(kernels.neo_hookean_hessian, dim=(self.n_tets, 12, 12), inputs=[xs, self.tets, self.dm_inv, self.volume,
-                          self.per_tet("mu", mu), self.per_tet("lam", lam)], outputs=[out], device=self.device)
+                wp.launch(kernels.neo_hookean_hessian, dim=(self.n_tets, 12, 12),
+                          inputs=[x_wp, self.tets, self.dm_inv, self.volume, *params], outputs=[out],
+                          device=self.device)
             else:
                 wp.launch(kernels.arap_hessian, dim=(self.n_tets, 12, 12),
-                          inputs=[xs, self.tets, self.dm_inv, self.volume, int(project_spd)], outputs=[out], device=self.device)
-        h = out.numpy().astype(np.float64)
+                          inputs=[x_wp, self.tets, self.dm_inv, self.volume, int(project_spd)], outputs=[out],
+                          device=self.device)
         if project_spd and material == "neo_hookean":
-            h = project_to_spd(h)
-        return h
+            h = project_to_spd(out.numpy().astype(np.float64))
+            return h if kind == "numpy" else export(wp.array(h.astype(np.float32), dtype=wp.float32,
+                                                              device=self.device), kind)
+        return export(out, kind)
 
 
 def project_to_spd(h: np.ndarray) -> np.ndarray:
@@ -89,37 +143,27 @@ def project_to_spd(h: np.ndarray) -> np.ndarray:
     return (vectors * np.maximum(values, 0.0)[..., None, :]) @ np.swapaxes(vectors, -1, -2)
 
 
-def _energy(material: str, rest, tets, x, mu=None, lam=None):
-    model = TetModel(rest, tets, device_of(x))
-    if kind_of(x) == "torch":
-        from pchands_warp.physics.torch_elastic import energy_autograd
-
-        return energy_autograd(model, x, material, mu, lam)
-    energy, grad = model.energy_grad(x, material, mu, lam)
-    return (energy, grad) if kind_of(x) == "warp" else (energy.numpy(), grad.numpy())
-
-
-def neo_hookean(rest, tets, x, mu, lam):
+def neo_hookean(rest, tets, x, mu, lam, *, tape: wp.Tape | None = None):
     """Stable Neo-Hookean (Smith et al. 2018): ``(energy [T], grad [V, 3])`` with energy = V psi(F),
     psi = mu/2 (I_C - 3) + lam/2 (J - alpha)^2 - mu/2 log(I_C + 1), alpha = 1 + mu/lam - mu/(4 lam).
 
     ``mu`` and ``lam`` enter as given, scalars or per tet ``[T]`` (see ``lame_parameters``). Defined for
     inverted (J < 0) and degenerate tets."""
-    return _energy("neo_hookean", rest, tets, x, mu, lam)
+    return TetModel(rest, tets, device_of(x)).energy(x, "neo_hookean", mu, lam, tape=tape)
 
 
-def arap_volume(rest, tets, x):
+def arap_volume(rest, tets, x, *, tape: wp.Tape | None = None):
     """Volumetric ARAP: ``(energy [T], grad [V, 3])`` with energy = V ||F - R||_F^2, R the rotation of F's polar
     decomposition (det R = +1, from a rotation-variant SVD, so inverted tets are handled)."""
-    return _energy("arap", rest, tets, x)
+    return TetModel(rest, tets, device_of(x)).energy(x, "arap", tape=tape)
 
 
-def neo_hookean_hessian(rest, tets, x, mu, lam, project_spd: bool = False) -> np.ndarray:
+def neo_hookean_hessian(rest, tets, x, mu, lam, project_spd: bool = False):
     """Per-tet ``[T, 12, 12]`` Hessian of ``neo_hookean`` energies; ``project_spd`` clamps negative eigenvalues."""
     return TetModel(rest, tets, device_of(x)).hessian(x, "neo_hookean", mu, lam, project_spd)
 
 
-def arap_volume_hessian(rest, tets, x, project_spd: bool = False) -> np.ndarray:
+def arap_volume_hessian(rest, tets, x, project_spd: bool = False):
     """Per-tet ``[T, 12, 12]`` Hessian of ``arap_volume`` energies from its analytic eigensystem (Smith et al.
     2019: three twist modes with eigenvalue 2 - 4/(s_i + s_j), the rest 2); ``project_spd`` clamps the twists at 0."""
     return TetModel(rest, tets, device_of(x)).hessian(x, "arap", project_spd=project_spd)

@@ -3,34 +3,35 @@ penalty sum [margin - d]_+^2 with its gradient w.r.t. the joints (kernel in ``ke
 
 from __future__ import annotations
 
+from dataclasses import dataclass
+
 import numpy as np
 import warp as wp
 
-from pchands_warp.core.device import resolve_device
+from pchands_warp.core.arrays import check_finite, check_shape, to_warp
+from pchands_warp.core.autodiff import Recorder, apply
+from pchands_warp.core.device import device_of, resolve_device
 from pchands_warp.kernels import collision as kernels
-from pchands_warp.kinematics.fk import kinematics_model, launch_fk
+from pchands_warp.kinematics.fk import walk_frames
+from pchands_warp.kinematics.model import kinematics_model
+from pchands_warp.model.geometry import shape_mesh
 from pchands_warp.model.manipulator import Manipulator
-from pchands_warp.core.transforms import quat_rotate
 
 
-def shape_mesh(shape) -> tuple[np.ndarray, np.ndarray]:
-    """A collision shape as a triangle mesh in its body's frame (primitives meshed by trimesh)."""
-    import trimesh
+@dataclass(frozen=True)
+class PairItems:
+    """One item per (hull vertex of shape A, shape B) of the paired shapes, on a device."""
 
-    if shape.kind == "mesh":
-        if shape.vertices is None:
-            raise ValueError(f"collision mesh of body '{shape.body}' is not loaded (load a converted USD stage)")
-        v, f = np.asarray(shape.vertices) * shape.size, np.asarray(shape.faces)
-    elif shape.kind == "box":
-        m = trimesh.creation.box(extents=shape.size)
-        v, f = m.vertices, m.faces
-    elif shape.kind == "sphere":
-        m = trimesh.creation.icosphere(subdivisions=2, radius=shape.size[0])
-        v, f = m.vertices, m.faces
-    else:
-        m = trimesh.creation.cylinder(radius=shape.size[0], height=shape.size[1], sections=16)
-        v, f = m.vertices, m.faces
-    return shape.pos + quat_rotate(shape.quat, v), np.asarray(f, dtype=np.int32)
+    frame_a: wp.array  # [K] int: frame of A's body
+    point: wp.array  # [K] vec3: the vertex in A's frame
+    frame_b: wp.array  # [K] int: frame of B's body
+    mesh_b: wp.array  # [K] uint64: B's hull mesh (in B's frame)
+    pair: wp.array  # [K] int: index of the pair
+    none: wp.array  # [K] int: zeros (every item in one group)
+
+    @property
+    def count(self) -> int:
+        return self.frame_a.shape[0]
 
 
 class SelfCollision:
@@ -47,68 +48,86 @@ class SelfCollision:
         m = manipulator
         group = [m.rigid_point(int(f), np.zeros(3))[0] for f in range(m.n_frames)]
         parent_group = {g: (group[m.frame_parent[g]] if m.frame_parent[g] >= 0 else -1) for g in set(group)}
-        shapes = [(s, m.body_frame[m.body_index(s.body)], *shape_mesh(s)) for s in m.collision_shapes]
+        self._shapes = [(m.body_frame[m.body_index(s.body)], *shape_mesh(s)) for s in m.collision_shapes]
         self._meshes = [wp.Mesh(points=wp.array(v.astype(np.float32), dtype=wp.vec3, device=self.device),
-                                indices=wp.array(f.ravel(), dtype=wp.int32, device=self.device), support_winding_number=True)
-                        for _, _, v, f in shapes]
-        candidates = []
-        for a, (_, fa, va, _) in enumerate(shapes):
-            for b, (_, fb, _, _) in enumerate(shapes):
-                ga, gb = group[fa], group[fb]
-                if ga != gb and parent_group[ga] != gb and parent_group[gb] != ga:
-                    candidates.append((a, b))
-        self._shapes = shapes
-        self.pairs = candidates
-        self._build_items()
+                                indices=wp.array(f.ravel(), dtype=wp.int32, device=self.device),
+                                support_winding_number=True) for _, v, f in self._shapes]
+        self.candidates = [(a, b) for a, (fa, _, _) in enumerate(self._shapes) for b, (fb, _,
+                                                                                       _) in enumerate(self._shapes)
+                           if group[fa] != group[fb] and parent_group[group[fa]] != group[fb]
+                           and parent_group[group[fb]] != group[fa]]
+        self.pairs = self.candidates
+        self._items = self._build_items()
         q0 = 0.5 * (m.lower + m.upper) if reference_q is None else np.asarray(reference_q, dtype=np.float64)
-        touching = self._launch(q0[None], per_pair=True)[0][0] > 0
-        self.pairs = [p for p, t in zip(candidates, touching) if not t]
-        self._build_items()
+        touching = self.per_pair(q0[None])[0] > 0
+        self.pairs = [p for p, t in zip(self.candidates, touching) if not t]
+        self._items = self._build_items()
 
-    def _build_items(self) -> None:
+    def _build_items(self) -> PairItems:
         frame_a, points, frame_b, mesh_b, pair_of = [], [], [], [], []
         for k, (a, b) in enumerate(self.pairs):
-            _, fa, va, _ = self._shapes[a]
+            fa, va, _ = self._shapes[a]
             frame_a.append(np.full(len(va), fa))
             points.append(va)
-            frame_b.append(np.full(len(va), self._shapes[b][1]))
+            frame_b.append(np.full(len(va), self._shapes[b][0]))
             mesh_b.append(np.full(len(va), self._meshes[b].id, dtype=np.uint64))
             pair_of.append(np.full(len(va), k))
-        cat = lambda xs, dtype, shape: np.concatenate(xs).astype(dtype) if xs else np.zeros(shape, dtype)  # noqa: E731
+
+        def cat(xs, dtype, shape):
+            return np.concatenate(xs).astype(dtype) if xs else np.zeros(shape, dtype)
+
         dev = self.device
-        self._items = [wp.array(cat(frame_a, np.int32, 0), dtype=wp.int32, device=dev),
-                       wp.array(cat(points, np.float32, (0, 3)), dtype=wp.vec3, device=dev),
-                       wp.array(cat(frame_b, np.int32, 0), dtype=wp.int32, device=dev),
-                       wp.array(cat(mesh_b, np.uint64, 0), dtype=wp.uint64, device=dev)]
-        self._pair_of = wp.array(cat(pair_of, np.int32, 0), dtype=wp.int32, device=dev)
-        self._no_pair = wp.zeros(self._pair_of.shape[0], dtype=wp.int32, device=dev)
+        pair = cat(pair_of, np.int32, 0)
+        return PairItems(wp.array(cat(frame_a, np.int32, 0), dtype=wp.int32, device=dev),
+                         wp.array(cat(points, np.float32, (0, 3)), dtype=wp.vec3, device=dev),
+                         wp.array(cat(frame_b, np.int32, 0), dtype=wp.int32, device=dev),
+                         wp.array(cat(mesh_b, np.uint64, 0), dtype=wp.uint64, device=dev),
+                         wp.array(pair, dtype=wp.int32, device=dev), wp.zeros(len(pair), dtype=wp.int32, device=dev))
 
-    def _launch(self, q: np.ndarray, per_pair: bool):
-        """(loss, grad) summed per configuration, or per (configuration, pair) when ``per_pair``."""
+    def _launch(self, q: wp.array, per_pair: bool) -> tuple[wp.array, wp.array]:
+        """(loss, grad) Warp arrays summed per configuration, or per (configuration, pair) when ``per_pair``."""
         m = self.manipulator
-        model = kinematics_model((m,), self.device)
-        q_wp = wp.array(np.asarray(q, np.float32), dtype=wp.float32, device=self.device)
-        frame_pos, frame_quat, _ = launch_fk(model, [len(q)], q_wp, False)
+        model = kinematics_model(m, self.device)
+        batch = q.shape[0]
+        frame_pos, frame_quat, _ = walk_frames(Recorder(None, self.device), model, q)
         groups = max(len(self.pairs), 1) if per_pair else 1
-        loss = wp.zeros(len(q) * groups, dtype=wp.float32, device=self.device)
-        grad = wp.zeros((len(q) * groups, m.dof), dtype=wp.float32, device=self.device)
-        n_items = self._items[0].shape[0]
-        if len(q) and n_items:
-            a = model.arrays
-            n = m.n_frames
-            wp.launch(kernels.link_pair_penetration, dim=(len(q), n_items),
-                      inputs=[a["frame_parent"][:n], a["joint_type"][:n], a["joint_axis"][:n], a["joint_pivot"][:n],
-                              a["joint_dof"][:n], a["joint_scale"][:n], *self._items,
-                              self._pair_of if per_pair else self._no_pair, groups, self.margin, frame_pos, frame_quat],
+        loss = wp.zeros(batch * groups, dtype=wp.float32, device=self.device)
+        grad = wp.zeros((batch * groups, m.dof), dtype=wp.float32, device=self.device)
+        items = self._items
+        if batch and items.count:
+            wp.launch(kernels.link_pair_penetration, dim=(batch, items.count),
+                      inputs=[*model.joint_arrays(), items.frame_a, items.point, items.frame_b, items.mesh_b,
+                              items.pair if per_pair else items.none, groups, self.margin, frame_pos, frame_quat],
                       outputs=[loss, grad], device=self.device)
-        return loss.numpy().astype(np.float64).reshape(len(q), groups), grad.numpy().astype(np.float64)
+        return loss, grad
 
-    def penetration(self, q) -> tuple[np.ndarray, np.ndarray]:
-        """``(loss [B], grad [B, dof])``: sum over paired shapes and hull vertices of [margin - d]_+^2."""
+    def per_pair(self, q) -> np.ndarray:
+        """Penalty ``[B, pairs]`` of each pair (numpy), for inspecting which links collide."""
         q = np.asarray(q, dtype=np.float64)
-        if q.ndim != 2 or q.shape[1] != self.manipulator.dof:
-            raise ValueError(f"q: expected shape [B, {self.manipulator.dof}], got {list(q.shape)}")
-        if not np.all(np.isfinite(q)):
-            raise ValueError("q: contains NaN or infinite values")
-        loss, grad = self._launch(q, per_pair=False)
-        return loss[:, 0], grad
+        check_shape("q", q, ("B", self.manipulator.dof))
+        loss, _ = self._launch(to_warp("q", q, wp.float32, self.device), per_pair=True)
+        return loss.numpy().astype(np.float64).reshape(len(q), max(len(self.pairs), 1))[:, :len(self.pairs)]
+
+    def penetration(self, q, tape: wp.Tape | None = None):
+        """``(loss [B], grad [B, dof])``: sum over paired shapes and hull vertices of [margin - d]_+^2; same
+        kind as ``q``, the loss differentiable w.r.t. ``q`` (torch autograd, or ``tape=`` for Warp)."""
+        check_shape("q", q, ("B", self.manipulator.dof))
+        check_finite("q", q)
+        device = device_of(q, self.device)
+        if device != self.device:
+            raise ValueError(f"q: is on {device}, this SelfCollision was built on {self.device}")
+
+        def op(rec: Recorder, q_wp: wp.array):
+            loss, grad = self._launch(q_wp, per_pair=False)
+            value = rec.alloc(q_wp.shape[0], wp.float32)
+            wp.copy(value, loss)
+
+            def backward():
+                if q_wp.grad is not None and q_wp.shape[0] and self.manipulator.dof:
+                    wp.launch(kernels.accumulate_scaled_rows, dim=grad.shape, inputs=[value.grad, grad],
+                              outputs=[q_wp.grad], device=self.device)
+
+            rec.backward(backward, [q_wp, value])
+            return value, grad
+
+        return apply(op, {"q": q}, {"q": wp.float32}, self.device, tape=tape, nondiff=(1,), check=False)

@@ -1,16 +1,23 @@
 """Surface regularisers on triangle meshes: surface ARAP and Laplacian smoothing (kernels in
-``kernels/elasticity.py``). Shapes: ``rest, x [V, 3]``, ``faces [F, 3]``; per-vertex energies ``[V]`` and
-gradients ``[V, 3]``, numpy in and out."""
+``kernels/elasticity.py``).
+
+Shapes: ``rest, x [V, 3]``, ``faces [F, 3]``; per-vertex energies ``[V]`` and the gradient of their sum
+``[V, 3]``. numpy, torch or Warp in, the same kind out; the energies are differentiable w.r.t. ``x`` (torch
+autograd, or ``tape=`` for Warp arrays). Build a ``SurfaceModel`` once per rest mesh for repeated calls.
+"""
 
 from __future__ import annotations
 
 import numpy as np
 import warp as wp
 
-from pchands_warp.core.device import resolve_device
+from pchands_warp.core.arrays import check_finite, check_indices, check_shape, to_host
+from pchands_warp.core.autodiff import Recorder, apply
+from pchands_warp.core.device import device_of
 from pchands_warp.kernels import elasticity as kernels
 
 WEIGHTINGS = ("uniform", "cotangent")
+REGULARISERS = ("arap", "laplacian")
 
 
 def edge_weights(rest: np.ndarray, faces: np.ndarray, weighting: str) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
@@ -42,40 +49,66 @@ def edge_weights(rest: np.ndarray, faces: np.ndarray, weighting: str) -> tuple[n
     return start.astype(np.int32), dst.astype(np.int32), np.maximum(summed, 0.0).astype(np.float32)
 
 
-def _run(kernel, rest, faces, x, weighting: str, device, with_rotations: bool):
-    rest = np.asarray(rest, dtype=np.float64)
-    x = np.asarray(x, dtype=np.float64)
-    if rest.shape != x.shape or rest.ndim != 2 or rest.shape[1] != 3:
-        raise ValueError(f"x: expected shape {list(rest.shape)} like rest [V, 3], got {list(x.shape)}")
-    if not np.all(np.isfinite(x)):
-        raise ValueError("x: contains NaN or infinite values")
-    faces = np.asarray(faces)
-    if faces.ndim != 2 or faces.shape[1] != 3 or (faces.size and (faces.min() < 0 or faces.max() >= len(rest))):
-        raise ValueError(f"faces: expected [F, 3] indices into {len(rest)} vertices")
-    device = resolve_device(device)
-    start, neighbour, weight = edge_weights(rest, faces, weighting)
-    n = len(rest)
-    arrays = [wp.array(rest.astype(np.float32), dtype=wp.vec3, device=device), wp.array(x.astype(np.float32), dtype=wp.vec3, device=device),
-              wp.array(start, dtype=wp.int32, device=device), wp.array(neighbour, dtype=wp.int32, device=device),
-              wp.array(weight, dtype=wp.float32, device=device)]
-    energy = wp.zeros(n, dtype=wp.float32, device=device)
-    grad = wp.zeros(n, dtype=wp.vec3, device=device)
-    if n:
-        if with_rotations:
-            rotation = wp.empty(n, dtype=wp.mat33, device=device)
-            wp.launch(kernels.cell_rotations, dim=n, inputs=arrays, outputs=[rotation], device=device)
-            arrays.append(rotation)
-        wp.launch(kernel, dim=n, inputs=arrays, outputs=[energy, grad], device=device)
-    return energy.numpy(), grad.numpy()
+class SurfaceModel:
+    """A rest triangle mesh on a device with its one-ring weights, for ARAP and Laplacian energies."""
+
+    def __init__(self, rest, faces, weighting: str = "cotangent", device: str | None = None):
+        self.device = device_of(rest, device)
+        n = check_shape("rest", rest, ("V", 3))[0]
+        check_shape("faces", faces, ("F", 3))
+        check_finite("rest", rest)
+        check_indices("faces", faces, n)
+        rest_host = to_host(rest, np.float64)
+        start, neighbour, weight = edge_weights(rest_host, to_host(faces, np.int64), weighting)
+        self.n_vertices, self.weighting = n, weighting
+        self.rest = wp.array(rest_host.astype(np.float32), dtype=wp.vec3, device=self.device)
+        self.adjacency_start = wp.array(start, dtype=wp.int32, device=self.device)
+        self.adjacency = wp.array(neighbour, dtype=wp.int32, device=self.device)
+        self.weight = wp.array(weight, dtype=wp.float32, device=self.device)
+        self._unit = wp.ones(n, dtype=wp.float32, device=self.device)
+
+    def energy(self, x, regulariser: str = "arap", tape: wp.Tape | None = None):
+        """``(energy [V], grad [V, 3])`` of ``"arap"`` (cells with fitted rotations) or ``"laplacian"``."""
+        if regulariser not in REGULARISERS:
+            raise ValueError(f"regulariser: expected one of {REGULARISERS}, got '{regulariser}'")
+        check_shape("x", x, (self.n_vertices, 3))
+        mesh = [self.rest]
+        csr = [self.adjacency_start, self.adjacency, self.weight]
+        n = self.n_vertices
+
+        def op(rec: Recorder, x_wp: wp.array):
+            energy = rec.alloc(n, wp.float32)
+            grad = wp.zeros(n, dtype=wp.vec3, device=self.device)
+            extra = []
+            if regulariser == "arap" and n:
+                rotation = wp.empty(n, dtype=wp.mat33, device=self.device)
+                wp.launch(kernels.cell_rotations, dim=n, inputs=[*mesh, x_wp, *csr], outputs=[rotation],
+                          device=self.device)
+                extra = [rotation]
+            kernel = kernels.surface_arap_energy if regulariser == "arap" else kernels.laplacian_residual
+            if n:
+                wp.launch(kernel, dim=n, inputs=[*mesh, x_wp, *csr, *extra, self._unit], outputs=[energy, grad],
+                          device=self.device)
+
+            def backward():  # the same kernel with the upstream gradient as cell weights (R_i stationary)
+                if x_wp.grad is not None and n:
+                    scratch = wp.empty(n, dtype=wp.float32, device=self.device)
+                    wp.launch(kernel, dim=n, inputs=[*mesh, x_wp, *csr, *extra, energy.grad],
+                              outputs=[scratch, x_wp.grad], device=self.device)
+
+            rec.backward(backward, [x_wp, energy])
+            return energy, grad
+
+        return apply(op, {"x": x}, {"x": wp.vec3}, self.device, tape=tape, nondiff=(1,))
 
 
-def surface_arap(rest, faces, x, weighting: str = "cotangent", *, device=None):
+def surface_arap(rest, faces, x, weighting: str = "cotangent", *, device=None, tape: wp.Tape | None = None):
     """Surface ARAP (Sorkine and Alexa 2007): per-vertex cell energies sum_j w_ij ||e_ij - R_i e'_ij||^2 with
     rotations R_i fitted per cell, and the gradient of their sum ``[V, 3]``."""
-    return _run(kernels.surface_arap_energy, rest, faces, x, weighting, device, with_rotations=True)
+    return SurfaceModel(rest, faces, weighting, device or device_of(x)).energy(x, "arap", tape=tape)
 
 
-def laplacian_smoothing(rest, faces, x, weighting: str = "uniform", *, device=None):
+def laplacian_smoothing(rest, faces, x, weighting: str = "uniform", *, device=None, tape: wp.Tape | None = None):
     """Laplacian smoothing: per-vertex ||d_i(x) - d_i(rest)||^2 of the Laplacian coordinates
     d_i = p_i - sum_j w_ij p_j / sum_j w_ij, and the gradient of their sum ``[V, 3]``; zero at rest."""
-    return _run(kernels.laplacian_residual, rest, faces, x, weighting, device, with_rotations=False)
+    return SurfaceModel(rest, faces, weighting, device or device_of(x)).energy(x, "laplacian", tape=tape)

@@ -7,10 +7,12 @@ import time
 import numpy as np
 import warp as wp
 
+from pchands_warp.core.autodiff import Recorder
 from pchands_warp.core.device import init_warp, resolve_device
-from pchands_warp.kinematics.fk import _fk_warp, kinematics_model
-from pchands_warp.model.manipulator import Manipulator
 from pchands_warp.core.transforms import quat_from_axis_angle, quat_multiply, quat_rotate
+from pchands_warp.kinematics.fk import body_poses, frames
+from pchands_warp.kinematics.model import kinematics_model
+from pchands_warp.model.manipulator import Manipulator
 
 DEFAULT_BATCHES = (1, 100, 10_000, 100_000, 1_000_000)
 NUMPY_MAX_BATCH = 100_000  # the numpy baseline is skipped above this (minutes per call)
@@ -94,14 +96,15 @@ def profile_fk(m: Manipulator, batches=DEFAULT_BATCHES, device: str | None = Non
     """
     init_warp()
     device = resolve_device(device)
-    model = kinematics_model((m,), device)
+    model = kinematics_model(m, device)
     rows, inputs = [], []
     for batch in batches:  # all of ours first: torch's idle worker threads would otherwise compete with Warp's
         q_np = m.sample(batch, seed=seed)
         q = wp.array(q_np.astype(np.float32), dtype=wp.float32, device=device)
 
         def run():
-            _fk_warp(model, q, False)
+            rec = Recorder(None, device)
+            body_poses(rec, model, *frames(rec, model, q)[:2])
             wp.synchronize_device(device)
 
         seconds = best_of(run, repeats)
@@ -121,7 +124,8 @@ def profile_fk(m: Manipulator, batches=DEFAULT_BATCHES, device: str | None = Non
 
 def format_rows(name: str, rows: list[dict]) -> str:
     lines = [f"FK of {name}: bodies + 22 anchors + 9 keypoints per configuration (best of repeated launches)",
-             f"{'device':>8} {'batch':>9} {'time':>10} {'configs/s':>12} {'anchors/s':>12} {'vs numpy':>9} {'vs pytorch_kinematics':>22}"]
+             f"{'device':>8} {'batch':>9} {'time':>10} {'configs/s':>12} {'anchors/s':>12} {'vs numpy':>9} "
+             f"{'vs pytorch_kinematics':>22}"]
     for r in rows:
         vs_np = f"{r['numpy_seconds'] / r['seconds']:.1f}x" if "numpy_seconds" in r else "-"
         vs_pk = f"{r['pytorch_kinematics_seconds'] / r['seconds']:.1f}x" if "pytorch_kinematics_seconds" in r else "-"

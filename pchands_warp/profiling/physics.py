@@ -6,8 +6,8 @@ from __future__ import annotations
 import numpy as np
 import warp as wp
 
-from pchands_warp.physics.collision import CollisionMesh
 from pchands_warp.core.device import init_warp, resolve_device
+from pchands_warp.physics.collision import CollisionMesh
 from pchands_warp.physics.elastic import TetModel, lame_parameters
 from pchands_warp.profiling.fk import best_of
 
@@ -52,7 +52,8 @@ def numpy_neo_hookean(rest, tets, x, mu, lam):
     return energy, grad
 
 
-def profile_elastic(sizes=DEFAULT_TETS, device: str | None = None, repeats: int = 10, baselines: bool = True) -> list[dict]:
+def profile_elastic(sizes=DEFAULT_TETS, device: str | None = None, repeats: int = 10,
+                    baselines: bool = True) -> list[dict]:
     """Neo-Hookean energy + gradient on a tet lattice per tet count; numpy timed on the same input."""
     init_warp()
     device = resolve_device(device)
@@ -69,7 +70,8 @@ def profile_elastic(sizes=DEFAULT_TETS, device: str | None = None, repeats: int 
 
         def run():
             grad.zero_()
-            wp.launch(model_kernel(), dim=len(tets), inputs=[x_wp, model.tets, model.dm_inv, model.volume, mu_wp, lam_wp, weight],
+            wp.launch(model_kernel(), dim=len(tets), inputs=[x_wp, model.tets, model.dm_inv, model.volume, mu_wp,
+                                                             lam_wp, weight],
                       outputs=[energy, grad], device=device)
             wp.synchronize_device(device)
 
@@ -114,7 +116,8 @@ def profile_collision(sizes=None, device: str | None = None, repeats: int = 10, 
         def run():
             from pchands_warp.kernels import collision as kernels
 
-            wp.launch(kernels.mesh_signed_distance, dim=n, inputs=[collision.mesh.id, p_wp, 1.0e6], outputs=out, device=device)
+            wp.launch(kernels.mesh_signed_distance, dim=n, inputs=[collision.mesh.id, collision.sign_method, p_wp,
+                                                                   1.0e6], outputs=out, device=device)
             wp.synchronize_device(device)
 
         row = {"device": device, "points": n, "triangles": len(mesh.faces), "seconds": best_of(run, repeats)}
@@ -129,7 +132,8 @@ def format_elastic_rows(rows: list[dict]) -> str:
              f"{'device':>8} {'tets':>9} {'time':>10} {'tets/s':>10} {'vs numpy':>9}"]
     for r in rows:
         ratio = f"{r['numpy_seconds'] / r['seconds']:.1f}x" if "numpy_seconds" in r else "-"
-        lines.append(f"{r['device']:>8} {r['tets']:>9} {r['seconds'] * 1e3:>8.3f}ms {r['tets'] / r['seconds']:>10.3g} {ratio:>9}")
+        lines.append(f"{r['device']:>8} {r['tets']:>9} {r['seconds'] * 1e3:>8.3f}ms {r['tets'] / r['seconds']:>10.3g} "
+                     f"{ratio:>9}")
     return "\n".join(lines)
 
 

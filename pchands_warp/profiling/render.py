@@ -78,7 +78,8 @@ def _nerfacc_baseline(sigma: np.ndarray, delta: np.ndarray, device: str):
     return fwd, fwd_bwd
 
 
-def profile_render(shapes=DEFAULT_SHAPES, device: str | None = None, repeats: int = 10, baselines: bool = True) -> list[dict]:
+def profile_render(shapes=DEFAULT_SHAPES, device: str | None = None, repeats: int = 10,
+                   baselines: bool = True) -> list[dict]:
     """Time ``render.volume_weights`` on packed rays of each (rays, samples) shape; one row per shape."""
     init_warp()
     device = resolve_device(device)
@@ -131,8 +132,10 @@ def format_render_rows(rows: list[dict]) -> str:
             return f"{r[key] / r[ours]:.1f}x" if key in r else "-"
 
         lines.append(
-            f"{r['device']:>8} {r['rays']:>9} {r['samples']:>7} {r['forward_s'] * 1e3:>8.3f}ms {r['forward_backward_s'] * 1e3:>8.3f}ms "
-            f"{n / r['forward_s']:>9.3g} {n / r['forward_backward_s']:>10.3g} {ratio('numpy_forward_s', 'forward_s'):>9} "
-            f"{ratio('torch_forward_s', 'forward_s'):>12} {ratio('torch_forward_backward_s', 'forward_backward_s'):>12} "
-            f"{ratio('nerfacc_forward_s', 'forward_s'):>14} {ratio('nerfacc_forward_backward_s', 'forward_backward_s'):>14}")
+            f"{r['device']:>8} {r['rays']:>9} {r['samples']:>7} {r['forward_s'] * 1e3:>8.3f}ms "
+            f"{r['forward_backward_s'] * 1e3:>8.3f}ms {n / r['forward_s']:>9.3g} {n / r['forward_backward_s']:>10.3g} "
+            f"{ratio('numpy_forward_s', 'forward_s'):>9} {ratio('torch_forward_s', 'forward_s'):>12} "
+            f"{ratio('torch_forward_backward_s', 'forward_backward_s'):>12} "
+            f"{ratio('nerfacc_forward_s', 'forward_s'):>14} "
+            f"{ratio('nerfacc_forward_backward_s', 'forward_backward_s'):>14}")
     return "\n".join(lines)

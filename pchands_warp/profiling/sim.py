@@ -19,9 +19,8 @@ DEFAULT_WORLDS = (1, 16)
 
 def _bare_steps(sim, solver_name: str, steps: int, dt: float, control_every: int) -> float:
     """Seconds for ``steps`` bare solver steps, stepped as ``simulate`` steps them (graphs on CUDA)."""
-    import warp as wp
-
     import newton
+    import warp as wp
 
     solver, _ = make_solver(sim, solver_name)
     model = sim.model
@@ -49,7 +48,8 @@ def profile_sim(worlds=DEFAULT_WORLDS, device=None, solver: str = "mujoco", step
         trajectory = keys.trajectory(m)  # its first keyframes hold the hand at the pre-grasp pose
         short = type(trajectory)(np.array([0.0, steps * dt]), trajectory.joint_targets[:2], trajectory.base_poses[:2])
         try:
-            name = simulate(sim.scene, short, solver=solver, dt=dt, sim=sim, control_every=control_every).solver  # warm-up
+            name = simulate(sim.scene, short, solver=solver, dt=dt, sim=sim,
+                            control_every=control_every).solver  # warm-up
         except SimulationDiverged as err:
             rows.append({"manipulator": m.name, "worlds": n, "device": sim.device, "solver": solver,
                          "diverged": f"diverged at step {err.step} ({dt * 1e3:g} ms steps)"})
@@ -67,7 +67,8 @@ def format_sim_rows(rows: list[dict]) -> str:
              f"{'pchands steps/s':>15} {'overhead':>9}"]
     for r in rows:
         if "diverged" in r:
-            lines.append(f"{r['manipulator']:<20} {r['device']:<8} {r['solver']:<12} {r['worlds']:>6}   {r['diverged']}")
+            lines.append(f"{r['manipulator']:<20} {r['device']:<8} {r['solver']:<12} {r['worlds']:>6}   "
+                         f"{r['diverged']}")
             continue
         lines.append(f"{r['manipulator']:<20} {r['device']:<8} {r['solver']:<12} {r['worlds']:>6} "
                      f"{r['bare_env_steps_per_s']:>13,.0f} {r['env_steps_per_s']:>15,.0f} {r['overhead']:>8.1%}")

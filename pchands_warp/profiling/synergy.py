@@ -7,9 +7,8 @@ from __future__ import annotations
 
 import time
 
-
-from pchands_warp.kinematics.fk import fk, fk_many
 from pchands_warp.io.library import bundled_manipulators, load_manipulator
+from pchands_warp.kinematics.fk import fk, fk_many
 from pchands_warp.synergy.data import raw_anchors, sample_configurations
 
 

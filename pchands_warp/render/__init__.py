@@ -1,7 +1,9 @@
 """Volume rendering: transmittance, weights, compositing, regularisers and mesh extraction."""
 
-from pchands_warp.render.volume import (composite, composite_two_fields, extract_mesh, far_background_penalty,
-                                        near_field_penalty, splat_composite, volume_weights)
+from pchands_warp.render.mesh import extract_mesh
+from pchands_warp.render.rays import RayLayout
+from pchands_warp.render.regularisers import far_background_penalty, near_field_penalty
+from pchands_warp.render.volume import composite, composite_two_fields, splat_composite, volume_weights
 
-__all__ = ["composite", "composite_two_fields", "extract_mesh", "far_background_penalty", "near_field_penalty",
-           "splat_composite", "volume_weights"]
+__all__ = ["RayLayout", "composite", "composite_two_fields", "extract_mesh", "far_background_penalty",
+           "near_field_penalty", "splat_composite", "volume_weights"]

@@ -22,10 +22,12 @@ from pathlib import Path
 import numpy as np
 from pxr import Usd, UsdGeom
 
-from pchands_warp.io.files import gf_pose_matrix, save_npz_atomically, save_stage_atomically
 from pchands_warp.core.transforms import transform_inverse, transform_multiply
+from pchands_warp.io.files import check_output, save_all, write_npz, write_stage
+from pchands_warp.io.stage import gf_pose_matrix, set_time_range
 
 CONTACT_THRESHOLD = 1e-3  # N
+RESULT_SUFFIXES = (".npz", ".usda", ".usd")
 
 
 @dataclass
@@ -72,14 +74,16 @@ class SimRecord:
             "dt_record": np.array(self.dt_record),
         }
 
-    def write(self, out, usd: bool = True) -> list[Path]:
-        """Write ``<out>.npz`` (traces) and ``<out>.usda`` (world 0 played back), each whole or not at all."""
-        out = Path(out)
-        base = out.with_suffix("") if out.suffix in (".npz", ".usda", ".usd") else out
-        written = [save_npz_atomically(base.with_suffix(".npz"), **self.arrays())]
+    def write(self, out, usd: bool = True, overwrite: bool = False, inputs=()) -> list[Path]:
+        """Write ``<out>.npz`` (traces) and ``<out>.usda`` (world 0 played back) together, whole or not at all;
+        existing results are replaced only with ``overwrite``, and never a file of ``inputs``."""
+        targets = result_paths(out, usd, overwrite, inputs)
+        arrays = self.arrays()
+        writers = {targets[0]: lambda tmp: write_npz(tmp, arrays)}
         if usd:
-            written.append(save_stage_atomically(self.playback_stage(), base.with_suffix(".usda")))
-        return written
+            stage = self.playback_stage()
+            writers[targets[1]] = lambda tmp: write_stage(stage, tmp)
+        return save_all(writers)
 
     def playback_stage(self, world: int = 0) -> Usd.Stage:
         """The scene stage with time samples on every body prim (welded links follow their parents)."""
@@ -87,11 +91,7 @@ class SimRecord:
         scene = sim.scene
         stage = Usd.Stage.CreateInMemory()
         stage.GetRootLayer().TransferContent(scene.stage.Flatten())
-        fps = 1.0 / self.dt_record
-        stage.SetTimeCodesPerSecond(fps)
-        stage.SetFramesPerSecond(fps)
-        stage.SetStartTimeCode(0)
-        stage.SetEndTimeCode(max(len(self) - 1, 0))
+        set_time_range(stage, len(self), 1.0 / self.dt_record)
         body_q = np.array(self.body_q)[:, world]
         prims = {label: i for i, label in enumerate(sim.body_labels)}
         for path, (parent, rel_p, rel_q) in _welded_links(sim).items():
@@ -115,6 +115,14 @@ class SimRecord:
         return stage
 
 
+def result_paths(out, usd: bool = True, overwrite: bool = False, inputs=()) -> list[Path]:
+    """``[<out>.npz, <out>.usda]`` after checking the output rules for both (``out`` may carry either suffix)."""
+    out = Path(out)
+    base = out.with_suffix("") if out.suffix in RESULT_SUFFIXES else out
+    targets = [base.with_name(base.name + ".npz")] + ([base.with_name(base.name + ".usda")] if usd else [])
+    return [check_output(target, target.suffix, inputs=inputs, overwrite=overwrite) for target in targets]
+
+
 def _points(poses: np.ndarray, local: np.ndarray) -> np.ndarray:
     """World positions ``[..., O, 3]`` of body-frame points ``local [O, 3]`` under poses ``[..., O, 7]``."""
     from pchands_warp.core.transforms import quat_rotate
@@ -124,8 +132,8 @@ def _points(poses: np.ndarray, local: np.ndarray) -> np.ndarray:
 
 def _welded_links(sim) -> dict[str, tuple[int, np.ndarray, np.ndarray]]:
     """Prim path of each manipulator body merged away by the import -> (simulated parent body, pose relative to it)."""
+    from pchands_warp.io.stage import valid_identifier
     from pchands_warp.kinematics.fk import fk
-    from pchands_warp.io.files import valid_identifier
 
     m = sim.scene.manipulator
     prefix = sim.scene.manipulator_path + "/"

@@ -16,9 +16,9 @@ import numpy as np
 import warp as wp
 
 from pchands_warp.core.device import init_warp, resolve_device
-from pchands_warp.sim.stage import SceneStage, open_scene
+from pchands_warp.io.stage import valid_identifier
 from pchands_warp.sim.record import SimRecord
-from pchands_warp.io.files import valid_identifier
+from pchands_warp.sim.stage import SceneStage, open_scene
 from pchands_warp.sim.trajectory import Trajectory, base_coordinates
 
 SOLVERS = ("mujoco", "mujoco-c", "mujoco-warp", "featherstone", "xpbd", "semi-implicit")
@@ -74,7 +74,8 @@ def _import_template(scene: SceneStage):
     return builder
 
 
-def build_model(scene, worlds: int = 1, seed: int = 0, jitter: Jitter | None = None, device: str | None = None) -> SimModel:
+def build_model(scene, worlds: int = 1, seed: int = 0, jitter: Jitter | None = None,
+                device: str | None = None) -> SimModel:
     """Import the scene stage once and replicate it into ``worlds`` worlds, objects jittered per world (seeded)."""
     import newton
 
@@ -97,7 +98,8 @@ def build_model(scene, worlds: int = 1, seed: int = 0, jitter: Jitter | None = N
     m = scene.manipulator
     fingers = np.array([joint_coord(f"{scene.manipulator_path}/joints/{valid_identifier(n)}") for n in m.joint_names],
                        dtype=np.int64)
-    links = np.array([i for i, lab in enumerate(labels) if lab.startswith(scene.manipulator_path + "/")], dtype=np.int64)
+    links = np.array([i for i, lab in enumerate(labels) if lab.startswith(scene.manipulator_path + "/")],
+                     dtype=np.int64)
     objects = np.array([labels.index(p) for p in scene.object_paths], dtype=np.int64)
 
     builder = newton.ModelBuilder()
@@ -127,7 +129,8 @@ def _jitter_objects(sim: SimModel, template, seed: int, jitter: Jitter) -> np.nd
             dx, dy = rng.uniform(-jitter.xy, jitter.xy, 2)
             yaw = rng.uniform(-jitter.yaw, jitter.yaw)
             q[c:c + 2] += (dx, dy)
-            q[c + 3:c + 7] = quat_multiply(quat_from_axis_angle(np.array([0.0, 0.0, 1.0]), np.array(yaw)), q[c + 3:c + 7])
+            q[c + 3:c + 7] = quat_multiply(quat_from_axis_angle(np.array([0.0, 0.0, 1.0]), np.array(yaw)),
+                                           q[c + 3:c + 7])
             poses[w, k] = q[c:c + 7]
     sim.model.joint_q.assign(q)
     newton.eval_fk(sim.model, sim.model.joint_q, sim.model.joint_qd, sim.model)
@@ -216,6 +219,58 @@ class _Stepper:
             self._run()
 
 
+@dataclass
+class ContactExport:
+    """How contacts reach the record: MuJoCo's contact export summed per link by Newton's ``SensorContact``, or,
+    for solvers without one, a collision pipeline and no forces."""
+
+    contacts: object
+    sensor: object = None
+    observables: object = None
+    pipeline: object = None
+    links: int = 0
+
+    def forces(self, state) -> np.ndarray:
+        """Total contact force ``[links, 3]`` (N, world frame) on each manipulator link; NaN without a sensor."""
+        if self.sensor is None:
+            return np.full((self.links, 3), np.nan)
+        self.sensor.update(state, self.contacts, observables=self.observables)
+        return self.sensor.total_force.numpy()
+
+
+def contact_export(sim: SimModel, solver, solver_name: str) -> ContactExport:
+    import newton
+    from newton.sensors import SensorContact
+
+    links = [int(w * sim.bodies_per_world + b) for w in range(sim.worlds) for b in sim.link_bodies]
+    if solver_name.startswith("mujoco"):
+        sensor = SensorContact(sim.model, sensing_bodies=links, request_contact_attributes=False)
+        contacts = newton.CollisionPipeline(sim.model, rigid_contact_max=solver.get_max_contact_count(),
+                                            soft_contact_max=0).contacts()
+        observables = solver.observables(kinds=sensor.solver_observable_kinds, contacts=contacts)
+        return ContactExport(contacts, sensor, observables, links=len(links))
+    warnings.warn(f"solver {solver_name}: contact forces are not exported by this solver; the record holds "
+                  "poses only (contact_force is NaN)", stacklevel=3)
+    pipeline = newton.CollisionPipeline(sim.model)
+    return ContactExport(pipeline.contacts(), pipeline=pipeline, links=len(links))
+
+
+def _control_loop(sim: SimModel, stepper: _Stepper, export: ContactExport, trajectory: Trajectory, control,
+                  record: SimRecord, ticks: int, control_every: int, dt: float, bar) -> None:
+    """Per control tick: record and check the state, then set the trajectory's targets and step."""
+    target = sim.model.joint_q.numpy().reshape(sim.worlds, sim.coords_per_world).copy()
+    for tick in range(ticks + 1):
+        state = stepper.state
+        record.append(tick * control_every * dt, state, export.forces(state))
+        _check(sim, state, tick * control_every, record)
+        if tick == ticks:
+            return
+        _set_targets(sim, trajectory, tick * control_every * dt, target)
+        control.joint_target_q.assign(target.ravel())
+        stepper.tick()
+        bar.update(control_every)
+
+
 def simulate(scene, trajectory: Trajectory, solver: str = "mujoco", worlds: int = 1, seed: int = 0,
              jitter: Jitter | None = None, dt: float = 0.002, control_every: int = 10, device: str | None = None,
              progress: bool = False, sim: SimModel | None = None) -> SimRecord:
@@ -226,58 +281,26 @@ def simulate(scene, trajectory: Trajectory, solver: str = "mujoco", worlds: int 
     speeds over 50 m/s (500 rad/s) raise ``SimulationDiverged`` carrying the record so far. ``sim`` reuses a model
     from ``build_model``.
     """
-    import newton
-    from newton.sensors import SensorContact
     from tqdm import tqdm
 
-    if dt <= 0 or control_every < 1:
+    if not (dt > 0 and np.isfinite(dt)) or control_every < 1:
         raise ValueError(f"dt must be > 0 and control_every >= 1, got dt={dt}, control_every={control_every}")
     sim = sim or build_model(scene, worlds, seed, jitter, device)
-    model = sim.model
     newton_solver, solver_name = make_solver(sim, solver)
-    state0, state1, control = model.state(), model.state(), model.control()
-    link_bodies = [int(w * sim.bodies_per_world + b) for w in range(sim.worlds) for b in sim.link_bodies]
-    sensor = observables = pipeline = None
-    if solver_name.startswith("mujoco"):
-        sensor = SensorContact(model, sensing_bodies=link_bodies, request_contact_attributes=False)
-        contacts = newton.CollisionPipeline(model, rigid_contact_max=newton_solver.get_max_contact_count(),
-                                            soft_contact_max=0).contacts()
-        observables = newton_solver.observables(kinds=sensor.solver_observable_kinds, contacts=contacts)
-    else:
-        warnings.warn(f"solver {solver_name}: contact forces are not exported by this solver; the record holds "
-                      "poses only (contact_force is NaN)", stacklevel=2)
-        pipeline = newton.CollisionPipeline(model)
-        contacts = pipeline.contacts()
-
+    export = contact_export(sim, newton_solver, solver_name)
     ticks = int(round(trajectory.duration / (dt * control_every)))
     record = SimRecord(sim, solver_name, dt * control_every)
-    target = model.joint_q.numpy().reshape(sim.worlds, sim.coords_per_world).copy()
+    state0, state1, control = sim.model.state(), sim.model.state(), sim.model.control()
     bar = tqdm(total=ticks * control_every, desc=f"sim {solver_name} x{sim.worlds}", unit="step",
                disable=None if progress else True)  # None: no bar when stderr is not a terminal
     with wp.ScopedDevice(sim.device):
-        stepper = _Stepper(sim, newton_solver, state0, state1, control, dt, control_every, contacts, observables,
-                           pipeline)
+        stepper = _Stepper(sim, newton_solver, state0, state1, control, dt, control_every, export.contacts,
+                           export.observables, export.pipeline)
         start = time.perf_counter()  # the control loop alone: the CUDA graph is captured above
-        for tick in range(ticks + 1):
-            state = stepper.state
-            record.append(tick * control_every * dt, state,
-                          sensor_forces(sensor, state, contacts, observables, len(link_bodies)))
-            _check(sim, state, tick * control_every, record)
-            if tick == ticks:
-                break
-            _set_targets(sim, trajectory, tick * control_every * dt, target)
-            control.joint_target_q.assign(target.ravel())
-            stepper.tick()
-            bar.update(control_every)
+        _control_loop(sim, stepper, export, trajectory, control, record, ticks, control_every, dt, bar)
         wp.synchronize_device(sim.device)
     record.loop_seconds = time.perf_counter() - start
     bar.close()
     return record
 
 
-def sensor_forces(sensor, state, contacts, observables, n_links: int) -> np.ndarray:
-    """Total contact force ``[n_links, 3]`` (N, world frame) on each manipulator link; NaN without a sensor."""
-    if sensor is None:
-        return np.full((n_links, 3), np.nan)
-    sensor.update(state, contacts, observables=observables)
-    return sensor.total_force.numpy()

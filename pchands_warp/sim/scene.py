@@ -22,12 +22,23 @@ from dataclasses import dataclass, field
 from pathlib import Path
 
 import numpy as np
-from pxr import Gf, Sdf, Usd, UsdGeom, UsdPhysics, UsdShade
+from pxr import Gf, Sdf, Usd, UsdGeom, UsdPhysics
 
-from pchands_warp.io.library import bundled_names, bundled_or_path, load_manipulator
-from pchands_warp.model.manipulator import JOINT_PRISMATIC, Manipulator
+from pchands_warp.io.files import check_output, save_stage_atomically
+from pchands_warp.io.library import as_manipulator, bundled_names, bundled_or_path
 from pchands_warp.io.objects import DEFAULT_FRICTION, object_stage_path
-from pchands_warp.io.files import gf_quatd, gf_quatf, save_stage_atomically, valid_identifier
+from pchands_warp.io.stage import (
+    bind_physics_material,
+    friction_material,
+    gf_quatf,
+    new_stage,
+    set_custom,
+    set_pose,
+    valid_identifier,
+)
+from pchands_warp.io.usd import USD_SUFFIXES, manipulator_stage
+from pchands_warp.kernels.fk import JOINT_PRISMATIC
+from pchands_warp.model.manipulator import Manipulator
 
 FORMAT = "pchands_warp.scene/1"
 WORLD = Sdf.Path("/World")
@@ -57,11 +68,24 @@ class PlacedObject:
     quat: tuple[float, float, float, float] = (0.0, 0.0, 0.0, 1.0)
 
 
+def _check_pose(pos, quat) -> tuple[tuple, tuple]:
+    pos, quat = np.asarray(pos, dtype=np.float64), np.asarray(quat, dtype=np.float64)
+    if pos.shape != (3,) or not np.all(np.isfinite(pos)):
+        raise ValueError(f"base_pos: expected 3 finite numbers (m), got {pos.tolist()}")
+    norm = np.linalg.norm(quat) if quat.shape == (4,) and np.all(np.isfinite(quat)) else 0.0
+    if abs(norm - 1.0) > 1e-3:
+        raise ValueError(f"base_quat: expected a unit quaternion x, y, z, w, got {quat.tolist()} (norm {norm:.4g})")
+    return tuple(pos), tuple(quat / norm)
+
+
 @dataclass
 class Scene:
-    """What a scene holds; ``stage()`` composes it, ``write(path)`` saves it, ``read_scene`` reads one back."""
+    """What a scene holds; ``stage()`` composes it, ``write(path)`` saves it, ``open_scene`` reads one back.
 
-    manipulator: str  # bundled name or manipulator stage path
+    ``manipulator`` is a loaded ``Manipulator`` (a bundled name or a file is loaded once, here).
+    """
+
+    manipulator: Manipulator | str
     base_pos: tuple[float, float, float] = (0.0, 0.0, 0.3)
     base_quat: tuple[float, float, float, float] = (0.0, 0.0, 0.0, 1.0)
     objects: list[PlacedObject] = field(default_factory=list)
@@ -71,55 +95,51 @@ class Scene:
     gains: Gains = field(default_factory=Gains)
     q0: np.ndarray | None = None  # initial finger configuration [dof]; zeros clipped to the limits by default
 
-    def manipulator_model(self) -> Manipulator:
-        return load_manipulator(self.manipulator)
+    def __post_init__(self):
+        self.manipulator = as_manipulator(self.manipulator)
+        self.base_pos, self.base_quat = _check_pose(self.base_pos, self.base_quat)
+        for placed in self.objects:
+            _check_pose(placed.pos, placed.quat)
 
     def stage(self) -> Usd.Stage:
         """The composed scene as an in-memory stage (layout in the module docstring)."""
-        stage = Usd.Stage.CreateInMemory()
-        UsdGeom.SetStageUpAxis(stage, UsdGeom.Tokens.z)
-        UsdGeom.SetStageMetersPerUnit(stage, 1.0)
-        UsdPhysics.SetStageKilogramsPerUnit(stage, 1.0)
+        stage = new_stage()
         world = UsdGeom.Xform.Define(stage, WORLD).GetPrim()
         stage.SetDefaultPrim(world)
-        world.CreateAttribute("pchands:format", Sdf.ValueTypeNames.String, custom=True).Set(FORMAT)
+        set_custom(world, "pchands:format", FORMAT)
         physics = UsdPhysics.Scene.Define(stage, WORLD.AppendChild("PhysicsScene"))
         physics.CreateGravityDirectionAttr(Gf.Vec3f(0.0, 0.0, -1.0))
         physics.CreateGravityMagnitudeAttr(9.81)
-        material = _friction_material(stage, WORLD.AppendChild("SurfaceMaterial"), self.friction)
+        material = friction_material(stage, WORLD.AppendChild("SurfaceMaterial"), self.friction)
         if self.table_size is not None:
             sx, sy, sz = self.table_size
-            _static_box(stage, WORLD.AppendChild("Table"), (0.0, 0.0, self.table_height - sz / 2), (sx, sy, sz), material)
+            _static_box(stage, WORLD.AppendChild("Table"), (0.0, 0.0, self.table_height - sz / 2), (sx, sy, sz),
+                        material)
         _static_box(stage, WORLD.AppendChild("Floor"), (0.0, 0.0, min(self.table_height, 0.0) - 1.0 - 0.05),
                     (20.0, 20.0, 0.1), material)
-        object_paths = []
         UsdGeom.Scope.Define(stage, WORLD.AppendChild("Objects"))
-        for placed in self.objects:
-            object_paths.append(str(_copy_object(stage, placed)))
-        world.CreateAttribute("pchands:objects", Sdf.ValueTypeNames.StringArray, custom=True).Set(object_paths)
-        manip_path = self._copy_manipulator(stage)
-        world.CreateAttribute("pchands:manipulator", Sdf.ValueTypeNames.String, custom=True).Set(str(manip_path))
+        object_paths = [str(_copy_object(stage, placed)) for placed in self.objects]
+        set_custom(world, "pchands:objects", object_paths, Sdf.ValueTypeNames.StringArray)
+        set_custom(world, "pchands:manipulator", str(self._copy_manipulator(stage)))
         return stage
 
     def write(self, path, overwrite: bool = False) -> Path:
         """Write the scene to ``path`` (.usda), whole or not at all; an existing file needs ``overwrite=True``."""
-        path = Path(path)
-        if path.exists() and not overwrite:
-            raise FileExistsError(f"{path}: exists; pass overwrite=True (--force) to replace it")
+        path = check_output(path, ".usda", inputs=[self.manipulator.source], overwrite=overwrite,
+                            flag="overwrite=True (--overwrite)")
         return save_stage_atomically(self.stage(), path)
 
     def _copy_manipulator(self, stage) -> Sdf.Path:
-        m = self.manipulator_model()
-        source = Sdf.Layer.FindOrOpen(m.source)
+        m = self.manipulator
+        source = Sdf.Layer.FindOrOpen(m.source) if Path(m.source).suffix.lower() in USD_SUFFIXES else None
+        if source is None:  # a URDF or MJCF model: its stage is composed here
+            source = manipulator_stage(m).GetRootLayer()
         top = Sdf.Path("/" + source.defaultPrim)
         dest = WORLD.AppendChild(top.name)
         if not Sdf.CopySpec(source, top, stage.GetRootLayer(), dest):
             raise ValueError(f"{m.source}: could not copy {top} into the scene")
         prim = stage.GetPrimAtPath(dest)
-        xf = UsdGeom.Xformable(prim)
-        xf.ClearXformOpOrder()
-        xf.AddTranslateOp(UsdGeom.XformOp.PrecisionDouble).Set(Gf.Vec3d(*map(float, self.base_pos)))
-        xf.AddOrientOp(UsdGeom.XformOp.PrecisionDouble).Set(gf_quatd(self.base_quat))
+        set_pose(prim, self.base_pos, self.base_quat)
         q0 = np.clip(np.zeros(m.dof) if self.q0 is None else np.asarray(self.q0, float), m.lower, m.upper)
         self._add_drives(stage, prim, m, q0)
         self._add_base_joint(stage, prim, m)
@@ -166,16 +186,7 @@ class Scene:
             drive.CreateStiffnessAttr(float(ke * unit))
             drive.CreateDampingAttr(float(kd * unit))
             drive.CreateTargetPositionAttr(0.0)
-        joint.GetPrim().CreateAttribute("pchands:axes", Sdf.ValueTypeNames.TokenArray, custom=True).Set(list(BASE_AXES))
-
-
-def _friction_material(stage, path: Sdf.Path, friction: float) -> UsdShade.Material:
-    material = UsdShade.Material.Define(stage, path)
-    api = UsdPhysics.MaterialAPI.Apply(material.GetPrim())
-    api.CreateStaticFrictionAttr(float(friction))
-    api.CreateDynamicFrictionAttr(float(friction))
-    api.CreateRestitutionAttr(0.0)
-    return material
+        set_custom(joint.GetPrim(), "pchands:axes", list(BASE_AXES), Sdf.ValueTypeNames.TokenArray)
 
 
 def _static_box(stage, path: Sdf.Path, centre, size, material) -> None:
@@ -184,7 +195,7 @@ def _static_box(stage, path: Sdf.Path, centre, size, material) -> None:
     cube.AddTranslateOp(UsdGeom.XformOp.PrecisionDouble).Set(Gf.Vec3d(*map(float, centre)))
     cube.AddScaleOp().Set(Gf.Vec3f(*map(float, size)))
     UsdPhysics.CollisionAPI.Apply(cube.GetPrim())
-    UsdShade.MaterialBindingAPI.Apply(cube.GetPrim()).Bind(material, UsdShade.Tokens.weakerThanDescendants, "physics")
+    bind_physics_material(cube.GetPrim(), material)
 
 
 def _copy_object(stage, placed: PlacedObject) -> Sdf.Path:
@@ -196,10 +207,7 @@ def _copy_object(stage, placed: PlacedObject) -> Sdf.Path:
     dest = WORLD.AppendPath(f"Objects/{name}")
     if not Sdf.CopySpec(source, top, stage.GetRootLayer(), dest):
         raise ValueError(f"{placed.object}: could not copy {top} into the scene")
-    xf = UsdGeom.Xformable(stage.GetPrimAtPath(dest))
-    xf.ClearXformOpOrder()
-    xf.AddTranslateOp(UsdGeom.XformOp.PrecisionDouble).Set(Gf.Vec3d(*map(float, placed.pos)))
-    xf.AddOrientOp(UsdGeom.XformOp.PrecisionDouble).Set(gf_quatd(placed.quat))
+    set_pose(stage.GetPrimAtPath(dest), placed.pos, placed.quat)
     return dest
 
 

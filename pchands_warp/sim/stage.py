@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 from dataclasses import dataclass
+
 import numpy as np
 import trimesh
 from pxr import Tf, Usd, UsdGeom, UsdPhysics
@@ -74,7 +75,8 @@ def validate_stage(stage: Usd.Stage) -> list[str]:
     welded = {t for p in stage.Traverse() if p.IsA(UsdPhysics.FixedJoint)  # anchor and frame links, merged into
               for t in UsdPhysics.Joint(p).GetBody1Rel().GetTargets()}     # their parent: no mass or collider needed
     jointed = {t for p in stage.Traverse() if p.IsA(UsdPhysics.Joint)
-               for t in (*UsdPhysics.Joint(p).GetBody0Rel().GetTargets(), *UsdPhysics.Joint(p).GetBody1Rel().GetTargets())}
+               for t in (*UsdPhysics.Joint(p).GetBody0Rel().GetTargets(),
+                         *UsdPhysics.Joint(p).GetBody1Rel().GetTargets())}
     if not any(p.IsA(UsdPhysics.Scene) for p in stage.Traverse()):
         problems.append("stage: no UsdPhysics.Scene prim (gravity and units are undefined)")
     for prim in stage.Traverse():
@@ -83,7 +85,8 @@ def validate_stage(stage: Usd.Stage) -> list[str]:
             if mass is None or mass <= 0:
                 problems.append(f"{prim.GetPath()}: rigid body without a positive mass (PhysicsMassAPI physics:mass)")
             if not _collision_prims(prim) and prim.GetPath() not in jointed:
-                problems.append(f"{prim.GetPath()}: free rigid body without a collision shape (it falls through everything)")
+                problems.append(f"{prim.GetPath()}: free rigid body without a collision shape "
+                                "(it falls through everything)")
         if prim.HasAPI(UsdPhysics.CollisionAPI) and prim.IsA(UsdGeom.Mesh):
             approximation = (UsdPhysics.MeshCollisionAPI(prim).GetApproximationAttr().Get()
                              if prim.HasAPI(UsdPhysics.MeshCollisionAPI) else "none")

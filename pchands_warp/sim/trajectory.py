@@ -19,9 +19,9 @@ from pathlib import Path
 
 import numpy as np
 
-from pchands_warp.model.manipulator import Manipulator
-from pchands_warp.io.files import save_npz_atomically
 from pchands_warp.core.transforms import quat_conjugate, quat_multiply, quat_rotate, quat_to_matrix
+from pchands_warp.io.files import save_npz_atomically
+from pchands_warp.model.manipulator import Manipulator
 
 FIELDS = ("time", "joint_targets", "base_poses")
 
@@ -51,7 +51,8 @@ class Trajectory:
         qa, qb = self.base_poses[k, 3:], self.base_poses[k2, 3:]
         qb = qb if np.dot(qa, qb) >= 0 else -qb
         rot = (1 - w) * qa + w * qb
-        pose = np.concatenate([(1 - w) * self.base_poses[k, :3] + w * self.base_poses[k2, :3], rot / np.linalg.norm(rot)])
+        pose = np.concatenate([(1 - w) * self.base_poses[k, :3] + w * self.base_poses[k2, :3],
+                               rot / np.linalg.norm(rot)])
         return q, pose
 
     def save(self, path) -> Path:
@@ -93,18 +94,43 @@ def validate(manipulator: Manipulator, time, joint_targets, base_poses, where: s
     return Trajectory(time, clamped, base_poses)
 
 
-def load_trajectory(path, manipulator: Manipulator) -> Trajectory:
-    """Read and validate a trajectory ``.npz`` for ``manipulator``."""
+BASE_START_TOLERANCE = (0.05, np.deg2rad(20.0))  # m, rad: farther than this from the scene's base is warned
+
+
+def check_base_start(trajectory: Trajectory, base0: np.ndarray, where: str) -> None:
+    """Warn when the trajectory's first base pose is far from the scene's base pose ``base0 [7]``: the base
+    drives pull the hand there in the first control tick, through whatever lies between."""
+    distance = float(np.linalg.norm(trajectory.base_poses[0, :3] - base0[:3]))
+    angle = float(2.0 * np.arccos(np.clip(abs(np.dot(trajectory.base_poses[0, 3:], base0[3:])), 0.0, 1.0)))
+    if distance > BASE_START_TOLERANCE[0] or angle > BASE_START_TOLERANCE[1]:
+        warnings.warn(f"{where}: 'base_poses' starts {distance:.3f} m and {np.rad2deg(angle):.0f} degrees from the "
+                      "scene's base pose; the base drives will pull the hand there in the first control tick",
+                      stacklevel=3)
+
+
+def load_trajectory(path, manipulator: Manipulator, base0=None) -> Trajectory:
+    """Read and validate a trajectory ``.npz`` for ``manipulator`` (and warn if it starts far from ``base0``)."""
     path = Path(path)
+    if not path.is_file():
+        raise TrajectoryError(f"{path}: no such trajectory file")
     try:
         data = np.load(path, allow_pickle=False)
-    except (OSError, ValueError) as err:
-        raise TrajectoryError(f"{path}: not a readable .npz ({err})") from None
-    with data:
-        missing = [f for f in FIELDS if f not in data.files]
-        if missing:
-            raise TrajectoryError(f"{path}: missing field(s) {', '.join(missing)} (expected {', '.join(FIELDS)})")
-        return validate(manipulator, data["time"], data["joint_targets"], data["base_poses"], where=str(path))
+        with data:
+            missing = [f for f in FIELDS if f not in data.files]
+            if missing:
+                raise TrajectoryError(f"{path}: missing field(s) {', '.join(missing)} (expected {', '.join(FIELDS)})")
+            fields = {f: data[f] for f in FIELDS}
+    except TrajectoryError:
+        raise
+    except Exception as err:  # numpy raises OSError, ValueError, BadZipFile, EOFError on damaged files
+        raise TrajectoryError(f"{path}: not a readable .npz ({type(err).__name__}: {err})") from None
+    for name, value in fields.items():
+        if not np.issubdtype(value.dtype, np.number):
+            raise TrajectoryError(f"{path}: '{name}' must hold numbers, got {value.dtype}")
+    trajectory = validate(manipulator, fields["time"], fields["joint_targets"], fields["base_poses"], where=str(path))
+    if base0 is not None:
+        check_base_start(trajectory, np.asarray(base0, dtype=np.float64), str(path))
+    return trajectory
 
 
 def euler_xyz(q: np.ndarray) -> np.ndarray:

@@ -10,18 +10,9 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from pchands_warp.grasp.scripted import THUMB_TIP, TIPS
+from pchands_warp.core.transforms import quat_rotate
 from pchands_warp.kinematics.fk import fk_many
 from pchands_warp.model.manipulator import Manipulator
-from pchands_warp.core.transforms import quat_rotate
-
-# seed 000 §2-§3: reconstruction and alignment weights up for the thumb and fingertips, down for the palm; the
-# values are ours: thumb +3, fingertips +4 (the thumb tip gets both), palm -0.5; mean 1
-_RAW_WEIGHTS = np.ones(22)
-_RAW_WEIGHTS[0:THUMB_TIP + 1] += 3.0
-_RAW_WEIGHTS[list(TIPS)] += 4.0
-_RAW_WEIGHTS[[20, 21]] -= 0.5
-ANCHOR_WEIGHTS = _RAW_WEIGHTS / _RAW_WEIGHTS.mean()
 
 
 @dataclass
@@ -32,7 +23,7 @@ class Frame:
     trans: np.ndarray
 
     @classmethod
-    def identity(cls) -> "Frame":
+    def identity(cls) -> Frame:
         return cls(np.array([0.0, 0.0, 0.0, 1.0]), np.zeros(3))
 
     def apply(self, points: np.ndarray) -> np.ndarray:

@@ -21,12 +21,12 @@ from pathlib import Path
 
 import numpy as np
 
-from pchands_warp.grasp.scripted import aperture
-from pchands_warp.kinematics.ik import solve_anchors
-from pchands_warp.io.library import load_manipulator
-from pchands_warp.model.manipulator import Manipulator
-from pchands_warp.synergy.data import ANCHOR_WEIGHTS, Frame, raw_anchors, sample_configurations
 from pchands_warp.core.transforms import quat_from_matrix, quat_multiply, quat_rotate
+from pchands_warp.io.library import load_manipulator
+from pchands_warp.kinematics.ik import solve_anchors
+from pchands_warp.model.anchors import ANCHOR_WEIGHTS, aperture
+from pchands_warp.model.manipulator import Manipulator
+from pchands_warp.synergy.data import Frame, raw_anchors, sample_configurations
 
 REFERENCE_SET = ("robotiq_2f85", "google_gripper", "kinova_3f_right", "armar_hand_right")
 FORMAT = "pchands_warp.synergy/2"
@@ -76,7 +76,7 @@ class SynergyModel:
     @classmethod
     def fit(cls, manipulators, samples_per_manipulator: int = 10_000, seed: int = 0, epochs: int = 30,
             align_rounds: int = 2, align_epochs: int = 10, k: int = 10, coherence: float = COHERENCE_WEIGHT,
-            batch: int = 512, progress: bool = False) -> "SynergyModel":
+            batch: int = 512, progress: bool = False) -> SynergyModel:
         """Fit on ``manipulators`` (names or ``Manipulator`` objects); see the module docstring."""
         import torch
 
@@ -100,7 +100,8 @@ class SynergyModel:
             openings = aperture(flat).reshape(len(ms), -1)
             tie = Coherence(model.norm_mean, model.norm_std, openings.mean(1), openings.std(1) + 1e-9,
                             coherence) if coherence > 0 else None
-            model.history["loss"] += train(model.net, x, labels, ANCHOR_WEIGHTS, epochs if round_ == 0 else align_epochs,
+            model.history["loss"] += train(model.net, x, labels, ANCHOR_WEIGHTS,
+                                           epochs if round_ == 0 else align_epochs,
                                            seed + round_, batch=batch, coherence=tie, progress=progress)
             model._fit_pca(x, labels, openings.ravel())
             if round_ < align_rounds:
@@ -163,7 +164,8 @@ class SynergyModel:
         from pchands_warp.kinematics.fk import fk
 
         i = self.index(manipulator)
-        return self.frames[i].apply(np.asarray(fk(self.manipulators[i], np.asarray(q, np.float32), device="cpu").anchors,
+        return self.frames[i].apply(np.asarray(fk(self.manipulators[i], np.asarray(q, np.float32),
+                                                  device="cpu").anchors,
                                                dtype=np.float64))
 
     def encode_anchors(self, manipulator, anchors: np.ndarray, k: int | None = None) -> np.ndarray:
@@ -178,7 +180,8 @@ class SynergyModel:
         return self.encode_anchors(manipulator, self.aligned_anchors(manipulator, q), k)
 
     def decode_anchors(self, manipulator, s: np.ndarray) -> np.ndarray:
-        """s ``[B, k']`` (k' ≤ 10, missing coordinates 0) -> inverse PCA -> decoder -> aligned anchors ``[B, 22, 3]``."""
+        """s ``[B, k']`` (k' ≤ 10, missing coordinates 0) -> inverse PCA -> decoder -> aligned anchors
+        ``[B, 22, 3]``."""
         import torch
 
         i = self.index(manipulator)
@@ -203,26 +206,28 @@ class SynergyModel:
         return self.pca_variance / self.pca_variance.sum()
 
     # --- files ---------------------------------------------------------------------------------------------------
-    def save(self, path) -> Path:
-        """One ``.pt`` of tensors and plain metadata (loads with ``torch.load(weights_only=True)``), written whole."""
+    def save(self, path, overwrite: bool = False) -> Path:
+        """One ``.pt`` of tensors and plain metadata (loads with ``torch.load(weights_only=True)``), written whole;
+        an existing file is replaced only with ``overwrite``."""
         import torch
 
-        from pchands_warp.io.files import atomic_path
+        from pchands_warp.io.files import atomic_path, check_output
 
         meta = {"format": FORMAT, "names": self.names, "sources": [m.source for m in self.manipulators], "k": self.k,
                 "history": self.history, "latent": self.net.latent}
         arrays = {"norm_mean": self.norm_mean, "norm_std": self.norm_std, "pca_mean": self.pca_mean,
                   "pca_components": self.pca_components, "pca_variance": self.pca_variance,
-                  "frame_quat": np.stack([f.quat for f in self.frames]), "frame_trans": np.stack([f.trans for f in self.frames])}
+                  "frame_quat": np.stack([f.quat for f in self.frames]),
+                  "frame_trans": np.stack([f.trans for f in self.frames])}
         payload = {"meta": json.dumps(meta), "state_dict": self.net.state_dict(),
                    "arrays": {k: torch.as_tensor(v) for k, v in arrays.items()}}
-        path = Path(path)
+        path = check_output(path, ".pt", overwrite=overwrite, flag="overwrite=True (--overwrite)")
         with atomic_path(path) as tmp:
             torch.save(payload, tmp)
         return path
 
     @classmethod
-    def load(cls, path) -> "SynergyModel":
+    def load(cls, path) -> SynergyModel:
         """Read a model written by ``save``; manipulators are re-loaded by name (bundled) or from their source."""
         import torch
 

@@ -12,7 +12,7 @@ import numpy as np
 import torch
 from torch import nn
 
-from pchands_warp.grasp.scripted import aperture
+from pchands_warp.model.anchors import aperture
 
 LATENT = 10
 HIDDEN = 256
@@ -20,7 +20,8 @@ COHERENCE_LATENTS = 128  # latents of each batch decoded on every manipulator fo
 
 
 def _mlp(n_in: int, n_out: int) -> nn.Sequential:
-    return nn.Sequential(nn.Linear(n_in, HIDDEN), nn.SiLU(), nn.Linear(HIDDEN, HIDDEN), nn.SiLU(), nn.Linear(HIDDEN, n_out))
+    return nn.Sequential(nn.Linear(n_in, HIDDEN), nn.SiLU(), nn.Linear(HIDDEN, HIDDEN), nn.SiLU(), nn.Linear(HIDDEN,
+                                                                                                             n_out))
 
 
 class CVAE(nn.Module):

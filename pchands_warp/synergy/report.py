@@ -8,13 +8,14 @@ from pathlib import Path
 
 import numpy as np
 
-from pchands_warp.grasp.scripted import TIPS, aperture
+from pchands_warp.io.files import save_png_atomically, save_stage_atomically, save_text_atomically
+from pchands_warp.io.stage import add_posed_manipulator, new_stage, set_time_range, valid_identifier
+from pchands_warp.kinematics.fk import fk
+from pchands_warp.model.anchors import FINGER_CHAINS, FINGERTIPS, aperture
 from pchands_warp.synergy.model import SynergyModel
 
-LIFT_SPAN = 3.0
 SWEEP_REBOUND = 0.05  # a sweep is monotonic if it never reopens by more than 5 % of its aperture range
 
-FINGER_CHAINS = ([20, 0, 1, 2, 3], [20, 4, 5, 6, 7], [20, 8, 9, 10, 11], [21, 12, 13, 14, 15], [21, 16, 17, 18, 19], [20, 21])
 
 
 def _rank(x: np.ndarray) -> np.ndarray:
@@ -45,8 +46,9 @@ def metrics(model: SynergyModel, samples: int = 1000, seed: int = 1, sweep_point
                  for k in (2, 10)}
         decoded = model.decode_anchors(name, s[:ik_samples])
         q_back = model.decode(name, s[:ik_samples])
-        tips = list(TIPS)
-        recovery = 1e3 * float(np.linalg.norm(model.aligned_anchors(name, q_back)[:, tips] - decoded[:, tips], axis=-1).mean())
+        tips = list(FINGERTIPS)
+        recovery = 1e3 * float(np.linalg.norm(model.aligned_anchors(name, q_back)[:, tips] - decoded[:, tips],
+                                              axis=-1).mean())
         sweeps[name] = aperture(model.decode_anchors(name, sweep))
         rebound = _rebound(sweeps[name])
         rows[name] = {"corr_pc1_aperture": float(np.corrcoef(s[:, 0], aperture(anchors))[0, 1]),
@@ -63,10 +65,12 @@ def metrics(model: SynergyModel, samples: int = 1000, seed: int = 1, sweep_point
 
 
 def format_metrics(result: dict) -> str:
-    lines = ["| manipulator | corr(PC1, aperture) | PC1 sweep monotonic (largest reopening) | recon k=2 (mm) | recon k=10 (mm) | "
+    lines = ["| manipulator | corr(PC1, aperture) | PC1 sweep monotonic (largest reopening) | recon k=2 (mm) | "
+             "recon k=10 (mm) | "
              "fingertip recovery (mm) | transfer rank agreement |", "|---|---|---|---|---|---|---|"]
     for name, r in result["manipulators"].items():
-        lines.append(f"| {name} | {r['corr_pc1_aperture']:+.2f} | {'yes' if r['sweep_monotonic'] else 'no'} ({r['sweep_rebound_mm']:.1f} mm) | "
+        monotonic = "yes" if r["sweep_monotonic"] else "no"
+        lines.append(f"| {name} | {r['corr_pc1_aperture']:+.2f} | {monotonic} ({r['sweep_rebound_mm']:.1f} mm) | "
                      f"{r['recon_mm_k2']:.1f} | {r['recon_mm_k10']:.1f} | {r['fingertip_recovery_mm']:.1f} | "
                      f"{r['transfer_rank_agreement']:+.2f} |")
     evr = np.cumsum(result["explained_variance_ratio"])
@@ -78,17 +82,14 @@ def format_metrics(result: dict) -> str:
 def sweep_figure(model: SynergyModel, path, names: list[str] | None = None, points: int = 7, span: float = 1.5,
                  pc: int = 1) -> Path:
     """A PNG grid: one row per manipulator, one column per point of the sweep along ``pc``; anchors drawn as chains."""
-    import matplotlib
+    from matplotlib.figure import Figure
 
-    matplotlib.use("Agg")
-    import matplotlib.pyplot as plt
-
-    from pchands_warp.io.files import save_png_atomically
 
     names = names or model.names
     s = np.zeros((points, pc))
     s[:, pc - 1] = np.linspace(-span, span, points) * np.sqrt(model.pca_variance[pc - 1])
-    fig, axes = plt.subplots(len(names), points, figsize=(1.4 * points, 1.4 * len(names)), squeeze=False)
+    fig = Figure(figsize=(1.4 * points, 1.4 * len(names)))
+    axes = fig.subplots(len(names), points, squeeze=False)
     for row, name in enumerate(names):
         anchors = model.decode_anchors(name, s)
         flat = anchors.reshape(-1, 3) - anchors.reshape(-1, 3).mean(axis=0)
@@ -116,58 +117,36 @@ def sweep_stage(model: SynergyModel, path, names: list[str] | None = None, point
                 pc: int = 1, spacing: float = 0.3) -> Path:
     """A time-sampled USD stage: each manipulator (a copy of its stage, side by side) posed by the decoded joint
     angles along the sweep, one time code per sweep point."""
-    from pxr import Gf, Sdf, Usd, UsdGeom
+    from pxr import Sdf, UsdGeom
 
-    from pchands_warp.kinematics.fk import fk
-    from pchands_warp.io.files import gf_pose_matrix, save_stage_atomically, valid_identifier
 
     names = names or model.names
     s = np.zeros((points, pc))
     s[:, pc - 1] = np.linspace(-span, span, points) * np.sqrt(model.pca_variance[pc - 1])
-    stage = Usd.Stage.CreateInMemory()
-    UsdGeom.SetStageUpAxis(stage, UsdGeom.Tokens.z)
-    UsdGeom.SetStageMetersPerUnit(stage, 1.0)
+    stage = new_stage(physics=False)
     stage.SetDefaultPrim(UsdGeom.Xform.Define(stage, "/Sweep").GetPrim())
-    stage.SetStartTimeCode(0)
-    stage.SetEndTimeCode(points - 1)
-    stage.SetTimeCodesPerSecond(10)
+    set_time_range(stage, points, 10)
     for k, name in enumerate(names):
         m = model.manipulators[model.index(name)]
-        source = Sdf.Layer.FindOrOpen(m.source)
-        if source is None or not source.defaultPrim:
-            raise ValueError(f"{m.source}: a sweep stage copies the manipulator's USD stage, and this is not one")
-        dest = Sdf.Path(f"/Sweep/{valid_identifier(name)}")
-        Sdf.CopySpec(source, Sdf.Path("/" + source.defaultPrim), stage.GetRootLayer(), dest)
-        UsdGeom.Xformable(stage.GetPrimAtPath(dest)).ClearXformOpOrder()
-        UsdGeom.Xformable(stage.GetPrimAtPath(dest)).AddTranslateOp().Set(Gf.Vec3d(spacing * k, 0.0, 0.0))
         result = fk(m, model.decode(name, s).astype(np.float32), device="cpu")
-        for i, body in enumerate(m.body_names):
-            prim = stage.GetPrimAtPath(dest.AppendChild(valid_identifier(body)))
-            if not prim:
-                continue
-            xf = UsdGeom.Xformable(prim)
-            xf.ClearXformOpOrder()
-            op = xf.AddTransformOp()
-            for t in range(points):
-                op.Set(gf_pose_matrix(result.body_pos[t, i], result.body_quat[t, i]), Usd.TimeCode(t))
+        add_posed_manipulator(stage, Sdf.Path(f"/Sweep/{valid_identifier(name)}"), m, result.body_pos,
+                              result.body_quat, [spacing * k, 0.0, 0.0, 0.0, 0.0, 0.0, 1.0])
     return save_stage_atomically(stage, path)
 
 
 def write_report(model: SynergyModel, out_dir, samples: int = 1000) -> dict[str, Path]:
-    """``synergy_metrics.json`` + ``synergy_metrics.md``, ``explained_variance.png``, ``pc1_sweep.png``, ``pc1_sweep.usda``."""
-    import matplotlib
+    """``synergy_metrics.json`` + ``synergy_metrics.md``, ``explained_variance.png``, ``pc1_sweep.png``,
+    ``pc1_sweep.usda``."""
+    from matplotlib.figure import Figure
 
-    matplotlib.use("Agg")
-    import matplotlib.pyplot as plt
-
-    from pchands_warp.io.files import save_png_atomically, save_text_atomically
 
     out = Path(out_dir)
     out.mkdir(parents=True, exist_ok=True)
     result = metrics(model, samples=samples)
     save_text_atomically(out / "synergy_metrics.json", json.dumps(result, indent=2) + "\n")
     save_text_atomically(out / "synergy_metrics.md", format_metrics(result) + "\n")
-    fig, ax = plt.subplots(figsize=(4, 3))
+    fig = Figure(figsize=(4, 3))
+    ax = fig.subplots()
     evr = np.asarray(result["explained_variance_ratio"])
     ax.bar(np.arange(1, len(evr) + 1), evr, label="per component")
     ax.plot(np.arange(1, len(evr) + 1), np.cumsum(evr), "k-o", ms=3, label="cumulative")
@@ -178,21 +157,3 @@ def write_report(model: SynergyModel, out_dir, samples: int = 1000) -> dict[str,
     return {"json": out / "synergy_metrics.json", "table": out / "synergy_metrics.md",
             "variance": out / "explained_variance.png", "sweep_png": sweep_figure(model, out / "pc1_sweep.png"),
             "sweep_usd": sweep_stage(model, out / "pc1_sweep.usda")}
-
-
-def lift_along_pc1(model: SynergyModel, names: list[str], obj: str = "tomato_soup_can", span: float = LIFT_SPAN,
-                   worlds: int = 1, seed: int = 0, device="cpu") -> dict[str, dict]:
-    """The lift task with the fingers closing along PC1, from −span σ to +span σ, decoded by IK.
-
-    The default span, ±3σ, covers the data's s₁ (1st to 99th percentile about −2.2σ … +2.9σ on the hands): at
-    ±1.5σ a hand's decoded open pose is still half flexed and its fingers strike the object on the approach.
-    """
-    from pchands_warp.tasks.carry import lift
-
-    ends = model.pc1_sweep(2, span)
-    results = {}
-    for name in names:
-        q_open, q_closed = model.decode(name, ends)
-        results[name] = lift(manipulator=name, obj=obj, worlds=worlds, seed=seed, device=device,
-                             closing=(q_open, q_closed))
-    return results

@@ -1,0 +1,92 @@
+"""`pchands profile FAMILY`: each family's throughput against baselines timed in the same run."""
+
+from __future__ import annotations
+
+from pchands_warp.cli.common import add_device, positive_int, shape
+
+
+def cmd_profile(args) -> int:
+    for device in args.device or [None]:
+        print(args.profile(args, device))
+    return 0
+
+
+def _fk(args, device) -> str:
+    from pchands_warp.io.library import load_manipulator
+    from pchands_warp.profiling.fk import DEFAULT_BATCHES, format_rows, profile_fk
+
+    m = load_manipulator(args.manipulator)
+    return format_rows(m.name, profile_fk(m, batches=args.batches or DEFAULT_BATCHES, device=device,
+                                          repeats=args.repeats, baselines=not args.no_baselines))
+
+
+def _render(args, device) -> str:
+    from pchands_warp.profiling.render import DEFAULT_SHAPES, format_render_rows, profile_render
+
+    return format_render_rows(profile_render(args.rays or DEFAULT_SHAPES, device=device, repeats=args.repeats,
+                                             baselines=not args.no_baselines))
+
+
+def _elastic(args, device) -> str:
+    from pchands_warp.profiling import physics
+
+    return physics.format_elastic_rows(physics.profile_elastic(args.sizes or physics.DEFAULT_TETS, device, args.repeats,
+                                                               not args.no_baselines))
+
+
+def _collision(args, device) -> str:
+    from pchands_warp.profiling import physics
+
+    return physics.format_collision_rows(physics.profile_collision(args.sizes, device, args.repeats,
+                                                                   not args.no_baselines))
+
+
+def _sim(args, device) -> str:
+    from pchands_warp.profiling.sim import DEFAULT_WORLDS, format_sim_rows, profile_sim
+
+    return format_sim_rows([r for solver in args.solver or ["mujoco"]
+                            for r in profile_sim(args.worlds or DEFAULT_WORLDS, device=device, solver=solver,
+                                                 steps=args.steps)])
+
+
+def _synergy(args, device) -> str:
+    from pchands_warp.profiling.synergy import format_synergy_rows, profile_synergy
+    from pchands_warp.synergy.model import SynergyModel
+
+    model = SynergyModel.load(args.model) if args.model else None
+    return format_synergy_rows(profile_synergy(samples=args.samples, model=model))
+
+
+def _family(sub, name: str, help: str, run, repeats: int | None = 20, baselines: bool = True):
+    p = sub.add_parser(name, help=help)
+    add_device(p, repeat=True)
+    if repeats is not None:
+        p.add_argument("--repeats", type=positive_int, default=repeats, help=f"timed calls per row, best kept "
+                       f"(default {repeats})")
+    if baselines:
+        p.add_argument("--no-baselines", action="store_true", help="time our kernels only")
+    p.set_defaults(run=cmd_profile, profile=run)
+    return p
+
+
+def add_commands(sub) -> None:
+    from pchands_warp.sim.runner import SOLVERS
+
+    profile = sub.add_parser("profile", help="kernel throughput against baselines run in the same process")
+    families = profile.add_subparsers(dest="family", required=True)
+    p = _family(families, "fk", "FK of one manipulator per batch size, against numpy and pytorch_kinematics", _fk)
+    p.add_argument("--manipulator", default="shadow_hand_right")
+    p.add_argument("--batches", type=positive_int, nargs="+", help="batch sizes (default 1 100 10000 100000 1000000)")
+    p = _family(families, "render", "volume weights on packed rays, against numpy, torch and nerfacc", _render, 10)
+    p.add_argument("--rays", type=shape, nargs="+", help="RAYSxSAMPLES shapes, e.g. 4096x128 1000000x100")
+    p = _family(families, "elastic", "Neo-Hookean energy + gradient on a tet lattice, against numpy", _elastic, 10)
+    p.add_argument("--sizes", type=positive_int, nargs="+", help="tet counts (the lattice rounds up to 6 n^3)")
+    p = _family(families, "collision", "signed distance to a 50k-triangle mesh, against trimesh", _collision, 10)
+    p.add_argument("--sizes", type=positive_int, nargs="+", help="query point counts")
+    p = _family(families, "sim", "env-steps/s of simulate against a bare Newton loop", _sim, None, False)
+    p.add_argument("--worlds", type=positive_int, nargs="+", help="world counts (default 1 16)")
+    p.add_argument("--solver", action="append", choices=SOLVERS, help="repeatable (default mujoco)")
+    p.add_argument("--steps", type=positive_int, default=200, help="timed steps per row (default 200)")
+    p = _family(families, "synergy", "anchor data set and encode/decode throughput", _synergy, None, False)
+    p.add_argument("--model", help="a model file for the encode/decode rows")
+    p.add_argument("--samples", type=positive_int, default=10_000, help="configurations per manipulator")

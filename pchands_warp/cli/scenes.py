@@ -1,0 +1,139 @@
+"""`pchands scene`, `pchands sim` and `pchands task`."""
+
+from __future__ import annotations
+
+import json
+from pathlib import Path
+
+from pchands_warp.cli.common import add_device, add_overwrite, floats, positive_int
+
+
+def _placed(spec: str):
+    from pchands_warp.sim.scene import PlacedObject
+
+    name, _, at = spec.partition("@")
+    return PlacedObject(name, floats(at, 3, f"--object {spec}") if at else (0.0, 0.0, 0.0))
+
+
+def cmd_scene_new(args) -> int:
+    from pchands_warp.sim.scene import Scene
+
+    scene = Scene(args.manipulator, base_pos=floats(args.base_pos, 3, "--base-pos"),
+                  base_quat=floats(args.base_quat, 4, "--base-quat"), objects=[_placed(o) for o in args.object],
+                  **({"table_size": None} if args.no_table else {}))
+    out = scene.write(args.out, overwrite=args.overwrite)
+    print(f"wrote {out}")
+    return 0
+
+
+def cmd_scene_show(args) -> int:
+    from pchands_warp.sim.stage import describe_stage, open_scene, validate_stage
+
+    scene = open_scene(args.scene)
+    m = scene.manipulator
+    print(f"{scene.source}: manipulator {m.name} ({m.dof} dof) at {scene.manipulator_path}, base at "
+          f"({', '.join(f'{v:.3f}' for v in scene.base0[:3])}) m, quaternion "
+          f"({', '.join(f'{v:.3f}' for v in scene.base0[3:])})")
+    print(describe_stage(scene.stage))
+    problems = validate_stage(scene.stage)
+    for problem in problems:
+        print(f"problem: {problem}")
+    print("valid" if not problems else f"{len(problems)} problem(s)")
+    return 0 if not problems else 1
+
+
+def cmd_scene_import_object(args) -> int:
+    from pchands_warp.io.objects import import_mesh_object
+
+    out = import_mesh_object(args.mesh, args.out, mass=args.mass, name=args.name, friction=args.friction,
+                             overwrite=args.overwrite)
+    print(f"wrote {out}")
+    return 0
+
+
+def cmd_sim(args) -> int:
+    from pchands_warp.core.limits import check_sim_time
+    from pchands_warp.sim.record import result_paths
+    from pchands_warp.sim.runner import SimulationDiverged, simulate
+    from pchands_warp.sim.stage import open_scene
+    from pchands_warp.sim.trajectory import load_trajectory
+
+    scene = open_scene(args.scene)
+    trajectory = load_trajectory(args.trajectory, scene.manipulator, base0=scene.base0)
+    check_sim_time(trajectory.duration, f"{args.trajectory}")
+    write = {"overwrite": args.overwrite, "inputs": [scene.source, args.trajectory]}
+    result_paths(args.out, **write)  # before the run: a bad output name fails now, not after the simulation
+    try:
+        record = simulate(scene, trajectory, solver=args.solver, worlds=args.worlds, seed=args.seed, dt=args.dt,
+                          device=args.device, progress=True)
+    except SimulationDiverged as err:
+        written = err.record.write(args.out, **write)
+        print(f"pchands sim: {err}; recorded so far -> {', '.join(map(str, written))}")
+        return 3
+    written = record.write(args.out, **write)
+    print(f"{len(record)} frames, {args.worlds} world(s), solver {record.solver} -> {', '.join(map(str, written))}")
+    return 0
+
+
+def cmd_task(args) -> int:
+    from pchands_warp.tasks import run_task
+
+    result = run_task(args.name, manipulator=args.manipulator, obj=args.object, worlds=args.worlds, seed=args.seed,
+                      solver=args.solver, device=args.device, progress=not args.json, out=args.out,
+                      overwrite=args.overwrite)
+    print(json.dumps(result) if args.json else "\n".join(f"{k}: {v}" for k, v in result.items()))
+    return 0
+
+
+def add_commands(sub) -> None:
+    from pchands_warp.sim.runner import SOLVERS
+    from pchands_warp.tasks import TASKS
+
+    scene = sub.add_parser("scene", help="compose, inspect and validate USD scenes")
+    scene_sub = scene.add_subparsers(dest="scene_command", required=True)
+    p = scene_sub.add_parser("new", help="compose a table, objects and a manipulator on a 6-DoF base into a .usda")
+    p.add_argument("out", type=Path)
+    p.add_argument("--manipulator", required=True, help="bundled name, or a manipulator stage / URDF / MJCF file")
+    p.add_argument("--object", action="append", default=[], help="NAME[@x,y,z]: bundled object or object stage, "
+                   "bottom centre at x,y,z (repeatable)")
+    p.add_argument("--base-pos", default="0,0,0.3", help="x,y,z of the manipulator's root body in m (default 0,0,0.3)")
+    p.add_argument("--base-quat", default="0,0,0,1", help="x,y,z,w of the manipulator's root body (default 0,0,0,1)")
+    p.add_argument("--no-table", action="store_true", help="no table (the floor stays)")
+    add_overwrite(p)
+    p.set_defaults(run=cmd_scene_new)
+    p = scene_sub.add_parser("show", help="print what a scene stage holds and validate it (exit 1 on problems)")
+    p.add_argument("scene", help="scene file or bundled scene name")
+    p.set_defaults(run=cmd_scene_show)
+    p = scene_sub.add_parser("import-object", help="mesh file -> object stage with convex parts (CoACD, cached)")
+    p.add_argument("mesh", type=Path)
+    p.add_argument("--mass", type=float, required=True, help="kg")
+    p.add_argument("--friction", type=float, default=0.8, help="static and dynamic friction (default 0.8)")
+    p.add_argument("--out", type=Path, required=True, help="folder for <name>.usda and the .coacd cache")
+    p.add_argument("--name")
+    add_overwrite(p)
+    p.set_defaults(run=cmd_scene_import_object)
+
+    p = sub.add_parser("sim", help="simulate a scene along a trajectory with Newton; writes RESULT.npz and RESULT.usda")
+    p.add_argument("scene", help="scene file or bundled scene name")
+    p.add_argument("--trajectory", required=True, help=".npz with time [T], joint_targets [T, dof], base_poses [T, 7]")
+    p.add_argument("--out", required=True, help="result path without suffix (RESULT.npz, RESULT.usda)")
+    p.add_argument("--solver", choices=SOLVERS, default="mujoco")
+    p.add_argument("--worlds", type=positive_int, default=1)
+    p.add_argument("--seed", type=int, default=0)
+    p.add_argument("--dt", type=float, default=0.002, help="physics step in s (default 0.002; control runs at 50 Hz)")
+    add_device(p)
+    add_overwrite(p)
+    p.set_defaults(run=cmd_sim)
+
+    p = sub.add_parser("task", help="run a manipulation task over many worlds and print its metrics")
+    p.add_argument("name", choices=TASKS)
+    p.add_argument("--manipulator", help="bundled name or manipulator stage")
+    p.add_argument("--object", help="bundled object name or object stage")
+    p.add_argument("--worlds", type=positive_int, default=16)
+    p.add_argument("--seed", type=int, default=0)
+    p.add_argument("--solver", choices=SOLVERS, default="mujoco")
+    add_device(p)
+    p.add_argument("--out", help="also write the simulation result (RESULT.npz, RESULT.usda)")
+    add_overwrite(p)
+    p.add_argument("--json", action="store_true", help="print one JSON object")
+    p.set_defaults(run=cmd_task)

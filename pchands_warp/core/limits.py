@@ -1,0 +1,52 @@
+"""Resource estimates checked before large work starts: memory against what the device has free, simulated
+time against a documented ceiling. Both limits can be raised by the environment (named in every message)."""
+
+from __future__ import annotations
+
+import os
+
+import warp as wp
+
+from pchands_warp.core.device import init_warp
+
+ENV_MEMORY = "PCHANDS_MEMORY_LIMIT_GB"  # overrides the memory available to one request
+ENV_SIM_SECONDS = "PCHANDS_MAX_SIM_SECONDS"
+MAX_SIM_SECONDS = 600.0  # simulated seconds per run, unless raised by the environment
+MEMORY_FRACTION = 0.8  # of the free memory one request may plan to use
+
+
+def _gb(n: float) -> str:
+    return f"{n / 2 ** 30:.1f} GiB"
+
+
+def available_bytes(device: str) -> int:
+    """Free memory of ``device`` (the CPU's available RAM; a CUDA device's free memory), or the override."""
+    if os.environ.get(ENV_MEMORY):
+        return int(float(os.environ[ENV_MEMORY]) * 2 ** 30)
+    init_warp()
+    if device.startswith("cuda"):
+        return int(wp.get_device(device).free_memory)
+    return int(os.sysconf("SC_AVPHYS_PAGES") * os.sysconf("SC_PAGE_SIZE"))
+
+
+def check_memory(estimate: float, device: str, what: str) -> None:
+    """Refuse work whose estimated memory exceeds what ``device`` has free."""
+    free = available_bytes(device)
+    if estimate > MEMORY_FRACTION * free:
+        raise ValueError(f"{what}: needs about {_gb(estimate)} on {device}, which has {_gb(free)} free; use a "
+                         f"smaller size, or set {ENV_MEMORY} to the GiB you allow")
+
+
+def check_batch(manipulator, n: int, device: str | None, what: str) -> None:
+    """FK of ``n`` configurations: inputs, frame poses, points and the copy back to the host."""
+    from pchands_warp.core.device import resolve_device
+
+    per_config = 4 * (manipulator.dof + 7 * manipulator.n_frames + 3 * 31) * 2 + 8 * manipulator.dof
+    check_memory(float(n) * per_config, resolve_device(device), f"{what} {n}")
+
+
+def check_sim_time(duration: float, what: str) -> None:
+    limit = float(os.environ.get(ENV_SIM_SECONDS, MAX_SIM_SECONDS))
+    if duration > limit:
+        raise ValueError(f"{what}: {duration:g} s of simulated time exceeds the {limit:g} s limit; shorten it, or "
+                         f"set {ENV_SIM_SECONDS}")

@@ -1,0 +1,116 @@
+"""Ray layouts: which samples belong to which ray, on a device, built once and reused across calls.
+
+Dense ``[R, S]`` (every ray has S samples) or packed ``[N]`` with ``offsets [R + 1]`` (ray r owns samples
+``offsets[r]:offsets[r + 1]``, in depth order). Per-sample channels add a last axis: ``[R, S, C]`` or ``[N, C]``.
+"""
+
+from __future__ import annotations
+
+import functools
+
+import numpy as np
+import warp as wp
+
+from pchands_warp.core.arrays import check_indices, kind_of, shape_of
+from pchands_warp.core.device import launch_ranges, run_ranges
+
+
+class RayLayout:
+    """The packed offsets of a set of rays on one device: ``offsets [R + 1]`` (int32), ``count`` rays, ``n``
+    samples, and the dense shape ``(R, S)`` when every ray has S samples (None for packed input)."""
+
+    def __init__(self, offsets: wp.array, count: int, n: int, dense_shape: tuple[int, int] | None):
+        self.offsets, self.count, self.n, self.dense_shape = offsets, count, n, dense_shape
+        self.device = str(offsets.device)
+
+    @classmethod
+    def packed(cls, offsets, n: int, device: str) -> RayLayout:
+        """From offsets ``[R + 1]`` (numpy, torch or Warp), non-decreasing from 0 to ``n``. numpy and torch
+        offsets are checked (torch on its own device); Warp offsets are trusted."""
+        kind = kind_of(offsets)
+        if kind == "warp":
+            if offsets.ndim != 1 or offsets.dtype != wp.int32:
+                raise ValueError(f"offsets: expected a 1-D int32 Warp array, "
+                                 f"got {offsets.ndim}-D {offsets.dtype.__name__}")
+            return cls(offsets, offsets.shape[0] - 1, n, None)
+        if kind == "torch":
+            import torch
+
+            t = offsets.reshape(-1)
+            bad = t.numel() == 0 or t.is_floating_point() or bool(t[0] != 0) or bool(t[-1] != n) or \
+                bool((t[1:] < t[:-1]).any())
+            if bad:
+                raise ValueError(f"offsets: expected [R + 1] integers non-decreasing from 0 to {n} (the sample count)")
+            return cls(wp.from_torch(t.to(torch.int32).contiguous()), t.numel() - 1, n, None)
+        bounds = np.asarray(offsets).reshape(-1)
+        check_indices("offsets", bounds, n + 1)
+        bounds = bounds.astype(np.int64)
+        if bounds.size == 0 or bounds[0] != 0 or bounds[-1] != n or np.any(np.diff(bounds) < 0):
+            shown = f"{bounds[:4].tolist()}…{bounds[-2:].tolist()}" if bounds.size > 6 else bounds.tolist()
+            raise ValueError(f"offsets: expected [R + 1] non-decreasing from 0 to {n} (the sample count), got "
+                             f"{shown} ({bounds.size} entries)")
+        return cls(wp.array(bounds.astype(np.int32), dtype=wp.int32, device=device), bounds.size - 1, n, None)
+
+    @classmethod
+    def dense(cls, rays: int, samples: int, device: str) -> RayLayout:
+        return _dense_layout(rays, samples, device)
+
+    @property
+    def shape(self) -> tuple[int, ...]:
+        return self.dense_shape if self.dense_shape is not None else (self.n,)
+
+    def samples(self, name: str, x, channels: bool = False):
+        """``x`` as [N] (or [N, C] with ``channels``) after checking it matches the layout (a view, no copy)."""
+        shape = shape_of(x)
+        per_sample = shape[:-1] if channels else shape
+        if per_sample != self.shape or (channels and len(shape) != len(self.shape) + 1):
+            want = list(self.shape) + (["C"] if channels else [])
+            raise ValueError(f"{name}: expected shape {want}, got {list(shape)}")
+        kind = kind_of(x)
+        if kind == "numpy":
+            x = np.asarray(x)
+        if channels:
+            return x.reshape((self.n, shape[-1]))
+        return x.flatten() if kind == "warp" else x.reshape(-1)
+
+    def per_sample(self, x):
+        """A per-sample output [N] in the caller's layout ([R, S] for dense input)."""
+        return x.reshape(self.dense_shape) if self.dense_shape is not None else x
+
+    def launch(self, rec, kernel, inputs: list, outputs: list) -> None:
+        """One thread per ray; without a tape, ranges of rays run on every CPU core."""
+        if rec.differentiable:
+            rec.launch(kernel, self.count, [self.offsets, *inputs], outputs)
+            return
+
+        def launch(lo: int, hi: int) -> None:
+            wp.launch(kernel, dim=hi - lo, inputs=[self.offsets[lo:hi + 1], *inputs], outputs=outputs,
+                      device=self.device, record_tape=False)
+
+        run_ranges(launch_ranges(self.device, self.count), launch)
+
+
+@functools.lru_cache(maxsize=64)
+def _dense_layout(rays: int, samples: int, device: str) -> RayLayout:
+    offsets = np.arange(rays + 1, dtype=np.int64) * samples
+    if offsets[-1] >= np.iinfo(np.int32).max:
+        raise ValueError(f"sigma: {rays} x {samples} samples exceed the 2^31 a layout can index")
+    return RayLayout(wp.array(offsets.astype(np.int32), dtype=wp.int32, device=device), rays, int(offsets[-1]),
+                     (rays, samples))
+
+
+def layout_of(name: str, x, offsets, device: str) -> RayLayout:
+    """The layout of a call: ``offsets`` (a ``RayLayout``, or offsets of packed samples ``x [N]``), or dense
+    ``x [R, S]`` when ``offsets`` is None."""
+    if isinstance(offsets, RayLayout):
+        if offsets.device != device:
+            raise ValueError(f"offsets: the layout is on {offsets.device}, the call runs on {device}")
+        return offsets
+    shape = shape_of(x)
+    if offsets is None:
+        if len(shape) != 2:
+            raise ValueError(f"{name}: a dense layout is [R, S], got {list(shape)}; pass offsets for packed samples")
+        return RayLayout.dense(shape[0], shape[1], device)
+    if len(shape) != 1:
+        raise ValueError(f"{name}: a packed layout is [N] with offsets [R + 1], got {list(shape)}")
+    return RayLayout.packed(offsets, shape[0], device)
