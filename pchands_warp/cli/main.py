@@ -11,10 +11,9 @@ import contextlib
 import os
 import sys
 import traceback
-import warnings
 import zipfile
 
-from pchands_warp.cli import demo, kinematics, profile, scenes, synergy
+from pchands_warp.cli import demo, kinematics, primitives, profile, scenes, synergy
 
 USER_ERRORS = (ValueError, FileNotFoundError, FileExistsError, NotADirectoryError, IsADirectoryError,
                PermissionError, zipfile.BadZipFile, EOFError)
@@ -40,7 +39,7 @@ def _native_stderr_silenced(silence: bool):
 def configure(verbose: bool) -> None:
     """Process-wide settings, made here and nowhere in the library: Warp's kernel cache and log level (a
     GPU-optional tool is quiet about a GPU it does not need; ``--verbose`` shows Warp's messages), a
-    non-interactive plotting backend, CoACD's log level, and warnings shown once."""
+    non-interactive plotting backend and CoACD's log level."""
     import warp as wp
 
     from pchands_warp.core.device import init_warp, kernel_cache_dir
@@ -57,7 +56,6 @@ def configure(verbose: bool) -> None:
         coacd.set_log_level("info" if verbose else "error")
     except ImportError:
         pass
-    warnings.simplefilter("default" if verbose else "once")
 
 
 def build_parser() -> argparse.ArgumentParser:
@@ -65,7 +63,7 @@ def build_parser() -> argparse.ArgumentParser:
                                      "simulation for hands and manipulators.")
     parser.add_argument("--verbose", action="store_true", help="Warp's messages, and tracebacks with errors")
     sub = parser.add_subparsers(dest="command", required=True)
-    for module in (kinematics, profile, scenes, synergy, demo):
+    for module in (kinematics, profile, scenes, synergy, primitives, demo):
         module.add_commands(sub)
     return parser
 

@@ -57,6 +57,12 @@ def _synergy(args, device) -> str:
     return format_synergy_rows(profile_synergy(samples=args.samples, model=model))
 
 
+def _primitives(args, device) -> str:
+    from pchands_warp.profiling.primitives import format_primitives_rows, profile_primitives
+
+    return format_primitives_rows(profile_primitives(args.data, repeats=args.repeats, device=device))
+
+
 def _family(sub, name: str, help: str, run, repeats: int | None = 20, baselines: bool = True):
     p = sub.add_parser(name, help=help)
     add_device(p, repeat=True)
@@ -87,6 +93,9 @@ def add_commands(sub) -> None:
     p.add_argument("--worlds", type=positive_int, nargs="+", help="world counts (default 1 16)")
     p.add_argument("--solver", action="append", choices=SOLVERS, help="repeatable (default mujoco)")
     p.add_argument("--steps", type=positive_int, default=200, help="timed steps per row (default 200)")
+    p = _family(families, "primitives", "PCA + ProMP library fits and composition, against movement_primitives",
+                _primitives, 5, False)
+    p.add_argument("--data", help="demonstrations (default: the bundled synthetic set)")
     p = _family(families, "synergy", "anchor data set and encode/decode throughput", _synergy, None, False)
     p.add_argument("--model", help="a model file for the encode/decode rows")
     p.add_argument("--samples", type=positive_int, default=10_000, help="configurations per manipulator")

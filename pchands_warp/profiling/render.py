@@ -90,19 +90,19 @@ def profile_render(shapes=DEFAULT_SHAPES, device: str | None = None, repeats: in
         sigma_np = rng.uniform(0.0, 2.0, (rays, samples)).astype(np.float32)
         delta_np = np.full((rays, samples), 0.01, np.float32)
         offsets = np.arange(rays + 1, dtype=np.int64) * samples
+        layout = render.RayLayout.packed(offsets, n, device)  # built once, as a caller reusing a layout would
         sigma = wp.array(sigma_np.ravel(), dtype=wp.float32, device=device, requires_grad=True)
         delta = wp.array(delta_np.ravel(), dtype=wp.float32, device=device, requires_grad=True)
         sigma_fwd, delta_fwd = wp.clone(sigma, requires_grad=False), wp.clone(delta, requires_grad=False)
         seed = wp.ones(n, dtype=wp.float32, device=device)
 
         def fwd():
-            render.volume_weights(sigma_fwd, delta_fwd, offsets)
+            render.volume_weights(sigma_fwd, delta_fwd, layout)
             wp.synchronize_device(device)
 
         def fwd_bwd():
             tape = wp.Tape()
-            with tape:
-                w, _ = render.volume_weights(sigma, delta, offsets)
+            w, _ = render.volume_weights(sigma, delta, layout, tape=tape)
             tape.backward(grads={w: seed})
             tape.zero()
             wp.synchronize_device(device)

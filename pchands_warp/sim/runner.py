@@ -156,11 +156,14 @@ def make_solver(sim: SimModel, solver: str = "mujoco"):
     return cls(sim.model), solver
 
 
-def _set_targets(sim: SimModel, trajectory: Trajectory, t: float, target: np.ndarray) -> None:
-    """Write the trajectory's targets at time ``t`` into ``target [worlds, coords_per_world]`` for every world."""
-    q, pose = trajectory.at(t)
-    target[:, sim.base_coords] = base_coordinates(pose, sim.scene.base0)
-    target[:, sim.finger_coords] = q
+def _set_targets(sim: SimModel, trajectories: list[Trajectory], t: float, target: np.ndarray) -> None:
+    """Write the targets at time ``t`` into ``target [worlds, coords_per_world]``: one trajectory for every world,
+    or one per world."""
+    for w, trajectory in enumerate(trajectories):
+        q, pose = trajectory.at(t)
+        rows = slice(None) if len(trajectories) == 1 else w
+        target[rows, sim.base_coords] = base_coordinates(pose, sim.scene.base0)
+        target[rows, sim.finger_coords] = q
 
 
 def _check(sim: SimModel, state, step: int, record: SimRecord) -> None:
@@ -255,7 +258,7 @@ def contact_export(sim: SimModel, solver, solver_name: str) -> ContactExport:
     return ContactExport(pipeline.contacts(), pipeline=pipeline, links=len(links))
 
 
-def _control_loop(sim: SimModel, stepper: _Stepper, export: ContactExport, trajectory: Trajectory, control,
+def _control_loop(sim: SimModel, stepper: _Stepper, export: ContactExport, trajectories: list[Trajectory], control,
                   record: SimRecord, ticks: int, control_every: int, dt: float, bar) -> None:
     """Per control tick: record and check the state, then set the trajectory's targets and step."""
     target = sim.model.joint_q.numpy().reshape(sim.worlds, sim.coords_per_world).copy()
@@ -265,16 +268,18 @@ def _control_loop(sim: SimModel, stepper: _Stepper, export: ContactExport, traje
         _check(sim, state, tick * control_every, record)
         if tick == ticks:
             return
-        _set_targets(sim, trajectory, tick * control_every * dt, target)
+        _set_targets(sim, trajectories, tick * control_every * dt, target)
         control.joint_target_q.assign(target.ravel())
         stepper.tick()
         bar.update(control_every)
 
 
-def simulate(scene, trajectory: Trajectory, solver: str = "mujoco", worlds: int = 1, seed: int = 0,
+def simulate(scene, trajectory: Trajectory | list[Trajectory], solver: str = "mujoco", worlds: int = 1, seed: int = 0,
              jitter: Jitter | None = None, dt: float = 0.002, control_every: int = 10, device: str | None = None,
              progress: bool = False, sim: SimModel | None = None) -> SimRecord:
     """Simulate ``scene`` following ``trajectory`` for its duration; returns the ``SimRecord``.
+
+    ``trajectory`` drives every world, or a list holds one trajectory per world (all of one duration).
 
     Control runs at ``1 / (control_every * dt)`` Hz (50 Hz by default): each tick samples the trajectory's targets
     (held between ticks), advances ``control_every`` physics steps, then records and checks the state. NaN or
@@ -286,9 +291,13 @@ def simulate(scene, trajectory: Trajectory, solver: str = "mujoco", worlds: int 
     if not (dt > 0 and np.isfinite(dt)) or control_every < 1:
         raise ValueError(f"dt must be > 0 and control_every >= 1, got dt={dt}, control_every={control_every}")
     sim = sim or build_model(scene, worlds, seed, jitter, device)
+    trajectories = [trajectory] if isinstance(trajectory, Trajectory) else list(trajectory)
+    if len(trajectories) not in (1, sim.worlds) or len({t.duration for t in trajectories}) != 1:
+        raise ValueError(f"expected one trajectory or one per world ({sim.worlds}), all of one duration; got "
+                         f"{len(trajectories)} lasting {sorted({t.duration for t in trajectories})} s")
     newton_solver, solver_name = make_solver(sim, solver)
     export = contact_export(sim, newton_solver, solver_name)
-    ticks = int(round(trajectory.duration / (dt * control_every)))
+    ticks = int(round(trajectories[0].duration / (dt * control_every)))
     record = SimRecord(sim, solver_name, dt * control_every)
     state0, state1, control = sim.model.state(), sim.model.state(), sim.model.control()
     bar = tqdm(total=ticks * control_every, desc=f"sim {solver_name} x{sim.worlds}", unit="step",
@@ -297,7 +306,7 @@ def simulate(scene, trajectory: Trajectory, solver: str = "mujoco", worlds: int 
         stepper = _Stepper(sim, newton_solver, state0, state1, control, dt, control_every, export.contacts,
                            export.observables, export.pipeline)
         start = time.perf_counter()  # the control loop alone: the CUDA graph is captured above
-        _control_loop(sim, stepper, export, trajectory, control, record, ticks, control_every, dt, bar)
+        _control_loop(sim, stepper, export, trajectories, control, record, ticks, control_every, dt, bar)
         wp.synchronize_device(sim.device)
     record.loop_seconds = time.perf_counter() - start
     bar.close()
