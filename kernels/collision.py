@@ -265,3 +265,71 @@ def accumulate_scaled_rows(
     """out[b, j] += scale[b] rows[b, j]: the backward of per-configuration values whose gradients are rows."""
     b, j = wp.tid()
     out[b, j] = out[b, j] + scale[b] * rows[b, j]
+
+
+# ---- Simulation records: per control tick, targets in and state out on the device -----------------------------
+# (the tick index lives on the device, so one captured CUDA graph serves every tick)
+
+
+@wp.kernel(enable_backward=False)
+def load_tick_targets(
+    tick: wp.array(dtype=int),  # states recorded so far: the last one is tick[0] - 1, whose targets apply now
+    targets: wp.array2d(dtype=float),  # [ticks, coords]
+    # Data out:
+    joint_target: wp.array(dtype=float),
+):
+    i = wp.tid()
+    joint_target[i] = targets[tick[0] - 1, i]
+
+
+@wp.kernel(enable_backward=False)
+def record_bodies(
+    tick: wp.array(dtype=int),
+    body_q: wp.array(dtype=wp.transform),
+    body_qd: wp.array(dtype=wp.spatial_vector),
+    max_linear: float,
+    max_angular: float,
+    # Data out:
+    history: wp.array2d(dtype=wp.transform),  # [ticks + 1, bodies]
+    first_bad: wp.array(dtype=int),  # [ticks + 1]: the lowest body index with a NaN or exploding state
+):
+    """Store every body's pose at this tick and flag a NaN state or a speed past the limits (linear part first)."""
+    i = wp.tid()
+    t = tick[0]
+    x = body_q[i]
+    history[t, i] = x
+    v = body_qd[i]
+    linear = wp.vec3(v[0], v[1], v[2])
+    angular = wp.vec3(v[3], v[4], v[5])
+    p = wp.transform_get_translation(x)
+    r = wp.transform_get_rotation(x)
+    finite = wp.isfinite(p) and wp.isfinite(r) and wp.isfinite(linear) and wp.isfinite(angular)
+    if not finite or wp.length(linear) > max_linear or wp.length(angular) > max_angular:
+        wp.atomic_min(first_bad, t, i)
+
+
+@wp.kernel(enable_backward=False)
+def record_values(
+    tick: wp.array(dtype=int),
+    values: wp.array(dtype=float),
+    # Data out:
+    history: wp.array2d(dtype=float),
+):
+    i = wp.tid()
+    history[tick[0], i] = values[i]
+
+
+@wp.kernel(enable_backward=False)
+def record_vectors(
+    tick: wp.array(dtype=int),
+    values: wp.array(dtype=wp.vec3),
+    # Data out:
+    history: wp.array2d(dtype=wp.vec3),
+):
+    i = wp.tid()
+    history[tick[0], i] = values[i]
+
+
+@wp.kernel(enable_backward=False)
+def advance_tick(tick: wp.array(dtype=int)):
+    tick[0] = tick[0] + 1

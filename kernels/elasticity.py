@@ -120,6 +120,10 @@ def arap_energy(
     scatter_gradient(grad, tets[t], 2.0 * d, dm_inv[t], tet_weight[t] * volume[t])
 
 
+mat99 = wp.types.matrix(shape=(9, 9), dtype=wp.float32)  # d^2 psi / dF^2, rows and columns vec(F)_(3a + j)
+JACOBI_SWEEPS = wp.constant(12)
+
+
 @wp.func
 def levi_civita(i: int, j: int, k: int) -> float:
     return float((i - j) * (j - k) * (k - i)) / 2.0
@@ -134,19 +138,82 @@ def shape_column(dm_inv: wp.mat33, k: int, j: int) -> float:
 
 
 @wp.func
-def neo_hookean_d2psi(f: wp.mat33, g: wp.mat33, mu: float, lam: float, a: int, j: int, b: int, m: int) -> float:
+def neo_hookean_hf(f: wp.mat33, mu: float, lam: float) -> mat99:
     """d^2 psi / dF_aj dF_bm = mu (1 - 1/(I_C+1)) d_ab d_jm + 2 mu/(I_C+1)^2 F_aj F_bm + lam g_aj g_bm
-    + lam (J - alpha) e_abc e_jmn F_cn (Smith et al. 2018)."""
+    + lam (J - alpha) e_abc e_jmn F_cn, g = dJ/dF (Smith et al. 2018)."""
     ic = wp.ddot(f, f)
     alpha = 1.0 + mu / lam - mu / (4.0 * lam)
-    value = 2.0 * mu / ((ic + 1.0) * (ic + 1.0)) * f[a, j] * f[b, m] + lam * g[a, j] * g[b, m]
-    if a == b and j == m:
-        value += mu * (1.0 - 1.0 / (ic + 1.0))
-    second = float(0.0)
-    for c in range(3):
-        for n in range(3):
-            second += levi_civita(a, b, c) * levi_civita(j, m, n) * f[c, n]
-    return value + lam * (wp.determinant(f) - alpha) * second
+    g = cofactor(f)
+    stretch = lam * (wp.determinant(f) - alpha)
+    h = mat99()
+    for a in range(3):
+        for j in range(3):
+            for b in range(3):
+                for m in range(3):
+                    value = 2.0 * mu / ((ic + 1.0) * (ic + 1.0)) * f[a, j] * f[b, m] + lam * g[a, j] * g[b, m]
+                    if a == b and j == m:
+                        value += mu * (1.0 - 1.0 / (ic + 1.0))
+                    for c in range(3):
+                        for n in range(3):
+                            value += stretch * levi_civita(a, b, c) * levi_civita(j, m, n) * f[c, n]
+                    h[3 * a + j, 3 * b + m] = value
+    return h
+
+
+@wp.func
+def project_psd(h: mat99) -> mat99:
+    """The nearest positive semi-definite matrix: cyclic Jacobi eigen-decomposition, negative eigenvalues set to 0
+    (Warp has no 9 x 9 eigensolver)."""
+    a = h
+    v = wp.identity(n=9, dtype=float)
+    for _sweep in range(JACOBI_SWEEPS):
+        for p in range(8):
+            for q in range(p + 1, 9):
+                apq = a[p, q]
+                if wp.abs(apq) > 1.0e-12 * (wp.abs(a[p, p]) + wp.abs(a[q, q])) + 1.0e-30:
+                    theta = 0.5 * (a[q, q] - a[p, p]) / apq
+                    tan = wp.sign(theta) / (wp.abs(theta) + wp.sqrt(theta * theta + 1.0))
+                    if theta == 0.0:
+                        tan = 1.0
+                    c = 1.0 / wp.sqrt(tan * tan + 1.0)
+                    s = tan * c
+                    for k in range(9):  # A <- J^T A J, columns then rows
+                        akp = a[k, p]
+                        akq = a[k, q]
+                        a[k, p] = c * akp - s * akq
+                        a[k, q] = s * akp + c * akq
+                    for k in range(9):
+                        apk = a[p, k]
+                        aqk = a[q, k]
+                        a[p, k] = c * apk - s * aqk
+                        a[q, k] = s * apk + c * aqk
+                    for k in range(9):
+                        vkp = v[k, p]
+                        vkq = v[k, q]
+                        v[k, p] = c * vkp - s * vkq
+                        v[k, q] = s * vkp + c * vkq
+    out = mat99()
+    for i in range(9):
+        for j in range(9):
+            total = float(0.0)
+            for k in range(9):
+                total += v[i, k] * wp.max(a[k, k], 0.0) * v[j, k]
+            out[i, j] = total
+    return out
+
+
+@wp.func
+def store_tet_hessian(hessian: wp.array3d(dtype=float), t: int, h: mat99, dm_inv: wp.mat33, volume: float):
+    """hessian[t, 3k + a, 3n + b] = V sum_jm h[(a, j), (b, m)] dF_aj/dx_k dF_bm/dx_n (C^T H_F C)."""
+    for k in range(4):
+        for n in range(4):
+            for a in range(3):
+                for b in range(3):
+                    total = float(0.0)
+                    for j in range(3):
+                        for m in range(3):
+                            total += h[3 * a + j, 3 * b + m] * shape_column(dm_inv, k, j) * shape_column(dm_inv, n, m)
+                    hessian[t, 3 * k + a, 3 * n + b] = volume * total
 
 
 @wp.kernel(enable_backward=False)
@@ -157,21 +224,17 @@ def neo_hookean_hessian(
     volume: wp.array(dtype=float),
     mu: wp.array(dtype=float),
     lam: wp.array(dtype=float),
+    project_spd: int,
     # Data out:
     hessian: wp.array3d(dtype=float),
 ):
-    """hessian[t, 3k + a, 3n + b] = d^2 energy[t] / d x_k[a] d x_n[b]."""
-    t, row, col = wp.tid()
-    k, a = row // 3, row % 3
-    n, b = col // 3, col % 3
-    f = tet_shape(x, tets[t]) * dm_inv[t]
-    g = cofactor(f)
-    total = float(0.0)
-    for j in range(3):
-        for m in range(3):
-            d2psi = neo_hookean_d2psi(f, g, mu[t], lam[t], a, j, b, m)
-            total += d2psi * shape_column(dm_inv[t], k, j) * shape_column(dm_inv[t], n, m)
-    hessian[t, row, col] = volume[t] * total
+    """One thread per tet: its 12 x 12 block, with d^2 psi / dF^2 projected onto the PSD cone when asked (which
+    makes the block PSD: C has full row rank)."""
+    t = wp.tid()
+    h = neo_hookean_hf(tet_shape(x, tets[t]) * dm_inv[t], mu[t], lam[t])
+    if project_spd != 0:
+        h = project_psd(h)
+    store_tet_hessian(hessian, t, h, dm_inv[t], volume[t])
 
 
 @wp.func
@@ -206,31 +269,25 @@ def arap_hessian(
     # Data out:
     hessian: wp.array3d(dtype=float),
 ):
-    """d^2 psi / dF^2 = 2 I_9 + sum_k (lambda_k - 2) t_k t_k^T with twist eigenvalues
+    """One thread per tet: d^2 psi / dF^2 = 2 I_9 + sum_k (lambda_k - 2) t_k t_k^T with twist eigenvalues
     lambda_k = 2 - 4 / (s_i + s_j) (Smith et al. 2019); projection clamps them at 0."""
-    t, row, col = wp.tid()
-    k, a = row // 3, row % 3
-    n, b = col // 3, col % 3
-    f = tet_shape(x, tets[t]) * dm_inv[t]
-    u, s, v = rotation_svd(f)
-    t0 = twist(u, v, 0)
-    t1 = twist(u, v, 1)
-    t2 = twist(u, v, 2)
-    c0 = twist_shift(s[1] + s[2])
-    c1 = twist_shift(s[0] + s[2])
-    c2 = twist_shift(s[0] + s[1])
-    if project_spd != 0:
-        c0 = wp.max(c0, -2.0)
-        c1 = wp.max(c1, -2.0)
-        c2 = wp.max(c2, -2.0)
-    total = float(0.0)
-    for j in range(3):
-        for m in range(3):
-            h = c0 * t0[a, j] * t0[b, m] + c1 * t1[a, j] * t1[b, m] + c2 * t2[a, j] * t2[b, m]
-            if a == b and j == m:
-                h += 2.0
-            total += h * shape_column(dm_inv[t], k, j) * shape_column(dm_inv[t], n, m)
-    hessian[t, row, col] = volume[t] * total
+    t = wp.tid()
+    u, s, v = rotation_svd(tet_shape(x, tets[t]) * dm_inv[t])
+    shifts = wp.vec3(twist_shift(s[1] + s[2]), twist_shift(s[0] + s[2]), twist_shift(s[0] + s[1]))
+    h = mat99()
+    for k in range(3):
+        tk = twist(u, v, k)
+        c = shifts[k]
+        if project_spd != 0:
+            c = wp.max(c, -2.0)
+        for a in range(3):
+            for j in range(3):
+                for b in range(3):
+                    for m in range(3):
+                        h[3 * a + j, 3 * b + m] = h[3 * a + j, 3 * b + m] + c * tk[a, j] * tk[b, m]
+    for i in range(9):
+        h[i, i] = h[i, i] + 2.0
+    store_tet_hessian(hessian, t, h, dm_inv[t], volume[t])
 
 
 @wp.kernel(enable_backward=False)

@@ -202,3 +202,47 @@ def forward_kinematics_chains(
         frame_quat[b, t] = wp.transform_get_rotation(x)
     else:
         points[b, t - n_frames] = wp.transform_get_translation(x)
+
+
+@wp.kernel(enable_backward=False)
+def forward_kinematics_branches(
+    # Model (one model, frame indices local):
+    branch_start: wp.array(dtype=int),
+    step_frame: wp.array(dtype=int),
+    step_target_start: wp.array(dtype=int),
+    target_id: wp.array(dtype=int),
+    target_tail: wp.array(dtype=wp.transform),
+    joint_pre: wp.array(dtype=wp.transform),
+    joint_type: wp.array(dtype=int),
+    joint_axis: wp.array(dtype=wp.vec3),
+    joint_pivot: wp.array(dtype=wp.vec3),
+    joint_dof: wp.array(dtype=int),
+    joint_scale: wp.array(dtype=float),
+    joint_offset: wp.array(dtype=float),
+    n_frames: int,
+    # Data in:
+    q: wp.array2d(dtype=float),
+    # Data out:
+    frame_pos: wp.array2d(dtype=wp.vec3),
+    frame_quat: wp.array2d(dtype=wp.quat),
+    points: wp.array2d(dtype=wp.vec3),
+):
+    """One thread per (configuration, branch of the moving-joint tree, root to leaf), as MuJoCo Warp's
+    kinematics: the branch composes ``pre_j * J_j`` down its joints once and, at each joint it owns, writes the
+    frames and points fixed to that joint through their constant tails. Every joint is evaluated by one branch
+    thread (shared trunks are recomputed, not re-written). Forward only."""
+    b, k = wp.tid()
+    x = wp.transform_identity()
+    for e in range(branch_start[k], branch_start[k + 1]):
+        j = step_frame[e]
+        if j >= 0:
+            value = joint_scale[j] * q[b, joint_dof[j]] + joint_offset[j]
+            x = x * joint_pre[j] * joint_motion(joint_type[j], joint_axis[j], joint_pivot[j], value)
+        for s in range(step_target_start[e], step_target_start[e + 1]):
+            y = x * target_tail[s]
+            t = target_id[s]
+            if t < n_frames:
+                frame_pos[b, t] = wp.transform_get_translation(y)
+                frame_quat[b, t] = wp.transform_get_rotation(y)
+            else:
+                points[b, t - n_frames] = wp.transform_get_translation(y)

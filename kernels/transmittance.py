@@ -1,10 +1,17 @@
 """Volume-rendering transmittance, weights and compositing along rays (Warp kernels only).
 
 Samples are packed: ray ``r`` owns samples ``offsets[r] : offsets[r + 1]`` in depth order (a dense
-``[R, S]`` layout is the special case ``offsets[r] = r * S``). One thread per ray walks its samples.
-Weights have an explicit backward kernel (a reverse scan); the compositing kernels keep transmittance in an
-output array read back for the next sample, so Warp's generated adjoint (which replays the loop in reverse)
-carries their gradients along the ray.
+``[R, S]`` layout is the special case ``offsets[r] = r * S``). Two ways to the weights, with the same maths:
+
+- per ray (``ray_weights``, ``volume_weights_backward``): one thread walks a ray, carrying T in a register, and
+  a reverse walk carries the adjoint (seed 004 eq. 2.2-2.3). Fewest operations; the CPU path.
+- per sample (``log_transmittance`` ... ``weights_backward_from_prefix``): log T_i = sum_{j<i} log(1 - alpha_j)
+  is a segmented exclusive prefix sum, taken as a device-wide float64 scan (``wp.utils.array_scan``, CUB on CUDA)
+  minus its value at the ray's first sample; the backward is the same scan of the adjoint terms read as a
+  suffix sum. Every thread touches one sample, so loads and stores coalesce; the CUDA path.
+
+The compositing kernels keep transmittance in an output array read back for the next sample, so Warp's
+generated adjoint (which replays the loop in reverse) carries their gradients along the ray.
 """
 
 import warp as wp
@@ -13,6 +20,7 @@ FIELD_ADDITIVE = wp.constant(0)
 FIELD_MIXTURE = wp.constant(1)
 PENALTY_NEAR = wp.constant(0)
 PENALTY_FAR = wp.constant(1)
+LOG_T_FLOOR = wp.constant(-50.0)  # log(1 - alpha) per sample is clamped here: T below e^-50 counts as 0
 
 
 @wp.func
@@ -30,25 +38,14 @@ def sample_opacity(value: float, delta: float, use_alpha: int) -> float:
 
 
 @wp.kernel(enable_backward=False)
-def sample_alpha(
+def ray_weights(
+    offsets: wp.array(dtype=int),
     values: wp.array(dtype=float),
     delta: wp.array(dtype=float),
     use_alpha: int,
-    # Data out:
-    alpha: wp.array(dtype=float),
-):
-    """alpha_i of every sample, one thread per sample (first pass of the weights)."""
-    i = wp.tid()
-    alpha[i] = sample_opacity(values[i], delta[i], use_alpha)
-
-
-@wp.kernel(enable_backward=False)
-def transmittance_scan(
-    offsets: wp.array(dtype=int),
     min_transmittance: float,
-    # Data in/out: alpha in, weights out (in place)
-    weights: wp.array(dtype=float),
     # Data out:
+    weights: wp.array(dtype=float),
     transmittance: wp.array(dtype=float),
 ):
     """T_i = prod_{j<i} (1 - alpha_j) = exp(-sum_{j<i} sigma_j delta_j) (seed 004 eq. 2.3) and w_i = T_i alpha_i
@@ -59,11 +56,124 @@ def transmittance_scan(
     end = offsets[r + 1]
     t = float(1.0)
     while i < end:
-        alpha = weights[i]
+        alpha = sample_opacity(values[i], delta[i], use_alpha)
         transmittance[i] = t
         weights[i] = wp.where(t < min_transmittance, 0.0, t * alpha)
         t = t * (1.0 - alpha)
         i += 1
+
+
+@wp.kernel(enable_backward=False)
+def sample_rays(
+    offsets: wp.array(dtype=int),
+    # Data out:
+    sample_ray: wp.array(dtype=int),
+):
+    """sample_ray[i] = r for every sample i of ray r (built once per layout for the per-sample kernels)."""
+    r = wp.tid()
+    for i in range(offsets[r], offsets[r + 1]):
+        sample_ray[i] = r
+
+
+@wp.func
+def log_one_minus_alpha(value: float, delta: float, use_alpha: int) -> wp.float64:
+    """log(1 - alpha_i): -sigma_i delta_i, or log(1 - alpha) for given alphas; clamped at LOG_T_FLOOR."""
+    tau = -wp.max(value, 0.0) * delta
+    if use_alpha != 0:
+        tau = wp.log(wp.max(1.0 - wp.clamp(value, 0.0, 1.0), 1.0e-30))
+    return wp.float64(wp.max(tau, LOG_T_FLOOR))
+
+
+@wp.kernel(enable_backward=False)
+def log_transmittance(
+    values: wp.array(dtype=float),
+    delta: wp.array(dtype=float),
+    use_alpha: int,
+    # Data out:
+    tau: wp.array(dtype=wp.float64),
+):
+    i = wp.tid()
+    tau[i] = log_one_minus_alpha(values[i], delta[i], use_alpha)
+
+
+@wp.kernel(enable_backward=False)
+def weights_from_prefix(
+    offsets: wp.array(dtype=int),
+    sample_ray: wp.array(dtype=int),
+    values: wp.array(dtype=float),
+    delta: wp.array(dtype=float),
+    use_alpha: int,
+    min_transmittance: float,
+    prefix: wp.array(dtype=wp.float64),  # exclusive scan of log(1 - alpha) over all samples
+    # Data out:
+    weights: wp.array(dtype=float),
+    transmittance: wp.array(dtype=float),
+):
+    """T_i = exp(prefix_i - prefix_start(ray)): the segmented exclusive sum of log(1 - alpha); w_i = T_i alpha_i."""
+    i = wp.tid()
+    start = offsets[sample_ray[i]]
+    t = float(wp.exp(prefix[i] - prefix[start]))
+    transmittance[i] = t
+    weights[i] = wp.where(t < min_transmittance, 0.0, t * sample_opacity(values[i], delta[i], use_alpha))
+
+
+@wp.kernel(enable_backward=False)
+def weights_backward_terms(
+    values: wp.array(dtype=float),
+    delta: wp.array(dtype=float),
+    use_alpha: int,
+    min_transmittance: float,
+    transmittance: wp.array(dtype=float),
+    grad_weights: wp.array(dtype=float),
+    grad_transmittance: wp.array(dtype=float),
+    # Data out:
+    terms: wp.array(dtype=wp.float64),
+):
+    """u_i = T_i (gT_i + m_i gw_i alpha_i): what sample i contributes to dL/d log(1 - alpha_j) of every j < i."""
+    i = wp.tid()
+    t = transmittance[i]
+    gw = wp.where(t < min_transmittance, 0.0, grad_weights[i])
+    terms[i] = wp.float64(t * (grad_transmittance[i] + gw * sample_opacity(values[i], delta[i], use_alpha)))
+
+
+@wp.kernel(enable_backward=False)
+def weights_backward_from_prefix(
+    offsets: wp.array(dtype=int),
+    sample_ray: wp.array(dtype=int),
+    values: wp.array(dtype=float),
+    delta: wp.array(dtype=float),
+    use_alpha: int,
+    min_transmittance: float,
+    transmittance: wp.array(dtype=float),
+    grad_weights: wp.array(dtype=float),
+    prefix: wp.array(dtype=wp.float64),  # inclusive scan of the backward terms u
+    # Data out (accumulated):
+    grad_values: wp.array(dtype=float),
+    grad_delta: wp.array(dtype=float),
+):
+    """dL/dtau_j = sum_{i > j in the ray} u_i (a suffix sum: prefix_end - prefix_j) and dL/dalpha_j = m_j gw_j T_j;
+    tau = -sigma delta (density: dL/dsigma = delta ((1 - alpha) dL/dalpha - dL/dtau)) or log(1 - alpha) (alpha:
+    dL/dalpha - dL/dtau / (1 - alpha)); the clamps pass gradients at their bounds, as in the per-ray backward."""
+    j = wp.tid()
+    end = offsets[sample_ray[j] + 1]
+    g_tau = float(prefix[end - 1] - prefix[j])
+    t = transmittance[j]
+    g_alpha = wp.where(t < min_transmittance, 0.0, grad_weights[j]) * t
+    value = values[j]
+    if use_alpha != 0:
+        if value >= 0.0 and value <= 1.0:
+            keep = 1.0 - value
+            if keep > 0.0 and wp.log(keep) > float(LOG_T_FLOOR):
+                g_alpha = g_alpha - g_tau / keep
+            grad_values[j] += g_alpha
+    elif value >= 0.0:
+        a = sample_opacity(value, delta[j], use_alpha)
+        if -value * delta[j] > float(LOG_T_FLOOR):
+            grad_values[j] += delta[j] * ((1.0 - a) * g_alpha - g_tau)
+            grad_delta[j] += value * ((1.0 - a) * g_alpha - g_tau)
+        else:
+            grad_values[j] += delta[j] * (1.0 - a) * g_alpha
+            grad_delta[j] += value * (1.0 - a) * g_alpha
 
 
 @wp.kernel(enable_backward=False)
@@ -116,6 +226,21 @@ def composite(
     for i in range(offsets[r], offsets[r + 1]):
         for c in range(values.shape[1]):
             out[r, c] += weights[i] * values[i, c]
+
+
+@wp.kernel
+def composite_samples(
+    sample_ray: wp.array(dtype=int),
+    weights: wp.array(dtype=float),
+    values: wp.array2d(dtype=float),
+    # Data out (zeroed by the caller):
+    out: wp.array2d(dtype=float),
+):
+    """out[ray(i), c] += w_i v_ic: one thread per sample (coalesced reads; the adds of a ray meet in its row)."""
+    i = wp.tid()
+    r = sample_ray[i]
+    for c in range(values.shape[1]):
+        wp.atomic_add(out, r, c, weights[i] * values[i, c])
 
 
 @wp.kernel

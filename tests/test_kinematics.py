@@ -222,15 +222,16 @@ def test_manipulator_without_anchors(data_dir):
 def test_per_output_kernel_matches_per_configuration_kernel(name):
     """The CUDA fast path (one thread per frame or point) equals the tree walk, checked here on the CPU."""
     from pchands_warp.core.autodiff import Recorder
-    from pchands_warp.kinematics.fk import chain_frames, walk_frames
+    from pchands_warp.kinematics.fk import branch_frames, chain_frames, walk_frames
     from pchands_warp.kinematics.model import kinematics_model
 
     m = pw.load_manipulator(name)
     model = kinematics_model(m, "cpu")
     q = wp.array(m.sample(32, seed=9).astype(np.float32), dtype=wp.float32, device="cpu")
-    walk, chains = walk_frames(Recorder(None, "cpu"), model, q), chain_frames(model, q)
-    for a, b in zip(walk, chains):
-        np.testing.assert_allclose(b.numpy(), a.numpy(), atol=1e-6)
+    walk = walk_frames(Recorder(None, "cpu"), model, q)
+    for other in (chain_frames(model, q), branch_frames(model, q)):
+        for a, b in zip(walk, other):
+            np.testing.assert_allclose(b.numpy(), a.numpy(), atol=1e-6)
 
 
 def test_cpu_batches_split_over_cores_give_the_same_result(monkeypatch):

@@ -352,3 +352,85 @@ def test_mesh_extraction_errors_and_empty_field():
     with pytest.raises(ValueError, match="colors: expected"):
         density, _ = blob_grid(20)
         render.extract_mesh(density, 25.0, [-1] * 3, [1] * 3, colors=np.zeros((20, 20, 3)))
+
+
+# ---- both weight methods (per ray, per sample around a scan) ---------------------------------------
+
+METHODS = ["ray", "scan"]
+
+
+@pytest.mark.parametrize("method", METHODS)
+@pytest.mark.parametrize("min_t", [0.0, 0.3])
+def test_weight_methods_match_reference_on_packed_rays_with_empty_ones(method, min_t):
+    offsets, sigma, delta = packed_rays([5, 0, 1, 8, 0, 3, 40])
+    sigma[[2, 7]] = [0.0, 25.0]  # a zero and a saturating density
+    w, t = render.volume_weights(sigma, delta, offsets, min_transmittance=min_t, method=method)
+    rw, rt = ref_weights(sigma, delta, offsets, min_t=min_t)
+    np.testing.assert_allclose(w, rw, atol=1e-6)
+    np.testing.assert_allclose(t, rt, atol=1e-6)
+    alpha = RNG.uniform(0.0, 1.0, offsets[-1])
+    alpha[3] = 1.0  # fully opaque: everything behind it on its ray is hidden
+    wa, ta = render.volume_weights(alpha, None, offsets, alpha=True, min_transmittance=min_t, method=method)
+    rwa, rta = ref_weights(alpha, None, offsets, alpha=True, min_t=min_t)
+    np.testing.assert_allclose(wa, rwa, atol=1e-6)
+    np.testing.assert_allclose(ta, rta, atol=1e-6)
+
+
+@pytest.mark.parametrize("method", METHODS)
+@pytest.mark.parametrize("min_t", [0.0, 0.3])
+def test_weight_method_gradients_match_finite_differences(method, min_t):
+    offsets, sigma, delta = packed_rays([5, 0, 1, 8, 3])
+    sigma[1] = -0.5  # a clamped density: zero gradient
+    gw, gt = RNG.normal(size=len(sigma)), RNG.normal(size=len(sigma))
+
+    def loss():
+        w, t = ref_weights(sigma, delta, offsets, min_t=min_t)
+        return (gw * w).sum() + (gt * t).sum()
+
+    expected = finite_difference(loss, [sigma, delta])
+
+    def fn(s, d):
+        w, t = render.volume_weights(s, d, torch.tensor(offsets), min_transmittance=min_t, method=method)
+        return (torch.tensor(gw, dtype=torch.float32) * w).sum() + (torch.tensor(gt, dtype=torch.float32) * t).sum()
+
+    for got, want in zip(torch_grads(fn, [sigma, delta]), expected):
+        np.testing.assert_allclose(got, want, atol=2e-4, rtol=1e-3)
+    alpha = RNG.uniform(0.05, 0.9, offsets[-1])
+    expected = finite_difference(lambda: (gw * ref_weights(alpha, None, offsets, alpha=True, min_t=min_t)[0]).sum()
+                                 + (gt * ref_weights(alpha, None, offsets, alpha=True, min_t=min_t)[1]).sum(), [alpha])
+
+    def fa(a):
+        w, t = render.volume_weights(a, None, torch.tensor(offsets), alpha=True, min_transmittance=min_t, method=method)
+        return (torch.tensor(gw, dtype=torch.float32) * w).sum() + (torch.tensor(gt, dtype=torch.float32) * t).sum()
+
+    np.testing.assert_allclose(torch_grads(fa, [alpha])[0], expected[0], atol=2e-4, rtol=1e-3)
+
+
+@pytest.mark.parametrize("method", METHODS)
+def test_a_density_of_exactly_zero_still_learns(method):
+    """d w / d sigma at sigma = 0 is the one-sided derivative of the formula (delta times the downstream terms),
+    as a torch reference gives: a density grid initialised at zero must receive gradients."""
+    delta = torch.full((3, 6), 0.1)
+    sigma = torch.zeros((3, 6), requires_grad=True)
+    gw = torch.tensor(RNG.normal(size=(3, 6)), dtype=torch.float32)
+    (gw * render.volume_weights(sigma, delta, method=method)[0]).sum().backward()
+    reference = torch.zeros((3, 6), requires_grad=True)
+    tau = reference * delta
+    w = torch.exp(-(torch.cumsum(tau, dim=1) - tau)) * (1.0 - torch.exp(-tau))
+    (gw * w).sum().backward()
+    assert sigma.grad.abs().min() > 0
+    np.testing.assert_allclose(sigma.grad.numpy(), reference.grad.numpy(), atol=1e-6)
+
+
+@pytest.mark.parametrize("method", METHODS)
+def test_composite_methods_match_reference_with_gradients(method):
+    offsets, _, _ = packed_rays([5, 0, 1, 8, 3])
+    w, v = RNG.random(offsets[-1]), RNG.random((offsets[-1], 3))
+    np.testing.assert_allclose(render.composite(w, v, offsets, method=method), ref_composite(w, v, offsets), atol=1e-6)
+    g = RNG.normal(size=(len(offsets) - 1, 3))
+    expected = finite_difference(lambda: (g * ref_composite(w, v, offsets)).sum(), [w, v])
+    weight = torch.tensor(g, dtype=torch.float32)
+    got = torch_grads(lambda a, b: (weight * render.composite(a, b, torch.tensor(offsets), method=method)).sum(),
+                      [w, v])
+    for x, e in zip(got, expected):
+        np.testing.assert_allclose(x, e, atol=1e-4)

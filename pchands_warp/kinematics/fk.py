@@ -14,7 +14,14 @@ from pchands_warp.core.arrays import check_finite, check_shape, export, kind_of,
 from pchands_warp.core.autodiff import Recorder, apply
 from pchands_warp.core.device import device_of, launch_ranges, resolve_device, run_ranges
 from pchands_warp.kernels import fk as kernels
-from pchands_warp.kinematics.model import KinematicsModel, PointSet, chain_model, combined_model, kinematics_model
+from pchands_warp.kinematics.model import (
+    KinematicsModel,
+    PointSet,
+    branch_model,
+    chain_model,
+    combined_model,
+    kinematics_model,
+)
 from pchands_warp.model.anchors import N_ANCHORS, N_KEYPOINTS
 from pchands_warp.model.manipulator import Manipulator
 
@@ -81,6 +88,20 @@ def chain_frames(model: KinematicsModel, q: wp.array):
     if batch:
         wp.launch(kernels.forward_kinematics_chains, dim=(batch, chains.n_targets), inputs=[*chains.inputs(), q],
                   outputs=[frame_pos, frame_quat, points], device=model.device)
+    return frame_pos, frame_quat, points
+
+
+def branch_frames(model: KinematicsModel, q: wp.array):
+    """Forward-only FK of one manipulator with one thread per (configuration, branch of its joint tree)."""
+    m = model.manipulators[0]
+    branches = branch_model(m, model.device)
+    batch = q.shape[0]
+    frame_pos = wp.empty((batch, m.n_frames), dtype=wp.vec3, device=model.device)
+    frame_quat = wp.empty((batch, m.n_frames), dtype=wp.quat, device=model.device)
+    points = wp.empty((batch, model.max_points), dtype=wp.vec3, device=model.device)
+    if batch:
+        wp.launch(kernels.forward_kinematics_branches, dim=(batch, branches.n_branches),
+                  inputs=[*branches.inputs(), q], outputs=[frame_pos, frame_quat, points], device=model.device)
     return frame_pos, frame_quat, points
 
 

@@ -136,16 +136,25 @@ class ChainModel:
                 self.joint_dof, self.joint_scale, self.joint_offset, self.target_tail, self.n_frames]
 
 
-def _build_chains(m: Manipulator, device: str) -> ChainModel:
-    """For every target: the moving frames on its root path (top-down) and its constant tail transform.
+@dataclass
+class _MovingTree:
+    """The tree of a manipulator's moving joints: for every frame f its nearest moving frame at or above it
+    (``anchor_of``, -1 for the root's fixed part) and the fixed transform from there to f (``tail``); for every
+    moving frame j the fixed transform from the moving frame above it to j's joint (``pre``) and that frame
+    (``above``)."""
 
-    A moving frame j contributes ``pre_j * J_j(q)`` with ``pre_j`` the fixed transform from the previous moving
-    frame above it to j's joint; a target ends with the fixed transform from its last moving frame to itself.
-    """
+    anchor_of: np.ndarray
+    tail: list
+    pre: list
+    above: list
+    targets: list  # (frame, offset): every frame, then the FK points
+
+
+def _moving_tree(m: Manipulator) -> _MovingTree:
     identity = (np.zeros(3), np.array([0.0, 0.0, 0.0, 1.0]))
     moving = m.joint_type != JOINT_FIXED
-    anchor_of = np.full(m.n_frames, -1)  # nearest moving frame at or above f
-    tail = [identity] * m.n_frames  # fixed transform from anchor_of[f] (or the root) to f
+    anchor_of = np.full(m.n_frames, -1)
+    tail = [identity] * m.n_frames
     pre = [identity] * m.n_frames
     for f in range(m.n_frames):
         parent = m.frame_parent[f]
@@ -159,21 +168,91 @@ def _build_chains(m: Manipulator, device: str) -> ChainModel:
     above = [anchor_of[m.frame_parent[f]] if m.frame_parent[f] >= 0 else -1 for f in range(m.n_frames)]
     point_frame, point_offset = model_points(m)
     targets = [(f, np.zeros(3)) for f in range(m.n_frames)] + list(zip(point_frame, point_offset))
+    return _MovingTree(anchor_of, tail, pre, above, targets)
+
+
+def _target_tail(tree: _MovingTree, frame: int, offset) -> np.ndarray:
+    return np.concatenate(transform_multiply(*tree.tail[frame], np.asarray(offset, float), [0.0, 0.0, 0.0, 1.0]))
+
+
+def _joint_arrays(m: Manipulator, tree: _MovingTree, device: str) -> list:
+    return [_f32([np.concatenate(p) for p in tree.pre], wp.transform, device), _i32(m.joint_type, device),
+            _f32(m.joint_axis, wp.vec3, device), _f32(m.joint_pivot, wp.vec3, device), _i32(m.joint_dof, device),
+            _f32(m.joint_scale, wp.float32, device), _f32(m.joint_offset, wp.float32, device)]
+
+
+def _build_chains(m: Manipulator, device: str) -> ChainModel:
+    """For every target: the moving frames on its root path (top-down) and its constant tail transform."""
+    tree = _moving_tree(m)
     starts, chains, tails = [0], [], []
-    for f, offset in targets:
-        path, j = [], anchor_of[f]
+    for f, offset in tree.targets:
+        path, j = [], tree.anchor_of[f]
         while j >= 0:
             path.append(j)
-            j = above[j]
+            j = tree.above[j]
         chains.extend(reversed(path))
         starts.append(len(chains))
-        tails.append(np.concatenate(transform_multiply(*tail[f], np.asarray(offset, float), identity[1])))
-    return ChainModel(
-        _i32(starts, device), _i32(chains if chains else [0], device),
-        _f32([np.concatenate(p) for p in pre], wp.transform, device), _i32(m.joint_type, device),
-        _f32(m.joint_axis, wp.vec3, device), _f32(m.joint_pivot, wp.vec3, device), _i32(m.joint_dof, device),
-        _f32(m.joint_scale, wp.float32, device), _f32(m.joint_offset, wp.float32, device),
-        _f32(tails, wp.transform, device), m.n_frames, len(targets))
+        tails.append(_target_tail(tree, f, offset))
+    return ChainModel(_i32(starts, device), _i32(chains if chains else [0], device), *_joint_arrays(m, tree, device),
+                      _f32(tails, wp.transform, device), m.n_frames, len(tree.targets))
+
+
+@dataclass(frozen=True, eq=False)
+class BranchModel:
+    """Root-to-leaf branches of a manipulator's moving-joint tree for ``forward_kinematics_branches``: each
+    branch is a list of steps (a moving frame, or -1 for the fixed root), and each step writes the targets fixed
+    to that frame if the branch owns it (the first branch through a joint owns it)."""
+
+    branch_start: wp.array  # [branches + 1] int
+    step_frame: wp.array  # [steps] int
+    step_target_start: wp.array  # [steps + 1] int
+    target_id: wp.array  # [targets] int: a frame (< n_frames) or n_frames + point
+    target_tail: wp.array  # [targets] transform
+    joint_pre: wp.array
+    joint_type: wp.array
+    joint_axis: wp.array
+    joint_pivot: wp.array
+    joint_dof: wp.array
+    joint_scale: wp.array
+    joint_offset: wp.array
+    n_frames: int
+    n_branches: int
+
+    def inputs(self) -> list:
+        return [self.branch_start, self.step_frame, self.step_target_start, self.target_id, self.target_tail,
+                self.joint_pre, self.joint_type, self.joint_axis, self.joint_pivot, self.joint_dof, self.joint_scale,
+                self.joint_offset, self.n_frames]
+
+
+def _build_branches(m: Manipulator, device: str) -> BranchModel:
+    tree = _moving_tree(m)
+    moving = [f for f in range(m.n_frames) if m.joint_type[f] != JOINT_FIXED]
+    children = {j: [c for c in moving if tree.above[c] == j] for j in [-1, *moving]}
+    attached = {j: [] for j in [-1, *moving]}
+    for t, (f, offset) in enumerate(tree.targets):
+        attached[int(tree.anchor_of[f])].append((t, _target_tail(tree, f, offset)))
+    leaves = [j for j in [-1, *moving] if not children[j] and (j >= 0 or not moving)]
+    branch_start, step_frame, step_targets, target_id, tails, owned = [0], [], [0], [], [], set()
+    for leaf in leaves:
+        path, j = [], leaf
+        while j >= 0:
+            path.append(j)
+            j = tree.above[j]
+        for j in [-1, *reversed(path)]:
+            step_frame.append(j)
+            if j not in owned:
+                owned.add(j)
+                target_id.extend(t for t, _ in attached[j])
+                tails.extend(tail for _, tail in attached[j])
+            step_targets.append(len(target_id))
+        branch_start.append(len(step_frame))
+    return BranchModel(_i32(branch_start, device), _i32(step_frame, device), _i32(step_targets, device),
+                       _i32(target_id, device), _f32(tails, wp.transform, device), *_joint_arrays(m, tree, device),
+                       m.n_frames, len(leaves))
+
+
+def branch_model(m: Manipulator, device: str) -> BranchModel:
+    return m.cached(("branches", device), lambda: _build_branches(m, device))
 
 
 def chain_model(m: Manipulator, device: str) -> ChainModel:

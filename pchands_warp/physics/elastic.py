@@ -113,7 +113,9 @@ class TetModel:
         return apply(op, {"x": x}, {"x": wp.vec3}, self.device, tape=tape, nondiff=(1,))
 
     def hessian(self, x, material: str = "neo_hookean", mu=None, lam=None, project_spd: bool = False):
-        """Per-tet ``[T, 12, 12]`` Hessian blocks of the energies at ``x``; same kind as ``x``."""
+        """Per-tet ``[T, 12, 12]`` Hessian blocks of the energies at ``x``; same kind as ``x``. One thread per tet;
+        ``project_spd`` projects d^2 psi / dF^2 onto the PSD cone on the device (analytically for ARAP, by a 9 x 9
+        Jacobi eigen-decomposition for Neo-Hookean), which makes each block PSD."""
         check_shape("x", x, (self.n_vertices, 3))
         check_finite("x", x)
         params = self._materials(material, mu, lam)
@@ -121,26 +123,11 @@ class TetModel:
         out = wp.zeros((self.n_tets, 12, 12), dtype=wp.float32, device=self.device)
         if self.n_tets:
             x_wp = to_warp("x", x, wp.vec3, self.device)
-            if material == "neo_hookean":
-                wp.launch(kernels.neo_hookean_hessian, dim=(self.n_tets, 12, 12),
-                          inputs=[x_wp, self.tets, self.dm_inv, self.volume, *params], outputs=[out],
-                          device=self.device)
-            else:
-                wp.launch(kernels.arap_hessian, dim=(self.n_tets, 12, 12),
-                          inputs=[x_wp, self.tets, self.dm_inv, self.volume, int(project_spd)], outputs=[out],
-                          device=self.device)
-        if project_spd and material == "neo_hookean":
-            h = project_to_spd(out.numpy().astype(np.float64))
-            return h if kind == "numpy" else export(wp.array(h.astype(np.float32), dtype=wp.float32,
-                                                              device=self.device), kind)
+            neo_hookean = material == "neo_hookean"
+            kernel, extra = (kernels.neo_hookean_hessian, params) if neo_hookean else (kernels.arap_hessian, [])
+            wp.launch(kernel, dim=self.n_tets, inputs=[x_wp, self.tets, self.dm_inv, self.volume, *extra,
+                      int(project_spd)], outputs=[out], device=self.device)
         return export(out, kind)
-
-
-def project_to_spd(h: np.ndarray) -> np.ndarray:
-    """Clamp the eigenvalues of symmetric ``[T, 12, 12]`` blocks at zero (on the host: Warp has no 12x12 eig)."""
-    h = 0.5 * (h + np.swapaxes(h, -1, -2))
-    values, vectors = np.linalg.eigh(h)
-    return (vectors * np.maximum(values, 0.0)[..., None, :]) @ np.swapaxes(vectors, -1, -2)
 
 
 def neo_hookean(rest, tets, x, mu, lam, *, tape: wp.Tape | None = None):
@@ -159,7 +146,7 @@ def arap_volume(rest, tets, x, *, tape: wp.Tape | None = None):
 
 
 def neo_hookean_hessian(rest, tets, x, mu, lam, project_spd: bool = False):
-    """Per-tet ``[T, 12, 12]`` Hessian of ``neo_hookean`` energies; ``project_spd`` clamps negative eigenvalues."""
+    """Per-tet ``[T, 12, 12]`` Hessian of ``neo_hookean`` energies; ``project_spd`` makes each block PSD."""
     return TetModel(rest, tets, device_of(x)).hessian(x, "neo_hookean", mu, lam, project_spd)
 
 

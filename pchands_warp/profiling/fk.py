@@ -108,8 +108,9 @@ def profile_fk(m: Manipulator, batches=DEFAULT_BATCHES, device: str | None = Non
             wp.synchronize_device(device)
 
         seconds = best_of(run, repeats)
+        moved = batch * fk_bytes_per_configuration(m)
         rows.append({"device": device, "batch": batch, "seconds": seconds, "configs_per_s": batch / seconds,
-                     "anchors_per_s": 22 * batch / seconds})
+                     "anchors_per_s": 22 * batch / seconds, "gb_per_s": moved / seconds / 1e9})
         inputs.append(q_np)
     if not baselines:
         return rows
@@ -122,13 +123,19 @@ def profile_fk(m: Manipulator, batches=DEFAULT_BATCHES, device: str | None = Non
     return rows
 
 
+def fk_bytes_per_configuration(m: Manipulator) -> int:
+    """The memory one FK configuration must move: q in, frame poses (vec3 + quat) and 31 points out (float32)."""
+    return 4 * (m.dof + 7 * m.n_frames + 3 * (31 if m.has_anchors else 0))
+
+
 def format_rows(name: str, rows: list[dict]) -> str:
-    lines = [f"FK of {name}: bodies + 22 anchors + 9 keypoints per configuration (best of repeated launches)",
-             f"{'device':>8} {'batch':>9} {'time':>10} {'configs/s':>12} {'anchors/s':>12} {'vs numpy':>9} "
+    lines = [f"FK of {name}: bodies + 22 anchors + 9 keypoints per configuration (best of repeated launches); "
+             "GB/s = the outputs and inputs one call must move, over its time",
+             f"{'device':>8} {'batch':>9} {'time':>10} {'configs/s':>12} {'anchors/s':>12} {'GB/s':>7} {'vs numpy':>9} "
              f"{'vs pytorch_kinematics':>22}"]
     for r in rows:
         vs_np = f"{r['numpy_seconds'] / r['seconds']:.1f}x" if "numpy_seconds" in r else "-"
         vs_pk = f"{r['pytorch_kinematics_seconds'] / r['seconds']:.1f}x" if "pytorch_kinematics_seconds" in r else "-"
         lines.append(f"{r['device']:>8} {r['batch']:>9} {r['seconds'] * 1e3:>8.3f}ms {r['configs_per_s']:>12.3g} "
-                     f"{r['anchors_per_s']:>12.3g} {vs_np:>9} {vs_pk:>22}")
+                     f"{r['anchors_per_s']:>12.3g} {r['gb_per_s']:>7.1f} {vs_np:>9} {vs_pk:>22}")
     return "\n".join(lines)

@@ -52,9 +52,21 @@ def numpy_neo_hookean(rest, tets, x, mu, lam):
     return energy, grad
 
 
+ENERGY_BYTES_PER_TET = 168  # x of 4 vertices, tet, D_m^-1, volume, mu, lambda, weight in; energy and 4 gradients out
+HESSIAN_MAX_TETS = 200_000
+
+
+def project_blocks_on_host(h: np.ndarray) -> np.ndarray:
+    """Baseline: the 12 x 12 blocks projected onto the PSD cone by numpy's eigh (the previous, host-side path)."""
+    h = 0.5 * (h + np.swapaxes(h, -1, -2))
+    values, vectors = np.linalg.eigh(h)
+    return (vectors * np.maximum(values, 0.0)[..., None, :]) @ np.swapaxes(vectors, -1, -2)
+
+
 def profile_elastic(sizes=DEFAULT_TETS, device: str | None = None, repeats: int = 10,
                     baselines: bool = True) -> list[dict]:
-    """Neo-Hookean energy + gradient on a tet lattice per tet count; numpy timed on the same input."""
+    """Neo-Hookean energy + gradient (``TetModel.energy``) on a tet lattice per tet count, against numpy on the same
+    input; and the per-tet Hessian blocks, projected on the device, against projecting them with numpy's eigh."""
     init_warp()
     device = resolve_device(device)
     mu, lam = lame_parameters(1e5, 0.45)
@@ -64,28 +76,31 @@ def profile_elastic(sizes=DEFAULT_TETS, device: str | None = None, repeats: int 
         x = rest + np.random.default_rng(0).normal(scale=0.01 / len(rest) ** (1 / 3), size=rest.shape)
         model = TetModel(rest, tets, device)
         x_wp = wp.array(x.astype(np.float32), dtype=wp.vec3, device=device)
-        mu_wp, lam_wp, weight = model.per_tet("mu", mu), model.per_tet("lam", lam), model.per_tet("w", 1.0)
-        energy = wp.empty(len(tets), dtype=wp.float32, device=device)
-        grad = wp.zeros(len(rest), dtype=wp.vec3, device=device)
 
-        def run():
-            grad.zero_()
-            wp.launch(model_kernel(), dim=len(tets), inputs=[x_wp, model.tets, model.dm_inv, model.volume, mu_wp,
-                                                             lam_wp, weight],
-                      outputs=[energy, grad], device=device)
+        def energy():
+            model.energy(x_wp, "neo_hookean", mu, lam)
             wp.synchronize_device(device)
 
-        row = {"device": device, "tets": len(tets), "seconds": best_of(run, repeats)}
+        row = {"device": device, "what": "energy + gradient", "tets": len(tets), "seconds": best_of(energy, repeats)}
+        row["gb_per_s"] = ENERGY_BYTES_PER_TET * len(tets) / row["seconds"] / 1e9
         if baselines and len(tets) <= NUMPY_MAX_TETS:
-            row["numpy_seconds"] = best_of(lambda: numpy_neo_hookean(rest, tets, x, mu, lam), max(1, repeats // 3))
+            row["baseline"], row["baseline_seconds"] = "numpy", best_of(
+                lambda: numpy_neo_hookean(rest, tets, x, mu, lam), max(1, repeats // 3))
+        rows.append(row)
+        if len(tets) > HESSIAN_MAX_TETS:
+            continue
+
+        def hessian():
+            model.hessian(x_wp, "neo_hookean", mu, lam, project_spd=True)
+            wp.synchronize_device(device)
+
+        row = {"device": device, "what": "Hessian blocks, PSD", "tets": len(tets), "seconds": best_of(hessian, repeats)}
+        if baselines:
+            raw = model.hessian(x_wp, "neo_hookean", mu, lam).numpy()
+            row["baseline"], row["baseline_seconds"] = "numpy eigh projection", best_of(
+                lambda: project_blocks_on_host(raw), max(1, repeats // 3))
         rows.append(row)
     return rows
-
-
-def model_kernel():
-    from pchands_warp.kernels import elasticity
-
-    return elasticity.neo_hookean_energy
 
 
 def benchmark_mesh():
@@ -95,9 +110,22 @@ def benchmark_mesh():
     return trimesh.creation.torus(major_radius=0.04, minor_radius=0.015, major_sections=250, minor_sections=100)
 
 
+def _open3d_sdf(mesh):
+    """Open3D's RaycastingScene (Embree) signed distance, the usual fast CPU choice; None when not installed."""
+    try:
+        import open3d as o3d
+    except ImportError:
+        return None
+    scene = o3d.t.geometry.RaycastingScene()
+    scene.add_triangles(o3d.core.Tensor(mesh.vertices.astype(np.float32)),
+                        o3d.core.Tensor(mesh.faces.astype(np.uint32)))
+    return lambda points: scene.compute_signed_distance(o3d.core.Tensor(points)).numpy()
+
+
 def profile_collision(sizes=None, device: str | None = None, repeats: int = 10, baselines: bool = True) -> list[dict]:
-    """Signed-distance queries against a 50,000-triangle torus per point count (default: up to 10^7 on CUDA,
-    10^5 on the CPU)."""
+    """Signed distance (``CollisionMesh.signed_distance``, the mesh built once) against a 50,000-triangle torus per
+    point count (default: up to 10^7 on CUDA, 10^5 on the CPU), against trimesh and Open3D (when installed, the
+    CPU only)."""
     import trimesh
 
     init_warp()
@@ -105,43 +133,45 @@ def profile_collision(sizes=None, device: str | None = None, repeats: int = 10, 
     sizes = sizes or (CPU_DEFAULT_POINTS if device == "cpu" else DEFAULT_POINTS)
     mesh = benchmark_mesh()
     collision = CollisionMesh(mesh.vertices, mesh.faces, device)
+    open3d = _open3d_sdf(mesh) if baselines and device == "cpu" else None
     rows = []
     for n in sizes:
         points = np.random.default_rng(0).uniform(-0.07, 0.07, (n, 3)).astype(np.float32)
         p_wp = wp.array(points, dtype=wp.vec3, device=device)
-        out = [wp.empty(n, dtype=wp.float32, device=device), wp.empty(n, dtype=wp.vec3, device=device),
-               wp.empty(n, dtype=wp.vec3, device=device), wp.empty(n, dtype=wp.int32, device=device),
-               wp.empty(n, dtype=wp.vec3, device=device)]
 
         def run():
-            from pchands_warp.kernels import collision as kernels
-
-            wp.launch(kernels.mesh_signed_distance, dim=n, inputs=[collision.mesh.id, collision.sign_method, p_wp,
-                                                                   1.0e6], outputs=out, device=device)
+            collision.signed_distance(p_wp)
             wp.synchronize_device(device)
 
-        row = {"device": device, "points": n, "triangles": len(mesh.faces), "seconds": best_of(run, repeats)}
+        row = {"device": device, "points": n, "triangles": len(mesh.faces), "sign": collision.sign,
+               "seconds": best_of(run, repeats)}
         if baselines and n <= TRIMESH_MAX_POINTS:
             row["trimesh_seconds"] = best_of(lambda: trimesh.proximity.signed_distance(mesh, points), 2)
+        if open3d is not None:
+            row["open3d_seconds"] = best_of(lambda: open3d(points), repeats)
         rows.append(row)
     return rows
 
 
 def format_elastic_rows(rows: list[dict]) -> str:
-    lines = ["Stable Neo-Hookean energy + gradient per tet (best of repeats)",
-             f"{'device':>8} {'tets':>9} {'time':>10} {'tets/s':>10} {'vs numpy':>9}"]
+    lines = ["Stable Neo-Hookean per tet (best of repeats); GB/s = the arrays the energy pass must move",
+             f"{'device':>8} {'what':<20} {'tets':>9} {'time':>10} {'tets/s':>10} {'GB/s':>7}  speed-up"]
     for r in rows:
-        ratio = f"{r['numpy_seconds'] / r['seconds']:.1f}x" if "numpy_seconds" in r else "-"
-        lines.append(f"{r['device']:>8} {r['tets']:>9} {r['seconds'] * 1e3:>8.3f}ms {r['tets'] / r['seconds']:>10.3g} "
-                     f"{ratio:>9}")
+        ratio = f"{r['baseline_seconds'] / r['seconds']:.1f}x vs {r['baseline']}" if "baseline" in r else "-"
+        gbs = f"{r['gb_per_s']:>7.1f}" if "gb_per_s" in r else f"{'-':>7}"
+        lines.append(f"{r['device']:>8} {r['what']:<20} {r['tets']:>9} {r['seconds'] * 1e3:>8.3f}ms "
+                     f"{r['tets'] / r['seconds']:>10.3g} {gbs}  {ratio}")
     return "\n".join(lines)
 
 
 def format_collision_rows(rows: list[dict]) -> str:
-    lines = ["Signed distance (winding-number sign) to a triangle mesh (best of repeats)",
-             f"{'device':>8} {'points':>9} {'triangles':>9} {'time':>10} {'points/s':>10} {'vs trimesh':>10}"]
+    sign = rows[0]["sign"] if rows else "parity"
+    lines = [f"Signed distance ({sign} sign) to a triangle mesh (best of repeats)",
+             f"{'device':>8} {'points':>9} {'triangles':>9} {'time':>10} {'points/s':>10} {'vs trimesh':>10} "
+             f"{'vs Open3D':>10}"]
     for r in rows:
-        ratio = f"{r['trimesh_seconds'] / r['seconds']:.1f}x" if "trimesh_seconds" in r else "-"
+        vs_trimesh = f"{r['trimesh_seconds'] / r['seconds']:.1f}x" if "trimesh_seconds" in r else "-"
+        vs_open3d = f"{r['open3d_seconds'] / r['seconds']:.2f}x" if "open3d_seconds" in r else "-"
         lines.append(f"{r['device']:>8} {r['points']:>9} {r['triangles']:>9} {r['seconds'] * 1e3:>8.3f}ms "
-                     f"{r['points'] / r['seconds']:>10.3g} {ratio:>10}")
+                     f"{r['points'] / r['seconds']:>10.3g} {vs_trimesh:>10} {vs_open3d:>10}")
     return "\n".join(lines)

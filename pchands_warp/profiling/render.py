@@ -96,13 +96,13 @@ def profile_render(shapes=DEFAULT_SHAPES, device: str | None = None, repeats: in
         sigma_fwd, delta_fwd = wp.clone(sigma, requires_grad=False), wp.clone(delta, requires_grad=False)
         seed = wp.ones(n, dtype=wp.float32, device=device)
 
-        def fwd():
-            render.volume_weights(sigma_fwd, delta_fwd, layout)
+        def fwd(method=None):
+            render.volume_weights(sigma_fwd, delta_fwd, layout, method=method)
             wp.synchronize_device(device)
 
-        def fwd_bwd():
+        def fwd_bwd(method=None):
             tape = wp.Tape()
-            w, _ = render.volume_weights(sigma, delta, layout, tape=tape)
+            w, _ = render.volume_weights(sigma, delta, layout, tape=tape, method=method)
             tape.backward(grads={w: seed})
             tape.zero()
             wp.synchronize_device(device)
@@ -110,6 +110,9 @@ def profile_render(shapes=DEFAULT_SHAPES, device: str | None = None, repeats: in
         row = {"device": device, "rays": rays, "samples": samples, "forward_s": best_of(fwd, repeats),
                "forward_backward_s": best_of(fwd_bwd, repeats)}
         if baselines:
+            if device.startswith("cuda"):  # the per-ray kernels (the CPU path) on the same card
+                row["per_ray_forward_s"] = best_of(lambda: fwd("ray"), repeats)
+                row["per_ray_forward_backward_s"] = best_of(lambda: fwd_bwd("ray"), repeats)
             if n <= NUMPY_MAX_SAMPLES:
                 row["numpy_forward_s"] = best_of(lambda: numpy_weights(sigma_np, delta_np), repeats)
             for name, factory in (("torch", _torch_baseline), ("nerfacc", _nerfacc_baseline)):
@@ -121,10 +124,15 @@ def profile_render(shapes=DEFAULT_SHAPES, device: str | None = None, repeats: in
     return rows
 
 
+FORWARD_BYTES, FORWARD_BACKWARD_BYTES = 16, 44  # per sample: sigma, delta in and w, T out; + T, gw, gT in, grads out
+
+
 def format_render_rows(rows: list[dict]) -> str:
-    lines = ["Volume-rendering weights (packed rays): samples/s, and our speed-up over each baseline (x)",
+    lines = ["Volume-rendering weights (packed rays): samples/s, GB/s of the arrays each pass must move, and our "
+             "speed-up over each baseline (x; per-ray = this project's CPU kernels on the same device)",
              f"{'device':>8} {'rays':>9} {'samples':>7} {'fwd':>10} {'fwd+bwd':>10} {'fwd/s':>9} {'fwd+bwd/s':>10} "
-             f"{'vs numpy':>9} {'vs torch fwd':>12} {'vs torch f+b':>12} {'vs nerfacc fwd':>14} {'vs nerfacc f+b':>14}"]
+             f"{'GB/s f':>7} {'GB/s f+b':>8} {'vs numpy':>9} {'vs torch fwd':>12} {'vs torch f+b':>12} "
+             f"{'vs nerfacc fwd':>14} {'vs nerfacc f+b':>14} {'vs per-ray f':>12} {'vs per-ray f+b':>14}"]
     for r in rows:
         n = r["rays"] * r["samples"]
 
@@ -134,8 +142,12 @@ def format_render_rows(rows: list[dict]) -> str:
         lines.append(
             f"{r['device']:>8} {r['rays']:>9} {r['samples']:>7} {r['forward_s'] * 1e3:>8.3f}ms "
             f"{r['forward_backward_s'] * 1e3:>8.3f}ms {n / r['forward_s']:>9.3g} {n / r['forward_backward_s']:>10.3g} "
+            f"{FORWARD_BYTES * n / r['forward_s'] / 1e9:>7.1f} "
+            f"{FORWARD_BACKWARD_BYTES * n / r['forward_backward_s'] / 1e9:>8.1f} "
             f"{ratio('numpy_forward_s', 'forward_s'):>9} {ratio('torch_forward_s', 'forward_s'):>12} "
             f"{ratio('torch_forward_backward_s', 'forward_backward_s'):>12} "
             f"{ratio('nerfacc_forward_s', 'forward_s'):>14} "
-            f"{ratio('nerfacc_forward_backward_s', 'forward_backward_s'):>14}")
+            f"{ratio('nerfacc_forward_backward_s', 'forward_backward_s'):>14} "
+            f"{ratio('per_ray_forward_s', 'forward_s'):>12} "
+            f"{ratio('per_ray_forward_backward_s', 'forward_backward_s'):>14}")
     return "\n".join(lines)

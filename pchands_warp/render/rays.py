@@ -22,6 +22,19 @@ class RayLayout:
     def __init__(self, offsets: wp.array, count: int, n: int, dense_shape: tuple[int, int] | None):
         self.offsets, self.count, self.n, self.dense_shape = offsets, count, n, dense_shape
         self.device = str(offsets.device)
+        self._sample_ray = None
+
+    @property
+    def sample_ray(self) -> wp.array:
+        """The ray of every sample ``[N]`` (built on the device once, for the per-sample kernels)."""
+        if self._sample_ray is None:
+            from pchands_warp.kernels import transmittance as kernels
+
+            self._sample_ray = wp.empty(self.n, dtype=wp.int32, device=self.device)
+            if self.count:
+                wp.launch(kernels.sample_rays, dim=self.count, inputs=[self.offsets], outputs=[self._sample_ray],
+                          device=self.device, record_tape=False)
+        return self._sample_ray
 
     @classmethod
     def packed(cls, offsets, n: int, device: str) -> RayLayout:

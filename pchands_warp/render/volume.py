@@ -15,73 +15,115 @@ import warp as wp
 
 from pchands_warp.core.arrays import common_kind
 from pchands_warp.core.autodiff import Recorder, apply
-from pchands_warp.core.device import device_of, launch_ranges, run_ranges
+from pchands_warp.core.device import device_of
 from pchands_warp.kernels import transmittance as kernels
 from pchands_warp.render.rays import RayLayout, layout_of
 
 FIELD_MODES = {"additive": kernels.FIELD_ADDITIVE, "mixture": kernels.FIELD_MIXTURE}
 
 
+WEIGHT_METHODS = ("ray", "scan")
+
+
+def _weights_by_ray(rays: RayLayout, s_wp, d_wp, alpha: bool, min_t: float, w, t):
+    """One thread per ray (ranges of rays on every CPU core); returns the backward pass."""
+    plain = Recorder(None, rays.device)
+    rays.launch(plain, kernels.ray_weights, [s_wp, d_wp, int(alpha), min_t], [w, t])
+
+    def backward(grads):
+        rays.launch(plain, kernels.volume_weights_backward, [s_wp, d_wp, int(alpha), min_t, t, w.grad, t.grad], grads)
+
+    return backward
+
+
+def _weights_by_scan(rays: RayLayout, s_wp, d_wp, alpha: bool, min_t: float, w, t):
+    """One thread per sample around two device-wide float64 scans (coalesced on GPUs); returns the backward."""
+    device, n = rays.device, rays.n
+    tau = wp.empty(n, dtype=wp.float64, device=device)
+    prefix = wp.empty(n, dtype=wp.float64, device=device)
+    wp.launch(kernels.log_transmittance, dim=n, inputs=[s_wp, d_wp, int(alpha)], outputs=[tau], device=device,
+              record_tape=False)
+    wp.utils.array_scan(tau, prefix, inclusive=False)
+    wp.launch(kernels.weights_from_prefix, dim=n, inputs=[rays.offsets, rays.sample_ray, s_wp, d_wp, int(alpha), min_t,
+              prefix], outputs=[w, t], device=device, record_tape=False)
+
+    def backward(grads):
+        terms = wp.empty(n, dtype=wp.float64, device=device)
+        wp.launch(kernels.weights_backward_terms, dim=n, inputs=[s_wp, d_wp, int(alpha), min_t, t, w.grad, t.grad],
+                  outputs=[terms], device=device, record_tape=False)
+        wp.utils.array_scan(terms, terms, inclusive=True)
+        wp.launch(kernels.weights_backward_from_prefix, dim=n, inputs=[rays.offsets, rays.sample_ray, s_wp, d_wp,
+                  int(alpha), min_t, t, w.grad, terms], outputs=grads, device=device, record_tape=False)
+
+    return backward
+
+
 def volume_weights(sigma, delta, offsets=None, *, alpha: bool = False, min_transmittance: float = 0.0, device=None,
-                   tape: wp.Tape | None = None):
+                   tape: wp.Tape | None = None, method: str | None = None):
     """Weights and transmittance of every sample: ``(weights, transmittance)``, each shaped like ``sigma``.
 
     alpha_i = 1 - exp(-sigma_i delta_i), T_i = exp(-sum_{j<i} sigma_j delta_j), w_i = T_i alpha_i
     (seed 004 eq. 2.2-2.3, 3.1). With ``alpha=True`` the first argument is alpha_i itself and
     T_i = prod_{j<i} (1 - alpha_j); ``delta`` is then unused (pass None). ``min_transmittance > 0`` terminates
-    rays early: samples with T_i below it get zero weight.
+    rays early: samples with T_i below it get zero weight. ``method``: "ray" (one thread per ray, the CPU
+    default) or "scan" (one thread per sample around a device-wide scan, the CUDA default); they agree to float32
+    rounding (the scan treats T below e^-50 as 0).
     """
     device = device_of(sigma, device)
     if delta is None and not alpha:
         raise ValueError("delta: required unless alpha=True")
     if not 0.0 <= min_transmittance <= 1.0:
         raise ValueError(f"min_transmittance: must lie in [0, 1], got {min_transmittance}")
+    method = method or ("scan" if device.startswith("cuda") else "ray")
+    if method not in WEIGHT_METHODS:
+        raise ValueError(f"method: expected one of {WEIGHT_METHODS}, got '{method}'")
     rays = layout_of("sigma", sigma, offsets, device)
     inputs = {"sigma": rays.samples("sigma", sigma)}
     if delta is not None and not alpha:
         inputs["delta"] = rays.samples("delta", delta)
     common_kind(**inputs)
+    run = _weights_by_scan if method == "scan" else _weights_by_ray
 
     def op(rec: Recorder, s_wp: wp.array, d_wp: wp.array | None = None):
         d_wp = s_wp if d_wp is None else d_wp
         t = rec.alloc(rays.n, wp.float32)
         w = rec.alloc(rays.n, wp.float32)
+        backward = run(rays, s_wp, d_wp, alpha, float(min_transmittance), w, t)
 
-        def alphas(lo: int, hi: int) -> None:
-            wp.launch(kernels.sample_alpha, dim=hi - lo, inputs=[s_wp[lo:hi], d_wp[lo:hi], int(alpha)],
-                      outputs=[w[lo:hi]], device=device, record_tape=False)
-
-        run_ranges(launch_ranges(device, rays.n), alphas)
-        rays.launch(Recorder(None, device), kernels.transmittance_scan, [float(min_transmittance), w], [t])
-
-        def backward():
+        def record():
             # an input without gradient still needs a buffer for the kernel to write into
-            grads = [a.grad if a.grad is not None else wp.zeros_like(a) for a in (s_wp, d_wp)]
-            if s_wp is d_wp:
-                grads[1] = wp.zeros_like(d_wp)
-            rays.launch(Recorder(None, device), kernels.volume_weights_backward,
-                        [s_wp, d_wp, int(alpha), float(min_transmittance), t, w.grad, t.grad], grads)
+            grads = [s_wp.grad if s_wp.grad is not None else wp.zeros_like(s_wp),
+                     d_wp.grad if d_wp.grad is not None and d_wp is not s_wp else wp.zeros_like(d_wp)]
+            if rays.n:
+                backward(grads)
 
-        rec.backward(backward, [s_wp, d_wp, w, t])
+        rec.backward(record, [s_wp, d_wp, w, t])
         return w, t
 
     w, t = apply(op, inputs, dict.fromkeys(inputs, wp.float32), device, tape=tape)
     return rays.per_sample(w), rays.per_sample(t)
 
 
-def composite(weights, values, offsets=None, *, device=None, tape: wp.Tape | None = None):
+def composite(weights, values, offsets=None, *, device=None, tape: wp.Tape | None = None, method: str | None = None):
     """``out[r] = sum_i w_i values_i`` over each ray's samples: ``[R, C]`` (colour, depth, any channel).
 
     ``weights`` is ``[R, S]`` with ``values [R, S, C]``, or ``[N]`` with ``values [N, C]`` and ``offsets``.
+    ``method``: "ray" (one thread per ray, the CPU default) or "scan" (one thread per sample, the CUDA default).
     """
     device = device_of(weights, device)
+    method = method or ("scan" if device.startswith("cuda") else "ray")
+    if method not in WEIGHT_METHODS:
+        raise ValueError(f"method: expected one of {WEIGHT_METHODS}, got '{method}'")
     rays = layout_of("weights", weights, offsets, device)
     inputs = {"weights": rays.samples("weights", weights), "values": rays.samples("values", values, channels=True)}
     channels = inputs["values"].shape[-1]
 
     def op(rec: Recorder, w_wp, v_wp):
         out = rec.alloc((rays.count, channels), wp.float32, zero=True)
-        rays.launch(rec, kernels.composite, [w_wp, v_wp], [out])
+        if method == "ray":
+            rays.launch(rec, kernels.composite, [w_wp, v_wp], [out])
+        elif rays.n:
+            rec.launch(kernels.composite_samples, rays.n, [rays.sample_ray, w_wp, v_wp], [out])
         return (out,)
 
     return apply(op, inputs, {"weights": wp.float32, "values": wp.float32}, device, tape=tape)[0]

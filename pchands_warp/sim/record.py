@@ -16,7 +16,7 @@ Traces (``.npz``; F recorded frames, W worlds, B bodies per world, L manipulator
 
 from __future__ import annotations
 
-from dataclasses import dataclass, field
+from dataclasses import dataclass
 from pathlib import Path
 
 import numpy as np
@@ -35,18 +35,11 @@ class SimRecord:
     sim: object  # SimModel
     solver: str
     dt_record: float
-    time: list = field(default_factory=list)
-    body_q: list = field(default_factory=list)
-    joint_coords: list = field(default_factory=list)
-    contact_force: list = field(default_factory=list)
+    time: np.ndarray  # [F]
+    body_q: np.ndarray  # [F, W, B, 7]
+    joint_coords: np.ndarray  # [F, W, coords per world]
+    contact_force: np.ndarray  # [F, W, L, 3]
     loop_seconds: float = 0.0  # wall time of the stepping loop (targets, steps, recording), set by simulate
-
-    def append(self, t: float, state, forces: np.ndarray) -> None:
-        sim = self.sim
-        self.time.append(t)
-        self.body_q.append(state.body_q.numpy().reshape(sim.worlds, sim.bodies_per_world, 7).copy())
-        self.joint_coords.append(state.joint_q.numpy().reshape(sim.worlds, sim.coords_per_world).copy())
-        self.contact_force.append(forces.reshape(sim.worlds, len(sim.link_bodies), 3).copy())
 
     def __len__(self) -> int:
         return len(self.time)

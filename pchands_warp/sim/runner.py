@@ -17,6 +17,7 @@ import warp as wp
 
 from pchands_warp.core.device import init_warp, resolve_device
 from pchands_warp.io.stage import valid_identifier
+from pchands_warp.sim.history import DeviceHistory
 from pchands_warp.sim.record import SimRecord
 from pchands_warp.sim.stage import SceneStage, open_scene
 from pchands_warp.sim.trajectory import Trajectory, base_coordinates
@@ -156,30 +157,30 @@ def make_solver(sim: SimModel, solver: str = "mujoco"):
     return cls(sim.model), solver
 
 
-def _set_targets(sim: SimModel, trajectories: list[Trajectory], t: float, target: np.ndarray) -> None:
-    """Write the targets at time ``t`` into ``target [worlds, coords_per_world]``: one trajectory for every world,
-    or one per world."""
+def tick_targets(sim: SimModel, trajectories: list[Trajectory], times: np.ndarray) -> np.ndarray:
+    """Joint targets ``[ticks, worlds, coords_per_world]`` sampled at each control tick: one trajectory for every
+    world, or one per world; coordinates the trajectory does not drive keep the model's initial values."""
+    initial = sim.model.joint_q.numpy().reshape(sim.worlds, sim.coords_per_world)
+    targets = np.broadcast_to(initial, (len(times), *initial.shape)).copy()
     for w, trajectory in enumerate(trajectories):
-        q, pose = trajectory.at(t)
         rows = slice(None) if len(trajectories) == 1 else w
-        target[rows, sim.base_coords] = base_coordinates(pose, sim.scene.base0)
-        target[rows, sim.finger_coords] = q
+        for k, t in enumerate(times):
+            q, pose = trajectory.at(t)
+            tick = targets[k]  # [worlds, coords]: one advanced index per assignment keeps numpy's axes in order
+            tick[rows, sim.base_coords] = base_coordinates(pose, sim.scene.base0)
+            tick[rows, sim.finger_coords] = q
+    return targets
 
 
-def _check(sim: SimModel, state, step: int, record: SimRecord) -> None:
-    """Raise ``SimulationDiverged`` if the state just recorded holds NaN or exploding velocities."""
-    body_q = record.body_q[-1].reshape(-1, 7)
-    body_qd = state.body_qd.numpy()
-    bad = ~np.isfinite(body_q).all(axis=1) | ~np.isfinite(body_qd).all(axis=1)
-    bad |= np.linalg.norm(body_qd[:, :3], axis=1) > MAX_LINEAR_SPEED
-    bad |= np.linalg.norm(body_qd[:, 3:], axis=1) > MAX_ANGULAR_SPEED
-    if bad.any():
-        i = int(np.flatnonzero(bad)[0])
-        world, body = divmod(i, sim.bodies_per_world)
-        name = sim.body_labels[body]
-        raise SimulationDiverged(f"simulation diverged at step {step}: body {name} in world {world} has a NaN or "
-                                 f"exploding state (pose {body_q[i].round(3).tolist()}, velocity "
-                                 f"{body_qd[i].round(2).tolist()})", step, name, world, record)
+def _diverged(sim: SimModel, record: SimRecord, history: DeviceHistory, tick: int, control_every: int):
+    """The ``SimulationDiverged`` of the first bad body at ``tick``, with the record up to it."""
+    i = int(history.first_bad[tick:tick + 1].numpy()[0])
+    world, body = divmod(i, sim.bodies_per_world)
+    name = sim.body_labels[body]
+    pose = record.body_q[-1][world, body]
+    step = tick * control_every
+    return SimulationDiverged(f"simulation diverged at step {step}: body {name} in world {world} has a NaN or "
+                              f"exploding state (pose {pose.round(3).tolist()})", step, name, world, record)
 
 
 class _Stepper:
@@ -190,8 +191,9 @@ class _Stepper:
     """
 
     def __init__(self, sim: SimModel, solver, state0, state1, control, dt: float, steps_per_tick: int,
-                 contacts=None, observables=None, pipeline=None):
+                 contacts=None, observables=None, pipeline=None, before=None, after=None):
         self.args = (solver, state0, state1, control, dt, steps_per_tick, contacts, observables, pipeline)
+        self.before, self.after = before, after  # device work around the steps: targets in, the record out
         self.graph = None
         if wp.get_device(sim.device).is_cuda and pipeline is None and steps_per_tick % 2 == 0:
             with wp.ScopedCapture(device=sim.device) as capture:
@@ -200,6 +202,8 @@ class _Stepper:
 
     def _run(self) -> None:
         solver, s0, s1, control, dt, n, contacts, observables, pipeline = self.args
+        if self.before is not None:
+            self.before()
         for k in range(n):
             if pipeline is not None:  # solvers without their own collision detection
                 pipeline.collide(s0, contacts)
@@ -210,6 +214,8 @@ class _Stepper:
                 solver.step(s0, s1, control, None, dt)
             s0, s1 = s1, s0
         self.args = (solver, s0, s1, control, dt, n, contacts, observables, pipeline)
+        if self.after is not None:
+            self.after(s0)
 
     @property
     def state(self):
@@ -233,12 +239,13 @@ class ContactExport:
     pipeline: object = None
     links: int = 0
 
-    def forces(self, state) -> np.ndarray:
-        """Total contact force ``[links, 3]`` (N, world frame) on each manipulator link; NaN without a sensor."""
+    def forces(self, state) -> wp.array | None:
+        """Total contact force ``[links]`` (vec3, N, world frame) on each manipulator link, updated on the device;
+        None without a sensor."""
         if self.sensor is None:
-            return np.full((self.links, 3), np.nan)
+            return None
         self.sensor.update(state, self.contacts, observables=self.observables)
-        return self.sensor.total_force.numpy()
+        return self.sensor.total_force
 
 
 def contact_export(sim: SimModel, solver, solver_name: str) -> ContactExport:
@@ -258,20 +265,30 @@ def contact_export(sim: SimModel, solver, solver_name: str) -> ContactExport:
     return ContactExport(pipeline.contacts(), pipeline=pipeline, links=len(links))
 
 
-def _control_loop(sim: SimModel, stepper: _Stepper, export: ContactExport, trajectories: list[Trajectory], control,
-                  record: SimRecord, ticks: int, control_every: int, dt: float, bar) -> None:
-    """Per control tick: record and check the state, then set the trajectory's targets and step."""
-    target = sim.model.joint_q.numpy().reshape(sim.worlds, sim.coords_per_world).copy()
-    for tick in range(ticks + 1):
-        state = stepper.state
-        record.append(tick * control_every * dt, state, export.forces(state))
-        _check(sim, state, tick * control_every, record)
-        if tick == ticks:
-            return
-        _set_targets(sim, trajectories, tick * control_every * dt, target)
-        control.joint_target_q.assign(target.ravel())
+DIVERGENCE_CHECK_TICKS = 25  # read the divergence flags every half second of simulated time
+
+
+def _control_loop(stepper: _Stepper, history: DeviceHistory, ticks: int, bar, control_every: int) -> int | None:
+    """Run ``ticks`` control ticks (each: targets in, steps, record out, all on the device); returns the first
+    diverged tick, or None."""
+    for tick in range(ticks):
+        if tick % DIVERGENCE_CHECK_TICKS == 0 and (bad := history.first_diverged(tick)) is not None:
+            return bad
         stepper.tick()
         bar.update(control_every)
+    return history.first_diverged(ticks)
+
+
+def _record(sim: SimModel, solver_name: str, history: DeviceHistory, times: np.ndarray, upto: int,
+            has_forces: bool, loop_seconds: float) -> SimRecord:
+    """The host record of ticks 0 … ``upto`` (one copy of each history)."""
+    frames = upto + 1
+    body_q = history.body_q[:frames].numpy().reshape(frames, sim.worlds, sim.bodies_per_world, 7)
+    coords = history.joint_q[:frames].numpy().reshape(frames, sim.worlds, sim.coords_per_world)
+    forces = history.force[:frames].numpy().reshape(frames, sim.worlds, len(sim.link_bodies), 3) if has_forces \
+        else np.full((frames, sim.worlds, len(sim.link_bodies), 3), np.nan)
+    return SimRecord(sim, solver_name, float(times[1] - times[0]) if len(times) > 1 else 0.0, times[:frames],
+                     body_q, coords, forces, loop_seconds)
 
 
 def simulate(scene, trajectory: Trajectory | list[Trajectory], solver: str = "mujoco", worlds: int = 1, seed: int = 0,
@@ -298,18 +315,31 @@ def simulate(scene, trajectory: Trajectory | list[Trajectory], solver: str = "mu
     newton_solver, solver_name = make_solver(sim, solver)
     export = contact_export(sim, newton_solver, solver_name)
     ticks = int(round(trajectories[0].duration / (dt * control_every)))
-    record = SimRecord(sim, solver_name, dt * control_every)
+    times = np.arange(ticks + 1) * control_every * dt
     state0, state1, control = sim.model.state(), sim.model.state(), sim.model.control()
-    bar = tqdm(total=ticks * control_every, desc=f"sim {solver_name} x{sim.worlds}", unit="step",
-               disable=None if progress else True)  # None: no bar when stderr is not a terminal
     with wp.ScopedDevice(sim.device):
+        history = DeviceHistory.allocate(tick_targets(sim, trajectories, times[:-1]), sim.model.body_count,
+                                         sim.model.joint_coord_count, export.links if export.sensor else 0,
+                                         sim.device)
+
+        def record(state):
+            history.record(state, export.forces(state), MAX_LINEAR_SPEED, MAX_ANGULAR_SPEED)
+
+        record(state0)  # tick 0: the initial state
         stepper = _Stepper(sim, newton_solver, state0, state1, control, dt, control_every, export.contacts,
-                           export.observables, export.pipeline)
+                           export.observables, export.pipeline, before=lambda: history.load_targets(control),
+                           after=record)
+        bar = tqdm(total=ticks * control_every, desc=f"sim {solver_name} x{sim.worlds}", unit="step",
+                   disable=None if progress else True)  # None: no bar when stderr is not a terminal
         start = time.perf_counter()  # the control loop alone: the CUDA graph is captured above
-        _control_loop(sim, stepper, export, trajectories, control, record, ticks, control_every, dt, bar)
+        bad = _control_loop(stepper, history, ticks, bar, control_every)
         wp.synchronize_device(sim.device)
-    record.loop_seconds = time.perf_counter() - start
-    bar.close()
+        seconds = time.perf_counter() - start
+        bar.close()
+    record = _record(sim, solver_name, history, times, ticks if bad is None else bad, export.sensor is not None,
+                     seconds)
+    if bad is not None:
+        raise _diverged(sim, record, history, bad, control_every)
     return record
 
 
