@@ -34,7 +34,7 @@ def sample_opacity(value: float, delta: float, use_alpha: int) -> float:
     """alpha_i = 1 - exp(-sigma_i * delta_i) (seed 004 eq. 3.1), or a given alpha; clamped into [0, 1]."""
     if use_alpha != 0:
         return wp.clamp(value, 0.0, 1.0)
-    return 1.0 - wp.exp(-wp.max(value, 0.0) * delta)
+    return 1.0 - wp.exp(-wp.max(value, 0.0) * wp.max(delta, 0.0))
 
 
 @wp.kernel(enable_backward=False)
@@ -78,7 +78,7 @@ def sample_rays(
 @wp.func
 def log_one_minus_alpha(value: float, delta: float, use_alpha: int) -> wp.float64:
     """log(1 - alpha_i): -sigma_i delta_i, or log(1 - alpha) for given alphas; clamped at LOG_T_FLOOR."""
-    tau = -wp.max(value, 0.0) * delta
+    tau = -wp.max(value, 0.0) * wp.max(delta, 0.0)
     if use_alpha != 0:
         tau = wp.log(wp.max(1.0 - wp.clamp(value, 0.0, 1.0), 1.0e-30))
     return wp.float64(wp.max(tau, LOG_T_FLOOR))

@@ -117,6 +117,6 @@ def test_collision_meshes_refit_in_place_and_keep_their_bvh():
     v = torch.tensor(sphere.vertices * 1.2, dtype=torch.float32, requires_grad=True)
     d = mesh.signed_distance(torch.zeros((1, 3)), vertices=v)
     assert mesh.mesh.id == mesh_id
-    np.testing.assert_allclose(float(d[0]), -0.06 * np.cos(np.pi / 5) ** 0.5, rtol=0.1)
+    np.testing.assert_allclose(float(d[0].detach()), -0.06 * np.cos(np.pi / 5) ** 0.5, rtol=0.1)
     d.sum().backward()
     assert v.grad is not None and v.grad.abs().sum() > 0

@@ -39,6 +39,6 @@ def test_usd_round_trip(tmp_path):
     np.testing.assert_allclose(trimesh.Trimesh(nodes, faces).area, surface.area, rtol=1e-6)  # the box's boundary
     with pytest.raises(FileExistsError):
         tetmesh.write_tetmesh(path, nodes, tets)
-    with pytest.raises(ValueError, match="tets: expected"):
+    with pytest.raises(ValueError, match="tets: indices must lie in"):
         tetmesh.write_tetmesh(tmp_path / "bad.usda", nodes, tets + 1000)
     assert not (tmp_path / "bad.usda").exists()

@@ -59,7 +59,8 @@ def cmd_fk(args) -> int:
 def cmd_import(args) -> int:
     from pchands_warp.io.convert import import_manipulator
 
-    out = import_manipulator(args.source, args.out, root=args.root, name=args.name, overwrite=args.overwrite)
+    out = import_manipulator(args.source, args.out, root=args.root, name=args.name, overwrite=args.overwrite,
+                              allow_outside=args.allow_outside)
     print(f"wrote {out}")
     return 0
 
@@ -85,5 +86,7 @@ def add_commands(sub) -> None:
     p.add_argument("--out", required=True, help=".usda file")
     p.add_argument("--root", help="keep only the subtree below this link (e.g. eef_link)")
     p.add_argument("--name")
+    p.add_argument("--allow-outside", action="store_true",
+                   help="read mesh and include files outside the source's folder (refused by default)")
     add_overwrite(p)
     p.set_defaults(run=cmd_import)

@@ -15,8 +15,7 @@ import zipfile
 
 from pchands_warp.cli import demo, kinematics, primitives, profile, scenes, synergy
 
-USER_ERRORS = (ValueError, FileNotFoundError, FileExistsError, NotADirectoryError, IsADirectoryError,
-               PermissionError, zipfile.BadZipFile, EOFError)
+USER_ERRORS = (ValueError, OSError, zipfile.BadZipFile, EOFError)  # bad input, and files the OS will not write
 
 
 @contextlib.contextmanager

@@ -52,7 +52,6 @@ def cmd_scene_import_object(args) -> int:
 
 
 def cmd_sim(args) -> int:
-    from pchands_warp.core.limits import check_sim_time
     from pchands_warp.sim.record import result_paths
     from pchands_warp.sim.runner import SimulationDiverged, simulate
     from pchands_warp.sim.stage import open_scene
@@ -60,7 +59,6 @@ def cmd_sim(args) -> int:
 
     scene = open_scene(args.scene)
     trajectory = load_trajectory(args.trajectory, scene.manipulator, base0=scene.base0)
-    check_sim_time(trajectory.duration, f"{args.trajectory}")
     write = {"overwrite": args.overwrite, "inputs": [scene.source, args.trajectory]}
     result_paths(args.out, **write)  # before the run: a bad output name fails now, not after the simulation
     try:

@@ -73,16 +73,30 @@ def check_finite(name: str, x) -> None:
             raise ValueError(f"{name}: contains NaN or infinite values")
 
 
+def as_numbers(name: str, x, dtype=np.float64) -> np.ndarray:
+    """``x`` (an array or nested lists) as a numpy array of ``dtype``; anything else is an error naming it."""
+    try:
+        return np.asarray(x, dtype=dtype)
+    except (TypeError, ValueError) as err:
+        raise ValueError(f"{name}: expected an array of numbers ({err})") from None
+
+
+def check_non_negative(name: str, x) -> None:
+    """Raise ValueError naming ``name`` if a host array holds a negative value (device arrays are trusted)."""
+    kind = kind_of(x)
+    if kind == "numpy" and np.size(x) and np.min(np.asarray(x)) < 0:
+        raise ValueError(f"{name}: must be >= 0, got {np.min(np.asarray(x))}")
+    if kind == "torch" and x.device.type == "cpu" and x.numel() and bool((x < 0).any()):
+        raise ValueError(f"{name}: must be >= 0, got {float(x.min())}")
+
+
 def check_indices(name: str, x, upper: int) -> None:
     """Integer indices in [0, upper): values are checked before any cast (a float or a huge value is refused,
-    not wrapped). Device arrays are trusted."""
+    not truncated or wrapped). Device arrays are trusted."""
     kind = kind_of(x)
     if kind == "numpy":
         values = np.asarray(x)
-        whole = np.issubdtype(values.dtype, np.floating) and np.all(np.isfinite(values)) and \
-            np.all(values == np.round(values))
-        integral = np.issubdtype(values.dtype, np.integer) or whole
-        if values.size and not integral:
+        if values.size and not np.issubdtype(values.dtype, np.integer):
             raise ValueError(f"{name}: expected integer indices, got {values.dtype} values")
         if values.size and (values.min() < 0 or values.max() >= upper):
             raise ValueError(f"{name}: indices must lie in [0, {upper}), got [{values.min()}, {values.max()}]")

@@ -11,3 +11,11 @@ class ManipulatorFileError(ValueError):
         self.path = str(path)
         self.element = element
         super().__init__(f"{self.path}: {element}: {problem}")
+
+
+class OutputError(ValueError):
+    """An output path breaks the output rules; the message names the path and the rule."""
+
+
+class TrajectoryError(ValueError):
+    """A trajectory file or array is malformed; the message names the file and field."""

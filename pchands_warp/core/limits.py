@@ -45,6 +45,19 @@ def check_batch(manipulator, n: int, device: str | None, what: str) -> None:
     check_memory(float(n) * per_config, resolve_device(device), f"{what} {n}")
 
 
+MODEL_BYTES_PER_BODY = 16_384  # Newton model, states, control and contact buffers per body and world (measured order)
+
+
+def check_worlds(worlds: int, bodies: int, device: str, what: str) -> None:
+    """Replicating a scene of ``bodies`` bodies into ``worlds`` worlds."""
+    check_memory(float(worlds) * bodies * MODEL_BYTES_PER_BODY, device, f"{what} {worlds}")
+
+
+def check_records(worlds: int, ticks: int, floats_per_tick: int, device: str, what: str) -> None:
+    """The simulation's per-tick records (and their targets) of every world, kept on ``device``."""
+    check_memory(4.0 * worlds * (ticks + 1) * floats_per_tick, device, what)
+
+
 def check_sim_time(duration: float, what: str) -> None:
     limit = float(os.environ.get(ENV_SIM_SECONDS, MAX_SIM_SECONDS))
     if duration > limit:

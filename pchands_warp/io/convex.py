@@ -18,7 +18,11 @@ COACD_MAX_PARTS = 16
 
 
 def _coacd(mesh, threshold: float, max_parts: int) -> list[tuple[np.ndarray, np.ndarray]]:
-    import coacd
+    try:
+        import coacd
+    except ImportError:
+        raise ValueError("this mesh needs a convex decomposition, and CoACD is not installed: "
+                         "pip install 'pchands_warp[convert]'") from None
 
     try:
         parts = coacd.run_coacd(coacd.Mesh(mesh.vertices, mesh.faces), threshold=threshold,

@@ -18,9 +18,10 @@ from pathlib import Path
 
 import numpy as np
 
+from pchands_warp.core.errors import OutputError
 
-class OutputError(ValueError):
-    """An output path breaks the output rules; the message names the path and the rule."""
+__all__ = ["OutputError", "atomic_path", "atomic_paths", "check_output", "check_output_dir", "save_all",
+           "save_npz_atomically", "write_npz"]
 
 
 def _same_file(a: Path, b: Path) -> bool:
@@ -30,8 +31,10 @@ def _same_file(a: Path, b: Path) -> bool:
         return False
 
 
-def check_output(path, suffixes: str | tuple[str, ...], inputs: Iterable = (), overwrite: bool = False,
-                 flag: str = "--overwrite") -> Path:
+OVERWRITE = "--overwrite (overwrite=True)"
+
+
+def check_output(path, suffixes: str | tuple[str, ...], inputs: Iterable = (), overwrite: bool = False) -> Path:
     """``path`` as a Path after checking the output rules (module docstring); raises OutputError naming it."""
     path = Path(path)
     suffixes = (suffixes,) if isinstance(suffixes, str) else tuple(suffixes)
@@ -43,11 +46,11 @@ def check_output(path, suffixes: str | tuple[str, ...], inputs: Iterable = (), o
     if path.is_dir():
         raise OutputError(f"{path}: is a folder, not a file")
     if path.exists() and not overwrite:
-        raise FileExistsError(f"{path}: exists; pass {flag} to replace it")
+        raise FileExistsError(f"{path}: exists; pass {OVERWRITE} to replace it")
     return path
 
 
-def check_output_dir(path, inputs: Iterable = (), overwrite: bool = False, flag: str = "--overwrite") -> Path:
+def check_output_dir(path, inputs: Iterable = (), overwrite: bool = False) -> Path:
     """An output folder: it must not hold any input of the run; an existing non-empty folder needs ``overwrite``
     (its files are then replaced one by one, nothing else in it is removed)."""
     path = Path(path)
@@ -57,7 +60,7 @@ def check_output_dir(path, inputs: Iterable = (), overwrite: bool = False, flag:
         if source is not None and Path(source).resolve().is_relative_to(path.resolve()) and path.exists():
             raise OutputError(f"{path}: holds an input of this run ({source}); choose another output folder")
     if path.is_dir() and any(path.iterdir()) and not overwrite:
-        raise FileExistsError(f"{path}: exists and is not empty; pass {flag} to replace its results")
+        raise FileExistsError(f"{path}: exists and is not empty; pass {OVERWRITE} to replace its results")
     return path
 
 

@@ -36,10 +36,12 @@ def bundled_manipulators() -> list[str]:
     return bundled_names("manipulators")
 
 
-def load_manipulator(path_or_name, root: str | None = None) -> Manipulator:
+def load_manipulator(path_or_name, root: str | None = None, allow_outside: bool = False) -> Manipulator:
     """Load a URDF, MJCF (``.xml``) or pchands USD stage, or a bundled manipulator by name.
 
-    ``root`` keeps only the subtree below that link or body (e.g. ``"eef_link"`` drops a floating base).
+    ``root`` keeps only the subtree below that link or body (e.g. ``"eef_link"`` drops a floating base). Files a
+    URDF or MJCF model refers to (meshes, includes) are read from the model's folder only, unless
+    ``allow_outside``.
     """
     path = bundled_or_path(path_or_name, "manipulators", "manipulator")
     kind = LOADERS.get(path.suffix.lower())
@@ -48,11 +50,11 @@ def load_manipulator(path_or_name, root: str | None = None) -> Manipulator:
     if kind == "urdf":
         from pchands_warp.io.urdf import load_urdf
 
-        return load_urdf(path, root=root)
+        return load_urdf(path, root=root, allow_outside=allow_outside)
     if kind == "mjcf":
         from pchands_warp.io.mjcf import load_mjcf
 
-        return load_mjcf(path, root=root)
+        return load_mjcf(path, root=root, allow_outside=allow_outside)
     from pchands_warp.io.usd import read_manipulator
 
     return read_manipulator(path, root=root)

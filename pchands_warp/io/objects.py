@@ -65,13 +65,17 @@ def mass_properties(parts: list[trimesh.Trimesh], mass: float) -> tuple[np.ndarr
     return com, inertia
 
 
-def write_object_stage(path, name: str, visual: trimesh.Trimesh, parts: list[trimesh.Trimesh], mass: float,
-                       friction: float = DEFAULT_FRICTION, source: str = "", overwrite: bool = False) -> Path:
-    """Write an object stage (layout in the module docstring); meshes are moved so the origin is the bottom centre."""
+def _check_material(name: str, mass: float, friction: float) -> None:
     if not (np.isfinite(mass) and mass > 0):
         raise ValueError(f"{name}: mass must be a positive number of kilograms, got {mass}")
     if not (np.isfinite(friction) and friction >= 0):
         raise ValueError(f"{name}: friction must be a non-negative number, got {friction}")
+
+
+def write_object_stage(path, name: str, visual: trimesh.Trimesh, parts: list[trimesh.Trimesh], mass: float,
+                       friction: float = DEFAULT_FRICTION, source: str = "", overwrite: bool = False) -> Path:
+    """Write an object stage (layout in the module docstring); meshes are moved so the origin is the bottom centre."""
+    _check_material(name, mass, friction)
     if not parts:
         raise ValueError(f"{name}: an object needs at least one convex collision part")
     path = check_output(path, ".usda", overwrite=overwrite)
@@ -108,6 +112,7 @@ def import_mesh_object(mesh_path, out_dir, mass: float, name: str | None = None,
     (``out_dir/.coacd``). An existing stage is replaced only with ``overwrite``.
     """
     mesh_path = Path(mesh_path)
+    _check_material(name or mesh_path.stem, mass, friction)
     if mesh_path.suffix.lower() not in MESH_SUFFIXES:
         raise ValueError(f"{mesh_path}: unsupported mesh format (expected one of {', '.join(MESH_SUFFIXES)})")
     if not mesh_path.is_file():

@@ -9,12 +9,15 @@ import numpy as np
 
 from pchands_warp.core.errors import ManipulatorFileError
 from pchands_warp.core.transforms import quat_from_axis_angle, quat_from_rpy, quat_to_matrix, transform_multiply
+from pchands_warp.io.model_files import inside_model_folder, read_xml
 from pchands_warp.model.manipulator import CollisionShape, Link, Manipulator, Motion, build_manipulator
 
 SUPPORTED_JOINTS = ("revolute", "continuous", "prismatic", "fixed")
+INERTIA_TOLERANCE = 1e-12  # kg m^2: how negative an inertia eigenvalue may be from rounding
 
 
 def _floats(path, element: str, text: str | None, count: int, default=None) -> np.ndarray:
+    """``count`` finite numbers from an attribute (NaN, inf and overflowing values are refused)."""
     if text is None:
         if default is None:
             raise ManipulatorFileError(path, element, "is missing")
@@ -25,6 +28,14 @@ def _floats(path, element: str, text: str | None, count: int, default=None) -> n
         raise ManipulatorFileError(path, element, f"expected {count} numbers, got '{text}'") from None
     if values.size != count:
         raise ManipulatorFileError(path, element, f"expected {count} numbers, got '{text}'")
+    if not np.all(np.isfinite(values)):
+        raise ManipulatorFileError(path, element, f"expected finite numbers, got '{text}'")
+    return values
+
+
+def _positive(path, element: str, values: np.ndarray) -> np.ndarray:
+    if not np.all(values > 0):
+        raise ManipulatorFileError(path, element, f"expected positive sizes, got {values.tolist()}")
     return values
 
 
@@ -37,7 +48,49 @@ def _origin(path, where: str, elem) -> tuple[np.ndarray, np.ndarray]:
     return xyz, quat_from_rpy(rpy)
 
 
-def _collisions(path: Path, link_name: str, elem) -> list[CollisionShape]:
+def mesh_reference(path: Path, where: str, filename: str, allow_outside: bool = False) -> Path:
+    """The file a URDF mesh ``filename`` names: relative to the model's folder (``package://pkg/…`` is read as
+    ``…`` there). A reference leaving that folder (``..``, absolute paths, ``file://``) is refused unless
+    ``allow_outside``."""
+    folder = path.parent.resolve()
+    if filename.startswith("package://"):
+        relative = filename[len("package://"):].split("/", 1)[-1]
+    elif filename.startswith("file://"):
+        relative = filename[len("file://"):]
+    elif "://" in filename:
+        raise ManipulatorFileError(path, where, f"unsupported mesh reference '{filename}' (expected a path or "
+                                   "package://)")
+    else:
+        relative = filename
+    return inside_model_folder(path, where, filename, (folder / relative).resolve(), allow_outside)
+
+
+def _shape(path: Path, link_name: str, where: str, shape, pos, quat, allow_outside: bool) -> CollisionShape:
+    if shape.tag == "mesh":
+        filename = shape.get("filename")
+        if not filename:
+            raise ManipulatorFileError(path, f"{where} mesh", "has no filename")
+        scale = _floats(path, f"{where} mesh scale", shape.get("scale"), 3, np.ones(3))
+        if not np.all(scale != 0):
+            raise ManipulatorFileError(path, f"{where} mesh scale", f"expected non-zero factors, got {scale.tolist()}")
+        return CollisionShape(link_name, "mesh", pos, quat, scale,
+                              mesh_path=str(mesh_reference(path, f"{where} mesh", filename, allow_outside)))
+    if shape.tag == "box":
+        size = _positive(path, f"{where} box size", _floats(path, f"{where} box size", shape.get("size"), 3))
+        return CollisionShape(link_name, "box", pos, quat, size)
+    if shape.tag == "sphere":
+        r = _positive(path, f"{where} sphere radius", _floats(path, f"{where} sphere radius", shape.get("radius"), 1))
+        return CollisionShape(link_name, "sphere", pos, quat, np.repeat(r, 3))
+    if shape.tag == "cylinder":
+        r = _positive(path, f"{where} cylinder radius",
+                      _floats(path, f"{where} cylinder radius", shape.get("radius"), 1))[0]
+        h = _positive(path, f"{where} cylinder length",
+                      _floats(path, f"{where} cylinder length", shape.get("length"), 1))[0]
+        return CollisionShape(link_name, "cylinder", pos, quat, np.array([r, h, 0.0]))
+    raise ManipulatorFileError(path, f"{where} <{shape.tag}>", "unsupported geometry")
+
+
+def _collisions(path: Path, link_name: str, elem, allow_outside: bool) -> list[CollisionShape]:
     shapes = []
     for i, col in enumerate(elem.findall("collision")):
         where = f"link '{link_name}' collision[{i}]"
@@ -46,27 +99,7 @@ def _collisions(path: Path, link_name: str, elem) -> list[CollisionShape]:
         shape = None if geom is None else next(iter(geom), None)
         if shape is None:
             raise ManipulatorFileError(path, where, "has no geometry")
-        if shape.tag == "mesh":
-            filename = shape.get("filename")
-            if not filename:
-                raise ManipulatorFileError(path, f"{where} mesh", "has no filename")
-            relative = filename.split("://", 1)[-1]
-            if filename.startswith("package://"):
-                relative = relative.split("/", 1)[-1]
-            scale = _floats(path, f"{where} mesh scale", shape.get("scale"), 3, np.ones(3))
-            shapes.append(CollisionShape(link_name, "mesh", pos, quat, scale, mesh_path=str(path.parent / relative)))
-        elif shape.tag == "box":
-            shapes.append(CollisionShape(link_name, "box", pos, quat, _floats(path, f"{where} box size",
-                                                                              shape.get("size"), 3)))
-        elif shape.tag == "sphere":
-            r = _floats(path, f"{where} sphere radius", shape.get("radius"), 1)[0]
-            shapes.append(CollisionShape(link_name, "sphere", pos, quat, np.array([r, r, r])))
-        elif shape.tag == "cylinder":
-            r = _floats(path, f"{where} cylinder radius", shape.get("radius"), 1)[0]
-            h = _floats(path, f"{where} cylinder length", shape.get("length"), 1)[0]
-            shapes.append(CollisionShape(link_name, "cylinder", pos, quat, np.array([r, h, 0.0])))
-        else:
-            raise ManipulatorFileError(path, f"{where} <{shape.tag}>", "unsupported geometry")
+        shapes.append(_shape(path, link_name, where, shape, pos, quat, allow_outside))
     return shapes
 
 
@@ -78,30 +111,86 @@ def _inertial(path, link_name: str, elem) -> tuple[float, np.ndarray, np.ndarray
     com, quat = _origin(path, where, inertial)
     mass_elem = inertial.find("mass")
     mass = 0.0 if mass_elem is None else _floats(path, f"{where} mass", mass_elem.get("value"), 1)[0]
+    if mass < 0:
+        raise ManipulatorFileError(path, f"{where} mass", f"expected a mass >= 0 kg, got {mass}")
     tensor = np.zeros((3, 3))
     inertia = inertial.find("inertia")
     if inertia is not None:
-        v = {k: _floats(path, f"{where} inertia {k}", inertia.get(k), 1, [0.0])[0] for k in ("ixx", "ixy", "ixz",
-                                                                                             "iyy", "iyz", "izz")}
-        tensor = np.array([[v["ixx"], v["ixy"], v["ixz"]], [v["ixy"], v["iyy"], v["iyz"]], [v["ixz"], v["iyz"],
-                                                                                            v["izz"]]])
+        v = {k: _floats(path, f"{where} inertia {k}", inertia.get(k), 1, [0.0])[0]
+             for k in ("ixx", "ixy", "ixz", "iyy", "iyz", "izz")}
+        tensor = np.array([[v["ixx"], v["ixy"], v["ixz"]],
+                           [v["ixy"], v["iyy"], v["iyz"]],
+                           [v["ixz"], v["iyz"], v["izz"]]])
+        if np.linalg.eigvalsh(tensor).min() < -INERTIA_TOLERANCE:
+            raise ManipulatorFileError(path, f"{where} inertia", f"is not positive semi-definite (diagonal "
+                                       f"{np.diag(tensor).tolist()})")
         rot = quat_to_matrix(quat)
         tensor = rot @ tensor @ rot.T
     return float(mass), com, tensor
 
 
-def load_urdf(path, root: str | None = None) -> Manipulator:
-    """Load a URDF file. ``root`` keeps only the subtree below that link (e.g. ``"eef_link"``)."""
-    path = Path(path)
-    try:
-        robot = ET.parse(path).getroot()
-    except ET.ParseError as err:
-        raise ManipulatorFileError(path, "XML", str(err)) from None
-    except OSError as err:
-        raise ManipulatorFileError(path, "file", err.strerror or str(err)) from None
+def _limits(path, name: str, kind: str, elem) -> tuple[float, float]:
+    if kind == "continuous":
+        return -np.pi, np.pi
+    limit = elem.find("limit")
+    if limit is None:
+        raise ManipulatorFileError(path, f"joint '{name}' <limit>", f"is required for a {kind} joint")
+    lower = _floats(path, f"joint '{name}' limit lower", limit.get("lower"), 1, [0.0])[0]
+    upper = _floats(path, f"joint '{name}' limit upper", limit.get("upper"), 1, [0.0])[0]
+    if lower > upper:
+        raise ManipulatorFileError(path, f"joint '{name}' limit", f"lower {lower} > upper {upper}")
+    return float(lower), float(upper)
+
+
+def _mimic(path, name: str, elem) -> tuple[str, float, float] | None:
+    mimic = elem.find("mimic")
+    if mimic is None:
+        return None
+    if not mimic.get("joint"):
+        raise ManipulatorFileError(path, f"joint '{name}' <mimic>", "has no joint attribute")
+    mult = _floats(path, f"joint '{name}' mimic multiplier", mimic.get("multiplier"), 1, [1.0])[0]
+    off = _floats(path, f"joint '{name}' mimic offset", mimic.get("offset"), 1, [0.0])[0]
+    return mimic.get("joint"), float(mult), float(off)
+
+
+def _joint(path, elem, link_elems) -> tuple[str, str, str, np.ndarray, np.ndarray, list[Motion]]:
+    """(name, parent link, child link, origin position, origin rotation, motions) of one <joint>."""
+    name, kind = elem.get("name"), elem.get("type")
+    if not name:
+        raise ManipulatorFileError(path, "<joint>", "has no name")
+    if kind not in SUPPORTED_JOINTS:
+        raise ManipulatorFileError(path, f"joint '{name}'",
+                                   f"type '{kind}' is not supported (expected one of {SUPPORTED_JOINTS})")
+    parent, child = elem.find("parent"), elem.find("child")
+    if parent is None or child is None or not parent.get("link") or not child.get("link"):
+        raise ManipulatorFileError(path, f"joint '{name}'", "needs <parent link=…> and <child link=…>")
+    for end in (parent.get("link"), child.get("link")):
+        if end not in link_elems:
+            raise ManipulatorFileError(path, f"joint '{name}'", f"link '{end}' is not defined")
+    pos, quat = _origin(path, f"joint '{name}'", elem)
+    motions = []
+    if kind != "fixed":
+        axis_elem = elem.find("axis")
+        axis = _floats(path, f"joint '{name}' axis xyz", None if axis_elem is None else axis_elem.get("xyz"), 3,
+                       [1.0, 0.0, 0.0])
+        lower, upper = _limits(path, name, kind, elem)
+        motions.append(Motion(name, "prismatic" if kind == "prismatic" else "revolute", axis, np.zeros(3), lower,
+                              upper, _mimic(path, name, elem)))
+    return name, parent.get("link"), child.get("link"), pos, quat, motions
+
+
+def _parse(path: Path):
+    robot = read_xml(path)
     if robot.tag != "robot":
         raise ManipulatorFileError(path, f"<{robot.tag}>", "the root element of a URDF must be <robot>")
+    return robot
 
+
+def load_urdf(path, root: str | None = None, allow_outside: bool = False) -> Manipulator:
+    """Load a URDF file. ``root`` keeps only the subtree below that link (e.g. ``"eef_link"``); collision meshes
+    are read from the model's folder only, unless ``allow_outside`` (see ``mesh_reference``)."""
+    path = Path(path)
+    robot = _parse(path)
     link_elems = {}
     for elem in robot.findall("link"):
         name = elem.get("name")
@@ -110,61 +199,24 @@ def load_urdf(path, root: str | None = None) -> Manipulator:
         if name in link_elems:
             raise ManipulatorFileError(path, f"link '{name}'", "defined twice")
         link_elems[name] = elem
-
     incoming: dict[str, tuple] = {}
-    joint_order = []
+    joint_order, joint_names = [], set()
     for elem in robot.findall("joint"):
-        name, kind = elem.get("name"), elem.get("type")
-        if not name:
-            raise ManipulatorFileError(path, "<joint>", "has no name")
-        if kind not in SUPPORTED_JOINTS:
-            raise ManipulatorFileError(path, f"joint '{name}'",
-                                       f"type '{kind}' is not supported (expected one of {SUPPORTED_JOINTS})")
-        parent, child = elem.find("parent"), elem.find("child")
-        if parent is None or child is None or not parent.get("link") or not child.get("link"):
-            raise ManipulatorFileError(path, f"joint '{name}'", "needs <parent link=…> and <child link=…>")
-        for end in (parent.get("link"), child.get("link")):
-            if end not in link_elems:
-                raise ManipulatorFileError(path, f"joint '{name}'", f"link '{end}' is not defined")
-        if child.get("link") in incoming:
-            raise ManipulatorFileError(path, f"joint '{name}'",
-                                       f"link '{child.get('link')}' already has a parent joint")
-        pos, quat = _origin(path, f"joint '{name}'", elem)
-        motions = []
-        if kind != "fixed":
-            axis_elem = elem.find("axis")
-            axis = _floats(path, f"joint '{name}' axis xyz", None if axis_elem is None else axis_elem.get("xyz"), 3,
-                           [1.0, 0.0, 0.0])
-            if kind == "continuous":
-                lower, upper = -np.pi, np.pi
-            else:
-                limit = elem.find("limit")
-                if limit is None:
-                    raise ManipulatorFileError(path, f"joint '{name}' <limit>", f"is required for a {kind} joint")
-                lower = _floats(path, f"joint '{name}' limit lower", limit.get("lower"), 1, [0.0])[0]
-                upper = _floats(path, f"joint '{name}' limit upper", limit.get("upper"), 1, [0.0])[0]
-                if lower > upper:
-                    raise ManipulatorFileError(path, f"joint '{name}' limit", f"lower {lower} > upper {upper}")
-            mimic_elem = elem.find("mimic")
-            mimic = None
-            if mimic_elem is not None:
-                if not mimic_elem.get("joint"):
-                    raise ManipulatorFileError(path, f"joint '{name}' <mimic>", "has no joint attribute")
-                mult = _floats(path, f"joint '{name}' mimic multiplier", mimic_elem.get("multiplier"), 1, [1.0])[0]
-                off = _floats(path, f"joint '{name}' mimic offset", mimic_elem.get("offset"), 1, [0.0])[0]
-                mimic = (mimic_elem.get("joint"), float(mult), float(off))
-            motions.append(Motion(name, "prismatic" if kind == "prismatic" else "revolute", axis, np.zeros(3),
-                                  float(lower), float(upper), mimic))
-            joint_order.append(name)
-        incoming[child.get("link")] = (name, parent.get("link"), pos, quat, motions)
-
+        name, parent, child, pos, quat, motions = _joint(path, elem, link_elems)
+        if name in joint_names:
+            raise ManipulatorFileError(path, f"joint '{name}'", "defined twice")
+        if child in incoming:
+            raise ManipulatorFileError(path, f"joint '{name}'", f"link '{child}' already has a parent joint")
+        joint_names.add(name)
+        joint_order.extend(m.name for m in motions)
+        incoming[child] = (name, parent, pos, quat, motions)
     links, shapes = [], []
     for name, elem in link_elems.items():
-        joint_name, parent, pos, quat, motions = incoming.get(name, ("", None, np.zeros(3), np.array([0.0, 0.0, 0.0,
-                                                                                                      1.0]), []))
+        joint_name, parent, pos, quat, motions = incoming.get(name, ("", None, np.zeros(3),
+                                                                     np.array([0.0, 0.0, 0.0, 1.0]), []))
         mass, com, inertia = _inertial(path, name, elem)
         links.append(Link(name, parent, joint_name, pos, quat, motions, mass, com, inertia))
-        shapes.extend(_collisions(path, name, elem))
+        shapes.extend(_collisions(path, name, elem, allow_outside))
     return build_manipulator(robot.get("name") or path.stem, str(path), links, joint_order, root=root,
                              collision_shapes=shapes)
 

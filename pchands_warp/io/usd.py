@@ -196,7 +196,7 @@ def manipulator_stage(m: Manipulator) -> Usd.Stage:
 def write_manipulator(m: Manipulator, path, overwrite: bool = False) -> Path:
     """Write ``m`` as a USD stage at ``path`` (whole or not at all; an existing file only with ``overwrite``,
     never the file ``m`` was loaded from)."""
-    path = check_output(path, USD_SUFFIXES, inputs=[m.source], overwrite=overwrite, flag="overwrite=True")
+    path = check_output(path, USD_SUFFIXES, inputs=[m.source], overwrite=overwrite)
     return save_stage_atomically(manipulator_stage(m), path)
 
 

@@ -10,7 +10,7 @@ from typing import Any
 import numpy as np
 import warp as wp
 
-from pchands_warp.core.arrays import check_finite, check_shape, export, kind_of, to_warp
+from pchands_warp.core.arrays import as_numbers, check_finite, check_shape, export, kind_of, to_warp
 from pchands_warp.core.autodiff import Recorder, apply
 from pchands_warp.core.device import device_of, launch_ranges, resolve_device, run_ranges
 from pchands_warp.kernels import fk as kernels
@@ -151,7 +151,7 @@ def fk(manipulator: Manipulator, q, device: str | None = None, points: PointSet 
     ``tape``. Runs on ``device`` (default: ``q``'s device for torch and Warp input, else ``resolve_device()``).
     """
     if kind_of(q) == "numpy":
-        q = np.asarray(q, dtype=np.float64) if not isinstance(q, np.ndarray) else q
+        q = as_numbers("q", q) if not isinstance(q, np.ndarray) else q
     check_configurations(manipulator, q)
     device = device_of(q, device)
     model = kinematics_model(manipulator, device)

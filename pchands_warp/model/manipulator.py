@@ -250,7 +250,9 @@ def _link_index(source: str, links: list[Link]) -> tuple[dict[str, Link], dict[s
 
 
 def _topological_order(source: str, by_name, children, root: str | None) -> list[Link]:
-    """The subtree of ``root`` (default: the one parentless link), parents before children."""
+    """The subtree of ``root`` (default: the one parentless link, which must then reach every link), parents
+    before children."""
+    whole_file = root is None
     if root is None:
         roots = children.get(None, [])
         if len(roots) != 1:
@@ -269,6 +271,10 @@ def _topological_order(source: str, by_name, children, root: str | None) -> list
         seen.add(link.name)
         order.append(link)
         stack.extend(reversed(children.get(link.name, [])))
+    unreached = [name for name in by_name if name not in seen]
+    if whole_file and unreached:
+        raise ManipulatorFileError(source, "kinematic tree", f"links {unreached[:8]} are not connected to the root "
+                                   f"'{root}' (a cycle of joints?)")
     return order
 
 

@@ -7,11 +7,14 @@ registration needs so that surface and volume share vertices, and it needs only 
 
 from __future__ import annotations
 
-import os
-import tempfile
 from pathlib import Path
 
 import numpy as np
+
+from pchands_warp.core.arrays import check_finite, check_indices, check_shape
+from pchands_warp.io.files import check_output, save_stage_atomically
+from pchands_warp.io.stage import new_stage
+from pchands_warp.io.usd import USD_SUFFIXES
 
 
 def tetrahedralize(vertices, faces, max_volume: float | None = None, min_ratio: float = 1.5):
@@ -37,34 +40,22 @@ def tetrahedralize(vertices, faces, max_volume: float | None = None, min_ratio: 
 
 
 def write_tetmesh(path, nodes, tets, prim_path: str = "/TetMesh", overwrite: bool = False) -> Path:
-    """Write a USD stage holding one ``UsdGeom.TetMesh`` (its surface faces computed), whole or not at all."""
-    from pxr import Gf, Usd, UsdGeom, Vt
+    """Write a USD stage holding one ``UsdGeom.TetMesh`` (its surface faces computed), whole or not at all; an
+    existing file only with ``overwrite``."""
+    from pxr import Usd, UsdGeom, Vt
 
-    path = Path(path)
-    if path.exists() and not overwrite:
-        raise FileExistsError(f"{path}: exists; pass overwrite=True to replace it")
-    nodes = np.asarray(nodes, dtype=np.float64)
-    tets = np.asarray(tets, dtype=np.int64)
-    if tets.ndim != 2 or tets.shape[1] != 4 or (tets.size and (tets.min() < 0 or tets.max() >= len(nodes))):
-        raise ValueError(f"tets: expected [T, 4] indices into {len(nodes)} nodes")
-    stage = Usd.Stage.CreateInMemory()
-    UsdGeom.SetStageMetersPerUnit(stage, 1.0)
-    UsdGeom.SetStageUpAxis(stage, UsdGeom.Tokens.z)
+    path = check_output(path, USD_SUFFIXES, overwrite=overwrite)
+    check_shape("nodes", nodes, ("V", 3))
+    check_finite("nodes", nodes)
+    check_shape("tets", tets, ("T", 4))
+    check_indices("tets", tets, len(nodes))
+    stage = new_stage(physics=False)
     mesh = UsdGeom.TetMesh.Define(stage, prim_path)
     stage.SetDefaultPrim(mesh.GetPrim())
-    mesh.CreatePointsAttr(Vt.Vec3fArray([Gf.Vec3f(*map(float, p)) for p in nodes]))
-    mesh.CreateTetVertexIndicesAttr(Vt.Vec4iArray([Gf.Vec4i(*map(int, t)) for t in tets]))
+    mesh.CreatePointsAttr(Vt.Vec3fArray.FromNumpy(np.asarray(nodes, dtype=np.float32)))
+    mesh.CreateTetVertexIndicesAttr(Vt.Vec4iArray.FromNumpy(np.asarray(tets, dtype=np.int32)))
     mesh.CreateSurfaceFaceVertexIndicesAttr(UsdGeom.TetMesh.ComputeSurfaceFaces(mesh, Usd.TimeCode.Default()))
-    path.parent.mkdir(parents=True, exist_ok=True)
-    fd, tmp = tempfile.mkstemp(suffix=path.suffix or ".usda", dir=path.parent)
-    os.close(fd)
-    try:
-        stage.GetRootLayer().Export(tmp)
-        os.replace(tmp, path)
-    finally:
-        if os.path.exists(tmp):
-            os.unlink(tmp)
-    return path
+    return save_stage_atomically(stage, path)
 
 
 def read_tetmesh(path, prim_path: str | None = None) -> tuple[np.ndarray, np.ndarray]:

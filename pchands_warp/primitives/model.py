@@ -118,7 +118,7 @@ class PrimitiveModel:
         arrays = {"pca_mean": self.pca.mean, "pca_scale": self.pca.scale, "pca_components": self.pca.components,
                   "pca_variance": self.pca.variance, "weight_mean": self.promps.weight_mean,
                   "weight_cov": self.promps.weight_cov, "durations": torch.as_tensor(self.durations)}
-        path = check_output(path, ".pt", overwrite=overwrite, flag="overwrite=True (--overwrite)")
+        path = check_output(path, ".pt", overwrite=overwrite)
         with atomic_path(path) as tmp:
             torch.save({"meta": json.dumps(meta), "arrays": {k: v.detach().cpu() for k, v in arrays.items()}}, tmp)
         return path

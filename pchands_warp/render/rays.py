@@ -49,13 +49,17 @@ class RayLayout:
         if kind == "torch":
             import torch
 
-            t = offsets.reshape(-1)
+            if offsets.ndim != 1:
+                raise ValueError(f"offsets: expected a 1-D tensor [R + 1], got shape {list(offsets.shape)}")
+            t = offsets
             bad = t.numel() == 0 or t.is_floating_point() or bool(t[0] != 0) or bool(t[-1] != n) or \
                 bool((t[1:] < t[:-1]).any())
             if bad:
                 raise ValueError(f"offsets: expected [R + 1] integers non-decreasing from 0 to {n} (the sample count)")
             return cls(wp.from_torch(t.to(torch.int32).contiguous()), t.numel() - 1, n, None)
-        bounds = np.asarray(offsets).reshape(-1)
+        bounds = np.asarray(offsets)
+        if bounds.ndim != 1:
+            raise ValueError(f"offsets: expected a 1-D array [R + 1], got shape {list(bounds.shape)}")
         check_indices("offsets", bounds, n + 1)
         bounds = bounds.astype(np.int64)
         if bounds.size == 0 or bounds[0] != 0 or bounds[-1] != n or np.any(np.diff(bounds) < 0):

@@ -13,7 +13,7 @@ from __future__ import annotations
 
 import warp as wp
 
-from pchands_warp.core.arrays import common_kind
+from pchands_warp.core.arrays import check_non_negative, common_kind
 from pchands_warp.core.autodiff import Recorder, apply
 from pchands_warp.core.device import device_of
 from pchands_warp.kernels import transmittance as kernels
@@ -81,6 +81,7 @@ def volume_weights(sigma, delta, offsets=None, *, alpha: bool = False, min_trans
     inputs = {"sigma": rays.samples("sigma", sigma)}
     if delta is not None and not alpha:
         inputs["delta"] = rays.samples("delta", delta)
+        check_non_negative("delta", inputs["delta"])
     common_kind(**inputs)
     run = _weights_by_scan if method == "scan" else _weights_by_ray
 

@@ -16,6 +16,7 @@ import numpy as np
 import warp as wp
 
 from pchands_warp.core.device import init_warp, resolve_device
+from pchands_warp.core.limits import check_records, check_sim_time, check_worlds
 from pchands_warp.io.stage import valid_identifier
 from pchands_warp.sim.history import DeviceHistory
 from pchands_warp.sim.record import SimRecord
@@ -25,7 +26,8 @@ from pchands_warp.sim.trajectory import Trajectory, base_coordinates
 SOLVERS = ("mujoco", "mujoco-c", "mujoco-warp", "featherstone", "xpbd", "semi-implicit")
 MAX_LINEAR_SPEED = 50.0  # m/s; faster than this is a divergence, not a motion
 MAX_ANGULAR_SPEED = 500.0  # rad/s
-MJW_NJMAX, MJW_NCONMAX = 800, 300  # constraint rows and contacts per world (multi-point elliptic contacts)
+MJW_NCONMAX = 300  # contacts per world at least; constraint rows are 3 per contact (elliptic cones, impratio)
+CONTACTS_PER_SHAPE = 8  # contact capacity per collision shape of a world: multi-point contacts of touching parts
 
 
 class SimulationDiverged(RuntimeError):
@@ -86,6 +88,7 @@ def build_model(scene, worlds: int = 1, seed: int = 0, jitter: Jitter | None = N
     device = resolve_device(device)
     scene = open_scene(scene)
     template = _import_template(scene)
+    check_worlds(worlds, template.body_count, device, f"{scene.source}: --worlds")
     labels = list(template.body_label)
     joint_labels = list(template.joint_label)
     coord_start = list(template.joint_q_start)
@@ -149,7 +152,8 @@ def make_solver(sim: SimModel, solver: str = "mujoco"):
     if solver == "mujoco-c" and sim.worlds > 1:
         raise ValueError("the MuJoCo C backend simulates one world; use mujoco-warp for --worlds > 1")
     if solver.startswith("mujoco"):  # elliptic cones, impratio and multi-point contacts hold grasps without creep
-        capacity = {"nconmax": MJW_NCONMAX} if solver == "mujoco-c" else {"njmax": MJW_NJMAX, "nconmax": MJW_NCONMAX}
+        nconmax = max(MJW_NCONMAX, CONTACTS_PER_SHAPE * sim.model.shape_count // sim.worlds)
+        capacity = {"nconmax": nconmax} if solver == "mujoco-c" else {"njmax": 3 * nconmax, "nconmax": nconmax}
         return newton.solvers.SolverMuJoCo(sim.model, use_mujoco_cpu=solver == "mujoco-c", cone="elliptic",
                                            impratio=10.0, enable_multiccd=True, **capacity), solver
     cls = {"featherstone": newton.solvers.SolverFeatherstone, "xpbd": newton.solvers.SolverXPBD,
@@ -307,14 +311,19 @@ def simulate(scene, trajectory: Trajectory | list[Trajectory], solver: str = "mu
 
     if not (dt > 0 and np.isfinite(dt)) or control_every < 1:
         raise ValueError(f"dt must be > 0 and control_every >= 1, got dt={dt}, control_every={control_every}")
-    sim = sim or build_model(scene, worlds, seed, jitter, device)
     trajectories = [trajectory] if isinstance(trajectory, Trajectory) else list(trajectory)
-    if len(trajectories) not in (1, sim.worlds) or len({t.duration for t in trajectories}) != 1:
-        raise ValueError(f"expected one trajectory or one per world ({sim.worlds}), all of one duration; got "
-                         f"{len(trajectories)} lasting {sorted({t.duration for t in trajectories})} s")
+    if not trajectories or len({t.duration for t in trajectories}) != 1:
+        raise ValueError(f"expected one trajectory or one per world, all of one duration; got {len(trajectories)} "
+                         f"lasting {sorted({t.duration for t in trajectories})} s")
+    check_sim_time(trajectories[0].duration, "trajectory")
+    sim = sim or build_model(scene, worlds, seed, jitter, device)
+    if len(trajectories) not in (1, sim.worlds):
+        raise ValueError(f"expected one trajectory or one per world ({sim.worlds}), got {len(trajectories)}")
     newton_solver, solver_name = make_solver(sim, solver)
     export = contact_export(sim, newton_solver, solver_name)
     ticks = int(round(trajectories[0].duration / (dt * control_every)))
+    check_records(sim.worlds, ticks, 2 * (7 * sim.model.body_count + 2 * sim.model.joint_coord_count) // sim.worlds,
+                  sim.device, f"{sim.worlds} world(s) x {ticks} control ticks")
     times = np.arange(ticks + 1) * control_every * dt
     state0, state1, control = sim.model.state(), sim.model.state(), sim.model.control()
     with wp.ScopedDevice(sim.device):
@@ -332,7 +341,9 @@ def simulate(scene, trajectory: Trajectory | list[Trajectory], solver: str = "mu
         bar = tqdm(total=ticks * control_every, desc=f"sim {solver_name} x{sim.worlds}", unit="step",
                    disable=None if progress else True)  # None: no bar when stderr is not a terminal
         start = time.perf_counter()  # the control loop alone: the CUDA graph is captured above
-        bad = _control_loop(stepper, history, ticks, bar, control_every)
+        with warnings.catch_warnings():  # a contact export that overflows is said once per run, not every step
+            warnings.filterwarnings("once", message="MuJoCo contact count")
+            bad = _control_loop(stepper, history, ticks, bar, control_every)
         wp.synchronize_device(sim.device)
         seconds = time.perf_counter() - start
         bar.close()

@@ -125,8 +125,7 @@ class Scene:
 
     def write(self, path, overwrite: bool = False) -> Path:
         """Write the scene to ``path`` (.usda), whole or not at all; an existing file needs ``overwrite=True``."""
-        path = check_output(path, ".usda", inputs=[self.manipulator.source], overwrite=overwrite,
-                            flag="overwrite=True (--overwrite)")
+        path = check_output(path, ".usda", inputs=[self.manipulator.source], overwrite=overwrite)
         return save_stage_atomically(self.stage(), path)
 
     def _copy_manipulator(self, stage) -> Sdf.Path:

@@ -82,8 +82,9 @@ def validate_stage(stage: Usd.Stage) -> list[str]:
     for prim in stage.Traverse():
         if prim.HasAPI(UsdPhysics.RigidBodyAPI) and prim.GetPath() not in welded:
             mass = UsdPhysics.MassAPI(prim).GetMassAttr().Get() if prim.HasAPI(UsdPhysics.MassAPI) else None
-            if mass is None or mass <= 0:
-                problems.append(f"{prim.GetPath()}: rigid body without a positive mass (PhysicsMassAPI physics:mass)")
+            if mass is None or not np.isfinite(mass) or mass <= 0:
+                problems.append(f"{prim.GetPath()}: rigid body without a positive mass (PhysicsMassAPI physics:mass "
+                                f"= {mass})")
             if not _collision_prims(prim) and prim.GetPath() not in jointed:
                 problems.append(f"{prim.GetPath()}: free rigid body without a collision shape "
                                 "(it falls through everything)")
@@ -100,12 +101,36 @@ def validate_stage(stage: Usd.Stage) -> list[str]:
                                                                process=True).is_watertight:
                     problems.append(f"{prim.GetPath()}: non-watertight mesh used as a solid collider "
                                     "(set physics:approximation = convexHull or convexDecomposition)")
+        if prim.IsA(UsdGeom.Xformable) and not _finite_transform(prim):
+            problems.append(f"{prim.GetPath()}: its transform holds NaN or infinite numbers")
         if prim.IsA(UsdPhysics.Joint):
-            joint = UsdPhysics.Joint(prim)
-            for rel in (joint.GetBody0Rel(), joint.GetBody1Rel()):
-                for target in rel.GetTargets():
-                    if not stage.GetPrimAtPath(target):
-                        problems.append(f"{prim.GetPath()}: {rel.GetName()} targets {target}, which does not exist")
+            problems.extend(_joint_problems(stage, prim))
+    return problems
+
+
+def _finite_transform(prim) -> bool:
+    matrix = np.array(UsdGeom.Xformable(prim).GetLocalTransformation(Usd.TimeCode.Default()), dtype=np.float64)
+    return bool(np.all(np.isfinite(matrix)))
+
+
+def _joint_problems(stage, prim) -> list[str]:
+    """Dangling body targets, non-finite or non-unit joint frames, and NaN limits."""
+    problems = []
+    joint = UsdPhysics.Joint(prim)
+    for rel in (joint.GetBody0Rel(), joint.GetBody1Rel()):
+        for target in rel.GetTargets():
+            if not stage.GetPrimAtPath(target):
+                problems.append(f"{prim.GetPath()}: {rel.GetName()} targets {target}, which does not exist")
+    for name in ("physics:localPos0", "physics:localPos1", "physics:lowerLimit", "physics:upperLimit"):
+        value = prim.GetAttribute(name).Get() if prim.GetAttribute(name) else None
+        if value is not None and not np.all(np.isfinite(np.asarray(value, dtype=np.float64))):
+            problems.append(f"{prim.GetPath()}: {name} = {value} is not finite")
+    for name in ("physics:localRot0", "physics:localRot1"):
+        value = prim.GetAttribute(name).Get() if prim.GetAttribute(name) else None
+        if value is not None:
+            q = np.array([value.GetReal(), *value.GetImaginary()], dtype=np.float64)
+            if not np.all(np.isfinite(q)) or abs(np.linalg.norm(q) - 1.0) > 1e-3:
+                problems.append(f"{prim.GetPath()}: {name} = {q.tolist()} is not a unit quaternion")
     return problems
 
 
@@ -125,9 +150,10 @@ def describe_stage(stage: Usd.Stage) -> str:
     world = stage.GetDefaultPrim()
     for path in (world.GetAttribute("pchands:objects").Get() or []) if world else []:
         prim = stage.GetPrimAtPath(path)
-        mass = UsdPhysics.MassAPI(prim).GetMassAttr().Get()
+        mass = UsdPhysics.MassAPI(prim).GetMassAttr().Get() if prim.HasAPI(UsdPhysics.MassAPI) else None
         pos = UsdGeom.Xformable(prim).ComputeLocalToWorldTransform(Usd.TimeCode.Default()).ExtractTranslation()
-        lines.append(f"  object {path}: {mass:.3f} kg at ({pos[0]:.3f}, {pos[1]:.3f}, {pos[2]:.3f}) m, "
+        weight = f"{mass:.3f} kg" if mass is not None else "no mass"
+        lines.append(f"  object {path}: {weight} at ({pos[0]:.3f}, {pos[1]:.3f}, {pos[2]:.3f}) m, "
                      f"{len(_collision_prims(prim))} collision parts")
     for prim in static:
         lines.append(f"  static collider {prim.GetPath()}")

@@ -19,15 +19,13 @@ from pathlib import Path
 
 import numpy as np
 
+from pchands_warp.core.errors import TrajectoryError
+from pchands_warp.core.limits import check_sim_time
 from pchands_warp.core.transforms import quat_conjugate, quat_multiply, quat_rotate, quat_to_matrix
 from pchands_warp.io.files import save_npz_atomically
 from pchands_warp.model.manipulator import Manipulator
 
 FIELDS = ("time", "joint_targets", "base_poses")
-
-
-class TrajectoryError(ValueError):
-    """A trajectory file or array is malformed; the message names the file and field."""
 
 
 @dataclass
@@ -79,6 +77,7 @@ def validate(manipulator: Manipulator, time, joint_targets, base_poses, where: s
                                   f"{tuple(int(i) for i in np.argwhere(bad)[0])})")
     if time[0] < 0 or np.any(np.diff(time) <= 0):
         raise TrajectoryError(f"{where}: 'time' must start at >= 0 and increase strictly")
+    check_sim_time(float(time[-1]), f"{where}: 'time'")
     norms = np.linalg.norm(base_poses[:, 3:], axis=1)
     if np.any(np.abs(norms - 1.0) > 1e-3):
         raise TrajectoryError(f"{where}: 'base_poses' quaternions (columns 3:7, x y z w) must have unit norm "

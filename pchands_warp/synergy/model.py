@@ -15,7 +15,6 @@ into the manipulator's frame, and the CVAE is fine-tuned on the re-expressed anc
 from __future__ import annotations
 
 import json
-import pickle
 from dataclasses import dataclass, field
 from pathlib import Path
 
@@ -221,34 +220,72 @@ class SynergyModel:
                   "frame_trans": np.stack([f.trans for f in self.frames])}
         payload = {"meta": json.dumps(meta), "state_dict": self.net.state_dict(),
                    "arrays": {k: torch.as_tensor(v) for k, v in arrays.items()}}
-        path = check_output(path, ".pt", overwrite=overwrite, flag="overwrite=True (--overwrite)")
+        path = check_output(path, ".pt", overwrite=overwrite)
         with atomic_path(path) as tmp:
             torch.save(payload, tmp)
         return path
 
     @classmethod
-    def load(cls, path) -> SynergyModel:
-        """Read a model written by ``save``; manipulators are re-loaded by name (bundled) or from their source."""
+    def load(cls, path, manipulators=None) -> SynergyModel:
+        """Read a model written by ``save``. Its manipulators are the bundled ones of the recorded names, or the
+        loaded ``manipulators`` given here (the file's recorded sources are never opened: a model file cannot
+        make this process read another file)."""
         import torch
 
         from pchands_warp.synergy.net import CVAE
 
+        path = Path(path)
+        if not path.is_file():
+            raise FileNotFoundError(f"{path}: no such synergy model file")
         try:
-            payload = torch.load(Path(path), weights_only=True)
+            payload = torch.load(path, weights_only=True)
             meta = json.loads(payload["meta"])
-        except (OSError, RuntimeError, KeyError, ValueError, pickle.UnpicklingError) as err:
-            raise ValueError(f"{path}: not a synergy model file ({err})") from None
-        if meta.get("format") != FORMAT:
-            raise ValueError(f"{path}: format '{meta.get('format')}' is not {FORMAT}")
-        ms = []
-        for name, source in zip(meta["names"], meta["sources"]):
-            try:
-                ms.append(load_manipulator(name))
-            except FileNotFoundError:
-                ms.append(load_manipulator(source))
-        net = CVAE(len(ms), meta["latent"])
-        net.load_state_dict(payload["state_dict"])
-        a = {k: v.numpy().astype(np.float64) for k, v in payload["arrays"].items()}
+            found = meta.get("format")
+        except Exception as err:  # torch and json raise many kinds on empty, truncated or foreign files
+            raise ValueError(f"{path}: not a synergy model file ({type(err).__name__}: {err})") from None
+        if found != FORMAT:
+            raise ValueError(f"{path}: format '{found}' is not {FORMAT}")
+        try:
+            arrays, state = payload["arrays"], payload["state_dict"]
+            names, k, latent = list(meta["names"]), int(meta["k"]), int(meta["latent"])
+        except (KeyError, TypeError, ValueError) as err:
+            raise ValueError(f"{path}: a model field is missing or malformed ({type(err).__name__}: {err})") from None
+        by_name = {m.name: m for m in (manipulators or [])}
+        ms = [by_name[n] if n in by_name else _bundled(path, n) for n in names]
+        a = _checked_arrays(path, arrays, len(ms), latent)
+        net = CVAE(len(ms), latent)
+        try:
+            net.load_state_dict(state)
+        except (RuntimeError, KeyError, TypeError) as err:
+            raise ValueError(f"{path}: the network weights do not fit {len(ms)} manipulators and latent {latent} "
+                             f"({type(err).__name__})") from None
+        if not all(torch.isfinite(v).all() for v in net.state_dict().values()):
+            raise ValueError(f"{path}: the network weights hold NaN or infinite values")
         frames = [Frame(q, t) for q, t in zip(a["frame_quat"], a["frame_trans"])]
-        return cls(meta["names"], ms, net, frames, a["norm_mean"], a["norm_std"], a["pca_mean"], a["pca_components"],
-                   a["pca_variance"], meta["k"], meta["history"])
+        return cls(names, ms, net, frames, a["norm_mean"], a["norm_std"], a["pca_mean"], a["pca_components"],
+                   a["pca_variance"], k, meta.get("history", {}))
+
+
+def _bundled(path, name: str) -> Manipulator:
+    try:
+        return load_manipulator(name)
+    except FileNotFoundError:
+        raise ValueError(f"{path}: manipulator '{name}' is not bundled; pass it loaded: "
+                         f"SynergyModel.load(path, manipulators=[...])") from None
+
+
+def _checked_arrays(path, arrays, n: int, latent: int) -> dict[str, np.ndarray]:
+    """The model's arrays as float64, each of the shape the model needs and finite."""
+    shapes = {"norm_mean": (3,), "norm_std": (3,), "pca_mean": (n, latent), "pca_components": (latent, latent),
+              "pca_variance": (latent,), "frame_quat": (n, 4), "frame_trans": (n, 3)}
+    out = {}
+    for key, shape in shapes.items():
+        if key not in arrays:
+            raise ValueError(f"{path}: field '{key}' is missing")
+        value = np.asarray(arrays[key].numpy(), dtype=np.float64)
+        if value.shape != shape:
+            raise ValueError(f"{path}: field '{key}' must have shape {list(shape)}, got {list(value.shape)}")
+        if not np.all(np.isfinite(value)):
+            raise ValueError(f"{path}: field '{key}' holds NaN or infinite values")
+        out[key] = value
+    return out

@@ -86,7 +86,7 @@ def train(model: CVAE, x: np.ndarray, labels: np.ndarray, weights: np.ndarray, e
     torch.manual_seed(seed)
     xt = torch.as_tensor(x, dtype=torch.float32)
     ct = nn.functional.one_hot(torch.as_tensor(labels, dtype=torch.int64), model.n_manipulators).float()
-    wt = torch.as_tensor(weights, dtype=torch.float32)
+    wt = torch.tensor(np.asarray(weights), dtype=torch.float32)  # a copy: ANCHOR_WEIGHTS is read-only
     optimiser = torch.optim.Adam(model.parameters(), lr=lr)
     schedule = torch.optim.lr_scheduler.CosineAnnealingLR(optimiser, T_max=max(epochs, 1))
     history = []
