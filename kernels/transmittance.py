@@ -236,3 +236,86 @@ def proximity_colors(
     if opacity[v] > 0.0:
         for c in range(colors.shape[3]):
             out[v, c] = out[v, c] / opacity[v]
+
+
+# ---- Mesh ray casting and voxel-grid sampling (render.raycast, render.grid; used by capture) ---------------
+
+@wp.kernel(enable_backward=False)
+def cast_mesh_rays(
+    # Model:
+    mesh_ids: wp.array(dtype=wp.uint64),
+    vertex_start: wp.array(dtype=int),  # first row of each mesh's vertices in vertex_colors
+    vertex_colors: wp.array(dtype=wp.vec3),
+    # Data in:
+    origins: wp.array(dtype=wp.vec3),
+    directions: wp.array(dtype=wp.vec3),  # unit
+    background: wp.array(dtype=wp.vec3),
+    max_t: float,
+    light: wp.vec3,  # unit, towards the light; ignored with headlight
+    headlight: int,
+    ambient: float,
+    # Data out:
+    rgb: wp.array(dtype=wp.vec3),
+    depth: wp.array(dtype=float),
+    hit_mesh: wp.array(dtype=int),
+    hit_face: wp.array(dtype=int),
+):
+    """Closest hit of each ray over all meshes (``wp.mesh_query_ray``), coloured by the barycentric blend of its
+    face's vertex colours and Lambert-shaded: c (ambient + (1 - ambient) max(0, n . l)), with n the face normal
+    turned towards the camera and l = -d for a headlight. Misses get the background, depth inf and index -1."""
+    r = wp.tid()
+    o = origins[r]
+    d = directions[r]
+    best = max_t
+    mesh = int(-1)
+    face = int(-1)
+    u = float(0.0)
+    v = float(0.0)
+    normal = wp.vec3(0.0, 0.0, 1.0)
+    for m in range(mesh_ids.shape[0]):
+        query = wp.mesh_query_ray(mesh_ids[m], o, d, best)
+        if query.result and query.t < best:
+            best = query.t
+            mesh = m
+            face = query.face
+            u = query.u
+            v = query.v
+            normal = query.normal
+    hit_mesh[r] = mesh
+    hit_face[r] = face
+    if mesh < 0:
+        rgb[r] = background[r]
+        depth[r] = wp.inf
+        return
+    mesh_id = mesh_ids[mesh]
+    start = vertex_start[mesh]
+    c = vertex_colors[start + wp.mesh_get_index(mesh_id, face * 3 + 0)] * u
+    c += vertex_colors[start + wp.mesh_get_index(mesh_id, face * 3 + 1)] * v
+    c += vertex_colors[start + wp.mesh_get_index(mesh_id, face * 3 + 2)] * (1.0 - u - v)
+    n = wp.normalize(normal)
+    if wp.dot(n, d) > 0.0:
+        n = -n
+    to_light = light
+    if headlight != 0:
+        to_light = -d
+    rgb[r] = c * (ambient + (1.0 - ambient) * wp.max(wp.dot(n, to_light), 0.0))
+    depth[r] = best
+
+
+@wp.kernel
+def sample_grid(
+    # Model:
+    grid: wp.array4d(dtype=float),  # [nx, ny, nz, C], nodes on the box corners
+    lower: wp.vec3,
+    inv_spacing: wp.vec3,
+    # Data in:
+    points: wp.array(dtype=wp.vec3),
+    # Data out:
+    values: wp.array2d(dtype=float),  # [N, C]
+):
+    """Trilinear value of every channel at each point (clamped to the box). Warp's generated adjoint scatters
+    the gradient into the 8 surrounding nodes (and into the point inside the box)."""
+    i = wp.tid()
+    p = wp.cw_mul(points[i] - lower, inv_spacing)
+    for c in range(grid.shape[3]):
+        values[i, c] = trilinear(grid, c, p)

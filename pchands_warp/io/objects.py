@@ -140,3 +140,16 @@ def object_info(name_or_path) -> ObjectInfo:
     return ObjectInfo(name=prim.GetAttribute("pchands:name").Get(), path=path,
                       mass=float(UsdPhysics.MassAPI(prim).GetMassAttr().Get()), height=float(pts[:, 2].max()),
                       radius=float(np.linalg.norm(pts[:, :2], axis=1).max()))
+
+
+def object_visual_mesh(name_or_path) -> trimesh.Trimesh:
+    """The visual mesh of an object stage in the object's frame (origin at the bottom centre, z up)."""
+    path = object_stage_path(name_or_path)
+    stage = Usd.Stage.Open(str(path))
+    prim = stage.GetDefaultPrim()
+    visual = prim.GetChild("visual") if prim else None
+    if not visual or not visual.IsA(UsdGeom.Mesh):
+        raise ValueError(f"{path}: no visual mesh under the default prim (not an object stage written by pchands_warp)")
+    mesh = UsdGeom.Mesh(visual)
+    faces = np.array(mesh.GetFaceVertexIndicesAttr().Get(), dtype=np.int64).reshape(-1, 3)
+    return trimesh.Trimesh(np.array(mesh.GetPointsAttr().Get(), dtype=np.float64), faces, process=False)

@@ -83,11 +83,17 @@ class RayLayout:
             rec.launch(kernel, self.count, [self.offsets, *inputs], outputs)
             return
 
+        # a range's threads number its rays from 0: per-ray outputs (leading axis R) are sliced with it, per-sample
+        # ones (leading axis N, indexed through the offsets) are not; where R == N the two can't be told apart
+        per_ray = [a.shape[0] == self.count for a in outputs]
+        split = self.count != self.n or not any(per_ray)
+
         def launch(lo: int, hi: int) -> None:
-            wp.launch(kernel, dim=hi - lo, inputs=[self.offsets[lo:hi + 1], *inputs], outputs=outputs,
+            sliced = [a[lo:hi] if ray else a for a, ray in zip(outputs, per_ray)]
+            wp.launch(kernel, dim=hi - lo, inputs=[self.offsets[lo:hi + 1], *inputs], outputs=sliced,
                       device=self.device, record_tape=False)
 
-        run_ranges(launch_ranges(self.device, self.count), launch)
+        run_ranges(launch_ranges(self.device, self.count, split), launch)
 
 
 @functools.lru_cache(maxsize=64)

@@ -1,0 +1,45 @@
+"""The backdrop behind the capture volume: a learned latitude-longitude texture on a sphere around the rig (or
+at infinity), what a ray shows through the transmittance left after the field (C = sum_i w_i c_i + T_N c_bg).
+
+A 2-D texture lookup, so torch's ``grid_sample`` does it (bilinear, differentiable w.r.t. the texture).
+"""
+
+from __future__ import annotations
+
+import numpy as np
+
+
+class Backdrop:
+    """``texture [1, 3, H, W]`` raw colours (sigmoid applied) over longitude (width) and latitude (height) of
+    the sphere of ``radius`` around ``center``, or of the ray direction when ``radius`` is None."""
+
+    def __init__(self, center, radius: float | None, size: tuple[int, int], device: str):
+        import torch
+
+        width, height = size
+        self.center = None if center is None else np.asarray(center, dtype=np.float64)
+        self.radius = radius
+        self.texture = torch.zeros((1, 3, height, width), dtype=torch.float32, device=device, requires_grad=True)
+
+    def coordinates(self, origins, directions):
+        """``grid_sample`` coordinates ``[R, 2]`` in [-1, 1] of where rays meet the backdrop."""
+        import torch
+
+        if self.radius is None:
+            p = directions
+        else:
+            o = origins - torch.as_tensor(self.center, dtype=torch.float32, device=origins.device)
+            b = (o * directions).sum(dim=1)
+            s = -b + torch.sqrt((b * b - ((o * o).sum(dim=1) - self.radius ** 2)).clamp(min=0.0))
+            p = (o + s[:, None] * directions) / self.radius
+        longitude = torch.atan2(p[:, 1], p[:, 0]) / np.pi
+        latitude = -torch.asin(p[:, 2].clamp(-1.0, 1.0)) / (0.5 * np.pi)  # image rows run from the top down
+        return torch.stack([longitude, latitude], dim=1)
+
+    def color(self, coordinates):
+        """RGB ``[R, 3]`` at ``coordinates [R, 2]`` (differentiable w.r.t. the texture)."""
+        import torch
+
+        values = torch.nn.functional.grid_sample(self.texture, coordinates[None, None], mode="bilinear",
+                                                 padding_mode="border", align_corners=False)
+        return torch.sigmoid(values[0, :, 0].T)

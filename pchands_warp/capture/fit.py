@@ -1,0 +1,160 @@
+"""Fitting a density field to calibrated views, mask-free (seed 000 §6): photometric loss through the
+transmittance kernels (``render.volume_weights`` / ``render.composite``, seed 004 eq. 2.2-2.3), the seed's
+density regularisers (``render.near_field_penalty``, ``render.far_background_penalty``), Adam on the voxel grid
+and the backdrop texture, occupancy-based empty-space skipping, and coarse-to-fine stages whose boxes shrink to
+the occupied region (the tighter foreground box)."""
+
+from __future__ import annotations
+
+import time
+from dataclasses import dataclass, field
+
+import numpy as np
+
+from pchands_warp import render
+from pchands_warp.capture.background import Backdrop
+from pchands_warp.capture.field import DensityField
+from pchands_warp.capture.rays import RaySampler, view_rays
+
+
+@dataclass(frozen=True)
+class Stage:
+    """One coarse-to-fine stage: nodes along the capture box's longest side (the voxel size), iterations."""
+
+    voxels: int
+    iterations: int
+
+
+@dataclass(frozen=True)
+class FitConfig:
+    """What a fit does; the defaults are the CPU setting (a few minutes on 2 cores)."""
+
+    stages: tuple[Stage, ...] = (Stage(48, 400), Stage(96, 500), Stage(160, 700))
+    rays: int = 4096  # per iteration, drawn from all training pixels
+    lr: float = 0.1  # Adam, on raw grid values; decays tenfold over each stage
+    backdrop_lr: float = 0.05
+    backdrop_size: tuple[int, int] = (1024, 512)  # longitude x latitude texels
+    samples_per_voxel: float = 2.0
+    near_weight: float = 1e-3  # OMT-style near-field penalty (0: off)
+    near_fraction: float = 0.7  # near = this x the nearest camera's distance to the capture centre
+    far_weight: float = 1e-4  # far-background penalty (0: off)
+    far_fraction: float = 1.3  # far = this x the farthest camera's distance
+    far_scale: float = 0.05  # exponential scale, x the farthest camera's distance
+    occupancy_alpha: float = 1e-3  # cells below this opacity per sample are skipped
+    warmup: int = 100  # first-stage iterations before any cell is skipped
+    occupancy_every: int = 50
+    crop_alpha: float = 0.05  # the next stage's box holds the nodes above this opacity per voxel
+    crop_margin: float = 3.0  # voxels of the finished stage around them
+    seed: int = 0
+
+    def __post_init__(self):
+        if not self.stages or any(s.voxels < 4 or s.iterations < 1 for s in self.stages):
+            raise ValueError("stages: expected at least one stage of >= 4 voxels and >= 1 iteration")
+        if self.rays < 1 or self.samples_per_voxel <= 0 or self.lr <= 0:
+            raise ValueError("rays, samples_per_voxel and lr must be positive")
+        if min(self.near_weight, self.far_weight) < 0:
+            raise ValueError("near_weight, far_weight: expected >= 0")
+
+
+@dataclass
+class FitResult:
+    field: DensityField
+    backdrop: Backdrop
+    seconds: float
+    samples: int  # samples through the transmittance kernels, all iterations
+    history: list = field(default_factory=list)  # (iteration, loss, batch PSNR)
+
+
+class Renderer:
+    """Renders rays of the field and backdrop; ``occupancy`` (cells of the field) skips empty space."""
+
+    def __init__(self, field: DensityField, backdrop: Backdrop, step: float, device: str):
+        self.field, self.backdrop, self.step, self.device = field, backdrop, step, device
+        self.sampler = RaySampler(field.lower, field.upper, device)
+        self.occupancy = None
+
+    def update_occupancy(self, alpha: float) -> None:
+        self.occupancy = self.field.occupancy(self.step, alpha)
+
+    def __call__(self, origins, directions, backdrop_uv, jitter: bool = False):
+        """``(rgb [R, 3], opacity [R], samples, weights)`` of the rays."""
+        import torch
+
+        samples = self.sampler.sample(origins, directions, self.step, self.occupancy, self.field.lower,
+                                      self.field.spacing, jitter)
+        sigma, rgb = self.field.query(samples.points)
+        weights, _ = render.volume_weights(sigma, samples.delta, samples.layout)
+        values = torch.cat([rgb, torch.ones_like(sigma)[:, None]], dim=1)
+        out = render.composite(weights, values, samples.layout)
+        opacity = out[:, 3]
+        color = out[:, :3] + (1.0 - opacity)[:, None] * self.backdrop.color(backdrop_uv)
+        return color, opacity, samples, weights
+
+
+def penalty_distances(cameras, lower, upper, config: FitConfig) -> tuple[float, float, float]:
+    """``(near, far, far_scale)`` in metres from the cameras' distances to the capture centre."""
+    center = 0.5 * (np.asarray(lower) + np.asarray(upper))
+    distance = np.array([np.linalg.norm(c.center - center) for c in cameras])
+    return (config.near_fraction * distance.min(), config.far_fraction * distance.max(),
+            config.far_scale * distance.max())
+
+
+def fit_field(cameras, images, lower, upper, backdrop_center=None, backdrop_radius=None,
+              config: FitConfig = FitConfig(), device: str = "cpu", progress: bool = False) -> FitResult:
+    """Fit a field to ``images [H, W, 3]`` (linear RGB in [0, 1]) seen by ``cameras`` inside the capture box
+    ``lower``–``upper``; ``device`` is a torch/Warp device ("cpu", "cuda:0")."""
+    import torch
+    from tqdm import tqdm
+
+    if len(cameras) != len(images) or not cameras:
+        raise ValueError(f"images: expected one image per camera ({len(cameras)}), got {len(images)}")
+    generator = torch.Generator(device=device).manual_seed(config.seed)
+    torch.manual_seed(config.seed)
+    origins, directions = view_rays(cameras, device)
+    target = torch.tensor(np.concatenate([np.asarray(i, dtype=np.float32).reshape(-1, 3) for i in images]),
+                          device=device)
+    longest = float(np.max(np.asarray(upper) - np.asarray(lower)))
+    final_voxel = longest / (config.stages[-1].voxels - 1)
+    field = DensityField.empty(lower, upper, longest / (config.stages[0].voxels - 1), 1.0 / final_voxel, device)
+    backdrop = Backdrop(backdrop_center, backdrop_radius, config.backdrop_size, device)
+    backdrop_uv = backdrop.coordinates(origins, directions)
+    near, far, far_scale = penalty_distances(cameras, lower, upper, config)
+    started, total_samples, history, iteration = time.perf_counter(), 0, [], 0
+    bar = tqdm(total=sum(s.iterations for s in config.stages), desc="fit field", disable=not progress)
+    for number, stage in enumerate(config.stages):
+        voxel = longest / (stage.voxels - 1)
+        if number:
+            box = field.occupied_box(config.crop_alpha, config.crop_margin * field.voxel)
+            lo, hi = box if box is not None else (field.lower, field.upper)
+            field = field.resampled(lo, hi, voxel)
+        renderer = Renderer(field, backdrop, voxel / config.samples_per_voxel, device)
+        optimizer = torch.optim.Adam([{"params": [field.grid], "lr": config.lr},
+                                      {"params": [backdrop.texture], "lr": config.backdrop_lr}])
+        decay = torch.optim.lr_scheduler.ExponentialLR(optimizer, 0.1 ** (1.0 / stage.iterations))
+        for k in range(stage.iterations):
+            if (number or k >= config.warmup) and k % config.occupancy_every == 0:
+                renderer.update_occupancy(config.occupancy_alpha)
+            batch = torch.randint(0, origins.shape[0], (config.rays,), device=device, generator=generator)
+            color, _, samples, weights = renderer(origins[batch], directions[batch], backdrop_uv[batch], jitter=True)
+            mse = torch.mean((color - target[batch]) ** 2)
+            loss = mse
+            if config.near_weight:
+                loss = loss + config.near_weight * render.near_field_penalty(weights, samples.t, near,
+                                                                             samples.layout).mean()
+            if config.far_weight:
+                loss = loss + config.far_weight * render.far_background_penalty(weights, samples.t, far, far_scale,
+                                                                                samples.layout).mean()
+            optimizer.zero_grad(set_to_none=True)
+            loss.backward()
+            optimizer.step()
+            decay.step()
+            total_samples += samples.layout.n
+            iteration += 1
+            bar.update()
+            if k % 50 == 0 or k == stage.iterations - 1:
+                psnr = float(-10.0 * torch.log10(mse.detach()))
+                history.append((iteration, float(loss.detach()), psnr))
+                bar.set_postfix(stage=number, psnr=f"{psnr:.2f}", samples=samples.layout.n)
+    bar.close()
+    field.grid.requires_grad_(False)
+    return FitResult(field, backdrop, time.perf_counter() - started, total_samples, history)
