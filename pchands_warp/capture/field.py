@@ -1,8 +1,9 @@
-"""A density + colour field on a dense voxel grid (torch leaves), sampled trilinearly by ``render.sample_grid``.
+"""A density + colour field on dense voxel grids (torch leaves), sampled trilinearly by ``render.sample_grid``.
 
-One grid ``[nx, ny, nz, 4]`` holds raw density and raw colour at the nodes of a box; a point's values are
-interpolated first and activated after (post-activation keeps surfaces sharper than a voxel):
-sigma = softplus(raw_density) * density_unit (1/m), colour = sigmoid(raw_colour).
+Raw density ``[nx, ny, nz, 1]`` and raw colour ``[nx, ny, nz, 3]`` live at the nodes of a box; a point's
+values are interpolated first and activated after (post-activation keeps surfaces sharper than a voxel):
+sigma = softplus(raw density) * density_unit (1/m), colour = sigmoid(raw colour). Two grids, so density alone
+can be looked up where colour is not needed (the early-termination pass).
 """
 
 from __future__ import annotations
@@ -16,11 +17,12 @@ INITIAL_RAW_DENSITY = -7.0  # softplus(-7) ~ 1e-3: a faint, almost transparent s
 
 
 class DensityField:
-    """``grid [nx, ny, nz, 4]`` (a torch tensor requiring grad) over ``lower``–``upper`` on ``device``."""
+    """``density [nx, ny, nz, 1]`` and ``color [nx, ny, nz, 3]`` (torch tensors requiring grad) over
+    ``lower``–``upper``; ``density_unit`` (1/m) scales softplus(raw density) into sigma."""
 
-    def __init__(self, grid, lower, upper, density_unit: float):
-        self.grid = grid
-        self.lower, self.upper, self.spacing = box_spacing(tuple(grid.shape), lower, upper)
+    def __init__(self, density, color, lower, upper, density_unit: float):
+        self.density, self.color = density, color
+        self.lower, self.upper, self.spacing = box_spacing(tuple(density.shape), lower, upper)
         self.density_unit = float(density_unit)
 
     @classmethod
@@ -28,52 +30,56 @@ class DensityField:
         """A faint grey field with nodes about ``voxel`` metres apart over the box."""
         import torch
 
-        lower, upper = np.asarray(lower, dtype=np.float64), np.asarray(upper, dtype=np.float64)
-        shape = grid_shape(lower, upper, voxel)
-        grid = torch.zeros((*shape, 4), dtype=torch.float32, device=_torch_device(device))
-        grid[..., 0] = INITIAL_RAW_DENSITY
-        return cls(grid.requires_grad_(True), lower, upper, density_unit)
+        shape = grid_shape(np.asarray(lower, dtype=np.float64), np.asarray(upper, dtype=np.float64), voxel)
+        density = torch.full((*shape, 1), INITIAL_RAW_DENSITY, dtype=torch.float32, device=device)
+        color = torch.zeros((*shape, 3), dtype=torch.float32, device=device)
+        return cls(density.requires_grad_(True), color.requires_grad_(True), lower, upper, density_unit)
+
+    @property
+    def parameters(self) -> list:
+        return [self.density, self.color]
 
     @property
     def shape(self) -> tuple[int, int, int]:
-        return tuple(self.grid.shape[:3])
+        return tuple(self.density.shape[:3])
 
     @property
     def voxel(self) -> float:
         return float(self.spacing.max())
 
-    def query(self, points):
-        """``(sigma [N], rgb [N, 3])`` at world ``points [N, 3]`` (torch, differentiable w.r.t. the grid)."""
+    def sigma(self, points):
+        """Density ``[N]`` (1/m) at world ``points [N, 3]`` (torch; differentiable w.r.t. the grid)."""
         import torch
 
-        values = sample_grid(self.grid, points, self.lower, self.upper)
-        return torch.nn.functional.softplus(values[:, 0]) * self.density_unit, torch.sigmoid(values[:, 1:])
+        raw = sample_grid(self.density, points, self.lower, self.upper)[:, 0]
+        return torch.nn.functional.softplus(raw) * self.density_unit
+
+    def rgb(self, points):
+        """Colour ``[N, 3]`` in [0, 1] at world ``points [N, 3]``."""
+        return sample_grid(self.color, points, self.lower, self.upper).sigmoid()
 
     def node_density(self):
         """sigma at the nodes ``[nx, ny, nz]`` (1/m, no grad)."""
         import torch
 
         with torch.no_grad():
-            return torch.nn.functional.softplus(self.grid[..., 0]) * self.density_unit
+            return torch.nn.functional.softplus(self.density[..., 0]) * self.density_unit
 
     def node_colors(self):
         """RGB in [0, 1] at the nodes ``[nx, ny, nz, 3]`` (no grad)."""
-        import torch
-
-        with torch.no_grad():
-            return torch.sigmoid(self.grid[..., 1:])
+        return self.color.detach().sigmoid()
 
     def node_points(self):
-        """World positions of the nodes ``[nx * ny * nz, 3]`` (torch, row-major like the grid)."""
+        """World positions of the nodes ``[nx * ny * nz, 3]`` (torch, in the grids' row-major order)."""
         import torch
 
-        axes = [torch.linspace(float(lo), float(hi), n, device=self.grid.device)
+        axes = [torch.linspace(float(lo), float(hi), n, device=self.density.device)
                 for lo, hi, n in zip(self.lower, self.upper, self.shape)]
         return torch.stack(torch.meshgrid(*axes, indexing="ij"), dim=-1).reshape(-1, 3)
 
     def occupancy(self, step: float, alpha: float, dilate: int = 1):
-        """Cells ``[nx - 1, ny - 1, nz - 1]`` (bool) where any corner node's opacity over ``step`` metres
-        exceeds ``alpha``, grown by ``dilate`` cells: samples elsewhere are skipped as empty."""
+        """Cells ``[nx - 1, ny - 1, nz - 1]`` (bool) where a corner node's opacity over ``step`` metres exceeds
+        ``alpha``, grown by ``dilate`` cells: samples elsewhere are skipped as empty space."""
         import torch
 
         opaque = (1.0 - torch.exp(-self.node_density() * step)) > alpha
@@ -83,25 +89,25 @@ class DensityField:
         return cells[0, 0] > 0
 
     def resampled(self, lower, upper, voxel: float) -> DensityField:
-        """A new field over ``lower``–``upper`` with nodes about ``voxel`` apart, holding this one's raw values
-        interpolated there (coarse to fine; outside this box the nearest boundary values)."""
+        """A new field over ``lower``–``upper`` with nodes about ``voxel`` apart holding this one's raw values
+        interpolated there (coarse to fine; outside this box, the nearest boundary values)."""
         import torch
 
         lower, upper = np.asarray(lower, dtype=np.float64), np.asarray(upper, dtype=np.float64)
         shape = grid_shape(lower, upper, voxel)
-        target = DensityField(torch.zeros((*shape, 4), device=self.grid.device), lower, upper, self.density_unit)
+        empty = torch.zeros((*shape, 1), device=self.density.device)
+        points = DensityField(empty, empty, lower, upper, self.density_unit).node_points()
         with torch.no_grad():
-            values = sample_grid(self.grid.detach(), target.node_points(), self.lower, self.upper)
-        return DensityField(values.reshape(*shape, 4).clone().requires_grad_(True), lower, upper,
-                            self.density_unit)
+            grids = [sample_grid(g.detach(), points, self.lower, self.upper).reshape(*shape, g.shape[3])
+                     for g in (self.density, self.color)]
+        return DensityField(*(g.clone().requires_grad_(True) for g in grids), lower, upper, self.density_unit)
 
     def occupied_box(self, alpha: float, margin: float) -> tuple[np.ndarray, np.ndarray] | None:
         """The bounding box of nodes whose opacity over one voxel exceeds ``alpha``, grown by ``margin`` metres
-        and clipped to this field's box; None when no node does."""
+        and clipped to this field's box; None when no node is that opaque."""
         import torch
 
-        opaque = (1.0 - torch.exp(-self.node_density() * self.voxel)) > alpha
-        index = torch.nonzero(opaque)
+        index = torch.nonzero((1.0 - torch.exp(-self.node_density() * self.voxel)) > alpha)
         if not len(index):
             return None
         lo, hi = index.min(dim=0).values.cpu().numpy(), index.max(dim=0).values.cpu().numpy()
@@ -113,8 +119,4 @@ def grid_shape(lower: np.ndarray, upper: np.ndarray, voxel: float) -> tuple[int,
     """Nodes per axis so that neighbours are at most ``voxel`` apart (at least 2)."""
     if not voxel > 0:
         raise ValueError(f"voxel: expected a positive size in metres, got {voxel}")
-    return tuple(int(max(2, np.ceil((hi - lo) / voxel) + 1)) for lo, hi in zip(lower, upper))
-
-
-def _torch_device(device: str) -> str:
-    return "cpu" if device == "cpu" else device
+    return tuple(int(max(2, np.ceil((hi - lo) / voxel - 1e-9) + 1)) for lo, hi in zip(lower, upper))

@@ -17,6 +17,9 @@ from pchands_warp.capture.field import DensityField
 from pchands_warp.capture.rays import RaySampler, view_rays
 
 
+MIN_TRANSMITTANCE = 1e-3  # samples behind this much transmittance are dropped before the differentiable pass
+
+
 @dataclass(frozen=True)
 class Stage:
     """One coarse-to-fine stage: nodes along the capture box's longest side (the voxel size), iterations."""
@@ -40,7 +43,7 @@ class FitConfig:
     far_weight: float = 1e-4  # far-background penalty (0: off)
     far_fraction: float = 1.3  # far = this x the farthest camera's distance
     far_scale: float = 0.05  # exponential scale, x the farthest camera's distance
-    occupancy_alpha: float = 1e-3  # cells below this opacity per sample are skipped
+    occupancy_alpha: float = 1e-4  # cells below this opacity per sample (a tenth of the start) are skipped
     warmup: int = 100  # first-stage iterations before any cell is skipped
     occupancy_every: int = 50
     crop_alpha: float = 0.05  # the next stage's box holds the nodes above this opacity per voxel
@@ -68,8 +71,10 @@ class FitResult:
 class Renderer:
     """Renders rays of the field and backdrop; ``occupancy`` (cells of the field) skips empty space."""
 
-    def __init__(self, field: DensityField, backdrop: Backdrop, step: float, device: str):
+    def __init__(self, field: DensityField, backdrop: Backdrop, step: float, device: str,
+                 min_transmittance: float = MIN_TRANSMITTANCE):
         self.field, self.backdrop, self.step, self.device = field, backdrop, step, device
+        self.min_transmittance = min_transmittance
         self.sampler = RaySampler(field.lower, field.upper, device)
         self.occupancy = None
 
@@ -77,17 +82,23 @@ class Renderer:
         self.occupancy = self.field.occupancy(self.step, alpha)
 
     def __call__(self, origins, directions, backdrop_uv, jitter: bool = False):
-        """``(rgb [R, 3], opacity [R], samples, weights)`` of the rays."""
+        """``(rgb [R, 3], opacity [R], samples, weights [N])`` of the rays (weights None without samples)."""
         import torch
 
         samples = self.sampler.sample(origins, directions, self.step, self.occupancy, self.field.lower,
                                       self.field.spacing, jitter)
-        sigma, rgb = self.field.query(samples.points)
+        with torch.no_grad():  # early termination: drop the samples behind opaque surfaces
+            _, transmittance = render.volume_weights(self.field.sigma(samples.points), samples.delta, samples.layout)
+        samples = self.sampler.subset(samples, transmittance > self.min_transmittance)
+        backdrop = self.backdrop.color(backdrop_uv)
+        if not samples.layout.n:  # every ray passes through empty space only
+            return backdrop, torch.zeros_like(backdrop[:, 0]), samples, None
+        sigma, rgb = self.field.sigma(samples.points), self.field.rgb(samples.points)
         weights, _ = render.volume_weights(sigma, samples.delta, samples.layout)
         values = torch.cat([rgb, torch.ones_like(sigma)[:, None]], dim=1)
         out = render.composite(weights, values, samples.layout)
         opacity = out[:, 3]
-        color = out[:, :3] + (1.0 - opacity)[:, None] * self.backdrop.color(backdrop_uv)
+        color = out[:, :3] + (1.0 - opacity)[:, None] * backdrop
         return color, opacity, samples, weights
 
 
@@ -128,7 +139,7 @@ def fit_field(cameras, images, lower, upper, backdrop_center=None, backdrop_radi
             lo, hi = box if box is not None else (field.lower, field.upper)
             field = field.resampled(lo, hi, voxel)
         renderer = Renderer(field, backdrop, voxel / config.samples_per_voxel, device)
-        optimizer = torch.optim.Adam([{"params": [field.grid], "lr": config.lr},
+        optimizer = torch.optim.Adam([{"params": field.parameters, "lr": config.lr},
                                       {"params": [backdrop.texture], "lr": config.backdrop_lr}])
         decay = torch.optim.lr_scheduler.ExponentialLR(optimizer, 0.1 ** (1.0 / stage.iterations))
         for k in range(stage.iterations):
@@ -138,10 +149,10 @@ def fit_field(cameras, images, lower, upper, backdrop_center=None, backdrop_radi
             color, _, samples, weights = renderer(origins[batch], directions[batch], backdrop_uv[batch], jitter=True)
             mse = torch.mean((color - target[batch]) ** 2)
             loss = mse
-            if config.near_weight:
+            if weights is not None and config.near_weight:
                 loss = loss + config.near_weight * render.near_field_penalty(weights, samples.t, near,
                                                                              samples.layout).mean()
-            if config.far_weight:
+            if weights is not None and config.far_weight:
                 loss = loss + config.far_weight * render.far_background_penalty(weights, samples.t, far, far_scale,
                                                                                 samples.layout).mean()
             optimizer.zero_grad(set_to_none=True)
@@ -156,5 +167,6 @@ def fit_field(cameras, images, lower, upper, backdrop_center=None, backdrop_radi
                 history.append((iteration, float(loss.detach()), psnr))
                 bar.set_postfix(stage=number, psnr=f"{psnr:.2f}", samples=samples.layout.n)
     bar.close()
-    field.grid.requires_grad_(False)
+    for p in field.parameters:
+        p.requires_grad_(False)
     return FitResult(field, backdrop, time.perf_counter() - started, total_samples, history)

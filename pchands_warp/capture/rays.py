@@ -105,9 +105,17 @@ class RaySampler:
             keep_ray.append(ray + lo)
             keep_t.append(t[ray, column])
         ray, t = torch.cat(keep_ray), torch.cat(keep_t)
-        counts = torch.bincount(ray, minlength=rays)
+        return self._pack(ray, t, origins[ray] + t[:, None] * directions[ray], torch.full_like(t, step), rays)
+
+    def subset(self, samples: PackedSamples, keep) -> PackedSamples:
+        """The samples where ``keep [N]`` (bool) holds, on the same rays (the offsets buffer is reused: the
+        layout of ``samples`` is stale afterwards)."""
+        return self._pack(samples.ray[keep], samples.t[keep], samples.points[keep], samples.delta[keep],
+                          samples.layout.count)
+
+    def _pack(self, ray, t, points, delta, rays: int) -> PackedSamples:
+        import torch
+
         offsets, offsets_wp = self._offsets_for(rays)
-        offsets[1:] = torch.cumsum(counts, dim=0)
-        layout = RayLayout.packed(offsets_wp, int(ray.numel()), self.device)
-        points = origins[ray] + t[:, None] * directions[ray]
-        return PackedSamples(ray, t, points, torch.full_like(t, step), layout)
+        offsets[1:] = torch.cumsum(torch.bincount(ray, minlength=rays), dim=0)
+        return PackedSamples(ray, t, points, delta, RayLayout.packed(offsets_wp, int(ray.numel()), self.device))

@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+from pchands_warp.cli.capture import add_fit_options
 from pchands_warp.cli.common import add_device, positive_int, shape
 
 
@@ -57,6 +58,14 @@ def _synergy(args, device) -> str:
     return format_synergy_rows(profile_synergy(samples=args.samples, model=model))
 
 
+def _capture(args, device) -> str:
+    from pchands_warp.cli.capture import fit_config
+    from pchands_warp.profiling.capture import format_capture_rows, profile_capture
+
+    return format_capture_rows(profile_capture(args.rig, fit_config(args), views=args.views, device=device,
+                                               repeats=args.repeats, baselines=not args.no_baselines))
+
+
 def _family(sub, name: str, help: str, run, repeats: int | None = 20, baselines: bool = True):
     p = sub.add_parser(name, help=help)
     add_device(p, repeat=True)
@@ -90,3 +99,7 @@ def add_commands(sub) -> None:
     p = _family(families, "synergy", "anchor data set and encode/decode throughput", _synergy, None, False)
     p.add_argument("--model", help="a model file for the encode/decode rows")
     p.add_argument("--samples", type=positive_int, default=10_000, help="configurations per manipulator")
+    p = _family(families, "capture", "reconstruct a rig: seconds per frame, samples/s, step halves against torch",
+                _capture, 5)
+    p.add_argument("--rig", help="a rig folder (default: the bundled human-hand capture)")
+    add_fit_options(p)

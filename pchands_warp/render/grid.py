@@ -8,7 +8,7 @@ import warp as wp
 
 from pchands_warp.core.arrays import check_shape
 from pchands_warp.core.autodiff import Recorder, apply
-from pchands_warp.core.device import device_of
+from pchands_warp.core.device import device_of, init_warp, launch_ranges, run_ranges
 from pchands_warp.kernels import transmittance as kernels
 
 
@@ -32,8 +32,10 @@ def sample_grid(grid, points, lower, upper, *, device=None, tape: wp.Tape | None
     Node ``(i, j, k)`` sits at ``lower + (i, j, k) * (upper - lower) / (n - 1)``; points outside the box take the
     value at the nearest box point. numpy, torch or Warp in, the same kind out (torch and Warp zero-copy);
     differentiable w.r.t. the grid (each sample adds its trilinear weights times its output gradient to the 8
-    nodes around it) and w.r.t. points inside the box, through torch autograd or ``tape=``.
+    nodes around it) and w.r.t. points inside the box, through torch autograd or ``tape=``. Without gradients
+    the CPU launch is split over the cores.
     """
+    init_warp()
     device = device_of(grid, device)
     shape = check_shape("grid", grid, ("nx", "ny", "nz", "C"))
     check_shape("points", points, ("N", 3))
@@ -41,9 +43,16 @@ def sample_grid(grid, points, lower, upper, *, device=None, tape: wp.Tape | None
 
     def op(rec: Recorder, grid_wp, points_wp):
         values = rec.alloc((points_wp.shape[0], shape[3]), wp.float32)
-        if points_wp.shape[0]:
-            rec.launch(kernels.sample_grid, points_wp.shape[0],
-                       [grid_wp, wp.vec3(*lower), wp.vec3(*(1.0 / spacing)), points_wp], [values])
+        model = [grid_wp, wp.vec3(*lower), wp.vec3(*(1.0 / spacing))]
+        if rec.differentiable:
+            rec.launch(kernels.sample_grid, points_wp.shape[0], [*model, points_wp], [values])
+            return (values,)
+
+        def launch(lo: int, hi: int) -> None:
+            wp.launch(kernels.sample_grid, dim=hi - lo, inputs=[*model, points_wp[lo:hi]], outputs=[values[lo:hi]],
+                      device=device, record_tape=False)
+
+        run_ranges(launch_ranges(device, points_wp.shape[0]), launch)
         return (values,)
 
     return apply(op, {"grid": grid, "points": points}, {"grid": wp.float32, "points": wp.vec3}, device, tape=tape)[0]

@@ -1,0 +1,152 @@
+"""From a rig folder to a coloured hand mesh (seed 000 §6): fit the density field on the training views,
+extract the surface by marching cubes at an iso-density inside the final (tight) box, keep its largest
+component, colour the vertices by proximity volume rendering, and score held-out views and the true surface."""
+
+from __future__ import annotations
+
+import json
+import time
+from dataclasses import dataclass
+from pathlib import Path
+
+import numpy as np
+
+from pchands_warp import render
+from pchands_warp.capture import metrics
+from pchands_warp.capture.fit import FitConfig, FitResult, Renderer, fit_field
+from pchands_warp.capture.rays import view_rays
+from pchands_warp.capture.rig import Rig, RigView, load_rig, write_image
+from pchands_warp.model.sampling import farthest_point_indices
+
+ISO_OPTICAL_DEPTH = 1.0  # the surface: sigma x final voxel size = 1 (an opacity of 63 % per voxel)
+RENDER_CHUNK = 16384  # rays per chunk when rendering whole views
+
+
+@dataclass
+class ViewRender:
+    view: RigView
+    image: np.ndarray  # [H, W, 3] rendered
+    truth: np.ndarray  # [H, W, 3] captured
+    opacity: np.ndarray  # [H, W] of the field
+
+
+@dataclass
+class Reconstruction:
+    """What ``reconstruct`` returns: the surface (``trimesh.Trimesh`` with vertex colours), the fit, the
+    held-out renders and the metrics (``metrics`` keys: psnr, ssim, chamfer_mm, seconds, …)."""
+
+    mesh: object
+    fit: FitResult
+    renders: list[ViewRender]
+    metrics: dict
+    iso: float
+
+
+def select_views(views: list[RigView], count: int | None) -> list[RigView]:
+    """``count`` of ``views`` spread over the rig (farthest-point sampling of the camera centres, from the
+    first); all of them when ``count`` is None."""
+    if count is None or count >= len(views):
+        return list(views)
+    if count < 1:
+        raise ValueError(f"views: expected at least 1 training view, got {count}")
+    centers = np.array([v.camera.center for v in views])
+    return [views[i] for i in sorted(farthest_point_indices(centers, count))]
+
+
+def render_view(renderer: Renderer, camera) -> tuple[np.ndarray, np.ndarray]:
+    """``(rgb [H, W, 3], opacity [H, W])`` of the fitted field and backdrop seen by ``camera``."""
+    import torch
+
+    origins, directions = view_rays([camera], renderer.device)
+    colors, opacities = [], []
+    with torch.no_grad():
+        for lo in range(0, origins.shape[0], RENDER_CHUNK):
+            o, d = origins[lo:lo + RENDER_CHUNK], directions[lo:lo + RENDER_CHUNK]
+            color, opacity, _, _ = renderer(o, d, renderer.backdrop.coordinates(o, d))
+            colors.append(color.clamp(0.0, 1.0))
+            opacities.append(opacity)
+    shape = (camera.height, camera.width)
+    return (torch.cat(colors).cpu().numpy().reshape(*shape, 3).astype(np.float64),
+            torch.cat(opacities).cpu().numpy().reshape(shape).astype(np.float64))
+
+
+def extract_surface(fit: FitResult, iso: float, largest_component: bool = True):
+    """The iso-surface of the fitted density (``iso`` in 1/m) as a coloured ``trimesh.Trimesh``."""
+    field = fit.field
+    return render.extract_mesh(field.node_density(), iso, field.lower, field.upper, colors=field.node_colors(),
+                               largest_component=largest_component)
+
+
+def reconstruct(rig: Rig | str | Path, config: FitConfig = FitConfig(), views: int | None = None,
+                iso_optical_depth: float = ISO_OPTICAL_DEPTH, device: str | None = None,
+                progress: bool = False) -> Reconstruction:
+    """Reconstruct the rig's subject from its training views (``views`` of them, spread over the rig, or all)
+    and score it on the held-out ("test") views and, where the rig has one, the true surface."""
+    from pchands_warp.core.device import resolve_device
+
+    rig = rig if isinstance(rig, Rig) else load_rig(rig)
+    device = resolve_device(device)
+    train = select_views(rig.split("train"), views)
+    if not train:
+        raise ValueError(f"{rig.folder}: the rig has no training views")
+    started = time.perf_counter()
+    fit = fit_field([v.camera for v in train], [rig.image(v) for v in train], rig.lower, rig.upper,
+                    rig.background_center, rig.background_radius, config, device, progress)
+    iso = iso_optical_depth / fit.field.voxel
+    everything = extract_surface(fit, iso, largest_component=False)
+    mesh = extract_surface(fit, iso)
+    seconds = time.perf_counter() - started
+    renderer = Renderer(fit.field, fit.backdrop, fit.field.voxel / config.samples_per_voxel, device)
+    renderer.update_occupancy(config.occupancy_alpha)
+    renders = [ViewRender(v, *_render_pair(renderer, rig, v)) for v in rig.split("test")]
+    faces = len(everything.faces)
+    scores = {"views": len(train), "held_out": len(renders), "seconds": seconds, "fit_seconds": fit.seconds,
+              "samples": fit.samples, "samples_per_second": fit.samples / fit.seconds, "device": device,
+              "faces": len(mesh.faces), "floater_faces": (faces - len(mesh.faces)) / faces if faces else 0.0,
+              "components": len(everything.split(only_watertight=False)) if faces else 0}
+    if renders:
+        scores["psnr"] = float(np.mean([metrics.psnr(r.image, r.truth) for r in renders]))
+        scores["ssim"] = float(np.mean([metrics.ssim(r.image, r.truth) for r in renders]))
+        masks = [rig.mask(r.view) for r in renders]
+        if all(m is not None for m in masks):
+            scores["psnr_hand"] = float(np.mean([metrics.psnr(r.image, r.truth, m) for r, m in zip(renders, masks)]))
+            scores["stray_opacity"] = float(np.mean([r.opacity[~m].mean() for r, m in zip(renders, masks)]))
+    truth = rig.true_surface()
+    if truth is not None:
+        scores["chamfer_mm"] = 1e3 * metrics.chamfer_distance(mesh, truth)
+    return Reconstruction(mesh, fit, renders, scores, iso)
+
+
+def _render_pair(renderer: Renderer, rig: Rig, view: RigView):
+    image, opacity = render_view(renderer, view.camera)
+    return image, rig.image(view), opacity
+
+
+def registration_input(result: Reconstruction):
+    """The mesh that registration fits the hand template to (seed 000 §6, "then registration"): the
+    reconstruction's largest component in the rig's world frame, metres, faces outwards, vertex colours."""
+    return result.mesh
+
+
+def write_reconstruction(result: Reconstruction, out: Path, overwrite: bool = False,
+                         inputs: tuple = ()) -> list[Path]:
+    """``mesh.ply``, ``field.npz``, ``renders/<view>.png``, ``views.png`` (truth | render | error) and
+    ``metrics.json`` in ``out``, written together."""
+    from pchands_warp.capture.report import save_view_grid
+    from pchands_warp.io.files import check_output_dir, save_all, write_npz
+
+    out = check_output_dir(out, inputs=inputs, overwrite=overwrite)
+    field = result.fit.field
+    writers = {
+        out / "mesh.ply": lambda tmp: result.mesh.export(tmp, file_type="ply"),
+        out / "field.npz": lambda tmp: write_npz(tmp, {
+            "density": field.node_density().cpu().numpy(), "colors": field.node_colors().cpu().numpy(),
+            "lower": field.lower, "upper": field.upper, "iso": result.iso,
+            "backdrop": result.fit.backdrop.texture.detach().sigmoid()[0].permute(1, 2, 0).cpu().numpy()}),
+        out / "metrics.json": lambda tmp: Path(tmp).write_text(json.dumps(result.metrics, indent=1) + "\n"),
+    }
+    for r in result.renders:
+        writers[out / "renders" / f"{r.view.name}.png"] = lambda tmp, r=r: write_image(tmp, r.image)
+    if result.renders:
+        writers[out / "views.png"] = lambda tmp: save_view_grid(result.renders, result.metrics, tmp)
+    return save_all(writers)
