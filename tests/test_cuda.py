@@ -164,3 +164,29 @@ def test_simulation_on_cuda_matches_the_cpu():
     np.testing.assert_allclose(gpu["object_pose"][-1, :, 0, :3], np.repeat(cpu["object_pose"][-1, :, 0, :3], 4, 0),
                                atol=2e-3)
     np.testing.assert_allclose(gpu["body_q"][-1, 0, 0, :3], cpu["body_q"][-1, 0, 0, :3], atol=1e-3)
+
+
+def test_raycast_and_grid_sampling_cpu_and_cuda_agree():
+    import trimesh
+
+    from pchands_warp import render
+
+    box = trimesh.creation.box(extents=[0.1, 0.2, 0.15])
+    camera = render.Camera.look_at([0.3, 0.1, 0.2], [0, 0, 0], 0.8, 32, 24)
+    cpu = render.render_meshes([box], [(0.8, 0.3, 0.2)], camera, light=(0.2, 0.3, 0.9), device="cpu")
+    gpu = render.render_meshes([box], [(0.8, 0.3, 0.2)], camera, light=(0.2, 0.3, 0.9), device="cuda:0")
+    np.testing.assert_array_equal(gpu[2], cpu[2])
+    np.testing.assert_allclose(gpu[0], cpu[0], atol=1e-5)
+    rng = np.random.default_rng(4)
+    grid, points = rng.normal(size=(8, 9, 7, 4)), rng.uniform(-1, 1, (5000, 3))
+    np.testing.assert_allclose(render.sample_grid(grid, points, [-1] * 3, [1] * 3, device="cuda:0"),
+                               render.sample_grid(grid, points, [-1] * 3, [1] * 3, device="cpu"), atol=1e-5)
+    torch = pytest.importorskip("torch")
+    if torch.cuda.is_available():
+        grads = []
+        for dev in ("cpu", "cuda"):
+            g = torch.tensor(grid, dtype=torch.float32, device=dev, requires_grad=True)
+            render.sample_grid(g, torch.tensor(points, dtype=torch.float32, device=dev), [-1] * 3, [1] * 3).sum() \
+                .backward()
+            grads.append(g.grad.cpu().numpy())
+        np.testing.assert_allclose(grads[1], grads[0], atol=1e-4)

@@ -352,3 +352,13 @@ def test_mesh_extraction_errors_and_empty_field():
     with pytest.raises(ValueError, match="colors: expected"):
         density, _ = blob_grid(20)
         render.extract_mesh(density, 25.0, [-1] * 3, [1] * 3, colors=np.zeros((20, 20, 3)))
+
+
+def test_per_ray_outputs_of_a_launch_split_over_cores():
+    lengths = RNG.integers(1, 4, 9000)  # enough rays for a CPU launch to be split over the cores
+    offsets = np.concatenate([[0], np.cumsum(lengths)])
+    w, v = RNG.random(offsets[-1]), RNG.random((offsets[-1], 2))
+    np.testing.assert_allclose(render.composite(w, v, offsets), ref_composite(w, v, offsets), atol=1e-5)
+    t = RNG.uniform(0.0, 2.0, offsets[-1])
+    np.testing.assert_allclose(render.near_field_penalty(w, t, 0.6, offsets), ref_penalty(w, t, offsets, "near", 0.6),
+                               atol=1e-5)

@@ -14,8 +14,7 @@ import numpy as np
 from pchands_warp import render
 from pchands_warp.capture.background import Backdrop
 from pchands_warp.capture.field import DensityField
-from pchands_warp.capture.rays import RaySampler, view_rays
-
+from pchands_warp.capture.rays import RaySampler, box_intervals, view_rays
 
 MIN_TRANSMITTANCE = 1e-3  # samples behind this much transmittance are dropped before the differentiable pass
 
@@ -34,13 +33,16 @@ class FitConfig:
 
     stages: tuple[Stage, ...] = (Stage(48, 400), Stage(96, 500), Stage(160, 700))
     rays: int = 4096  # per iteration, drawn from all training pixels
-    lr: float = 0.1  # Adam, on raw grid values; decays tenfold over each stage
+    lr: float = 0.1  # Adam, on raw grid values
+    lr_decay: float = 0.1  # the learning rates' factor over each stage (exponential)
     backdrop_lr: float = 0.05
     backdrop_size: tuple[int, int] = (1024, 512)  # longitude x latitude texels
     samples_per_voxel: float = 2.0
     near_weight: float = 1e-3  # OMT-style near-field penalty (0: off)
     near_fraction: float = 0.7  # near = this x the nearest camera's distance to the capture centre
     far_weight: float = 1e-4  # far-background penalty (0: off)
+    opacity_weight: float = 1e-2  # mean ray opacity: what the backdrop can explain stays empty (0: off)
+    tv_weight: float = 0.0  # total variation of the raw density grid (squared neighbour differences)
     far_fraction: float = 1.3  # far = this x the farthest camera's distance
     far_scale: float = 0.05  # exponential scale, x the farthest camera's distance
     occupancy_alpha: float = 1e-4  # cells below this opacity per sample (a tenth of the start) are skipped
@@ -55,8 +57,8 @@ class FitConfig:
             raise ValueError("stages: expected at least one stage of >= 4 voxels and >= 1 iteration")
         if self.rays < 1 or self.samples_per_voxel <= 0 or self.lr <= 0:
             raise ValueError("rays, samples_per_voxel and lr must be positive")
-        if min(self.near_weight, self.far_weight) < 0:
-            raise ValueError("near_weight, far_weight: expected >= 0")
+        if min(self.near_weight, self.far_weight, self.opacity_weight) < 0:
+            raise ValueError("near_weight, far_weight, opacity_weight: expected >= 0")
 
 
 @dataclass
@@ -72,8 +74,9 @@ class Renderer:
     """Renders rays of the field and backdrop; ``occupancy`` (cells of the field) skips empty space."""
 
     def __init__(self, field: DensityField, backdrop: Backdrop, step: float, device: str,
-                 min_transmittance: float = MIN_TRANSMITTANCE):
+                 min_transmittance: float = MIN_TRANSMITTANCE, capture_box=None):
         self.field, self.backdrop, self.step, self.device = field, backdrop, step, device
+        self.capture_box = capture_box
         self.min_transmittance = min_transmittance
         self.sampler = RaySampler(field.lower, field.upper, device)
         self.occupancy = None
@@ -91,6 +94,9 @@ class Renderer:
             _, transmittance = render.volume_weights(self.field.sigma(samples.points), samples.delta, samples.layout)
         samples = self.sampler.subset(samples, transmittance > self.min_transmittance)
         backdrop = self.backdrop.color(backdrop_uv)
+        if self.capture_box is not None:  # the backdrop learns only from rays that miss the capture volume
+            t_in, t_out = box_intervals(origins, directions, *self.capture_box)
+            backdrop = torch.where((t_out > t_in)[:, None], backdrop.detach(), backdrop)
         if not samples.layout.n:  # every ray passes through empty space only
             return backdrop, torch.zeros_like(backdrop[:, 0]), samples, None
         sigma, rgb = self.field.sigma(samples.points), self.field.rgb(samples.points)
@@ -102,6 +108,11 @@ class Renderer:
         return color, opacity, samples, weights
 
 
+def total_variation(grid):
+    """Mean squared difference of neighbouring nodes along the three axes of ``grid [nx, ny, nz, C]``."""
+    return sum(grid.diff(dim=axis).square().mean() for axis in range(3))
+
+
 def penalty_distances(cameras, lower, upper, config: FitConfig) -> tuple[float, float, float]:
     """``(near, far, far_scale)`` in metres from the cameras' distances to the capture centre."""
     center = 0.5 * (np.asarray(lower) + np.asarray(upper))
@@ -111,12 +122,13 @@ def penalty_distances(cameras, lower, upper, config: FitConfig) -> tuple[float, 
 
 
 def fit_field(cameras, images, lower, upper, backdrop_center=None, backdrop_radius=None,
-              config: FitConfig = FitConfig(), device: str = "cpu", progress: bool = False) -> FitResult:
+              config: FitConfig | None = None, device: str = "cpu", progress: bool = False) -> FitResult:
     """Fit a field to ``images [H, W, 3]`` (linear RGB in [0, 1]) seen by ``cameras`` inside the capture box
     ``lower``–``upper``; ``device`` is a torch/Warp device ("cpu", "cuda:0")."""
     import torch
     from tqdm import tqdm
 
+    config = config or FitConfig()
     if len(cameras) != len(images) or not cameras:
         raise ValueError(f"images: expected one image per camera ({len(cameras)}), got {len(images)}")
     generator = torch.Generator(device=device).manual_seed(config.seed)
@@ -138,17 +150,20 @@ def fit_field(cameras, images, lower, upper, backdrop_center=None, backdrop_radi
             box = field.occupied_box(config.crop_alpha, config.crop_margin * field.voxel)
             lo, hi = box if box is not None else (field.lower, field.upper)
             field = field.resampled(lo, hi, voxel)
-        renderer = Renderer(field, backdrop, voxel / config.samples_per_voxel, device)
+        renderer = Renderer(field, backdrop, voxel / config.samples_per_voxel, device, capture_box=(lower, upper))
         optimizer = torch.optim.Adam([{"params": field.parameters, "lr": config.lr},
                                       {"params": [backdrop.texture], "lr": config.backdrop_lr}])
-        decay = torch.optim.lr_scheduler.ExponentialLR(optimizer, 0.1 ** (1.0 / stage.iterations))
+        decay = torch.optim.lr_scheduler.ExponentialLR(optimizer, config.lr_decay ** (1.0 / stage.iterations))
         for k in range(stage.iterations):
             if (number or k >= config.warmup) and k % config.occupancy_every == 0:
                 renderer.update_occupancy(config.occupancy_alpha)
             batch = torch.randint(0, origins.shape[0], (config.rays,), device=device, generator=generator)
-            color, _, samples, weights = renderer(origins[batch], directions[batch], backdrop_uv[batch], jitter=True)
+            color, opacity, samples, weights = renderer(origins[batch], directions[batch], backdrop_uv[batch],
+                                                        jitter=True)
             mse = torch.mean((color - target[batch]) ** 2)
-            loss = mse
+            loss = mse + config.opacity_weight * opacity.mean()
+            if config.tv_weight:
+                loss = loss + config.tv_weight * total_variation(field.density)
             if weights is not None and config.near_weight:
                 loss = loss + config.near_weight * render.near_field_penalty(weights, samples.t, near,
                                                                              samples.layout).mean()

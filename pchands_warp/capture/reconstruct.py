@@ -77,7 +77,7 @@ def extract_surface(fit: FitResult, iso: float, largest_component: bool = True):
                                largest_component=largest_component)
 
 
-def reconstruct(rig: Rig | str | Path, config: FitConfig = FitConfig(), views: int | None = None,
+def reconstruct(rig: Rig | str | Path, config: FitConfig | None = None, views: int | None = None,
                 iso_optical_depth: float = ISO_OPTICAL_DEPTH, device: str | None = None,
                 progress: bool = False) -> Reconstruction:
     """Reconstruct the rig's subject from its training views (``views`` of them, spread over the rig, or all)
@@ -85,6 +85,7 @@ def reconstruct(rig: Rig | str | Path, config: FitConfig = FitConfig(), views: i
     from pchands_warp.core.device import resolve_device
 
     rig = rig if isinstance(rig, Rig) else load_rig(rig)
+    config = config or FitConfig()
     device = resolve_device(device)
     train = select_views(rig.split("train"), views)
     if not train:

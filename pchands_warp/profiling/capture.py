@@ -6,8 +6,6 @@ from __future__ import annotations
 
 import time
 
-import numpy as np
-
 from pchands_warp.profiling.fk import best_of
 
 

@@ -1,0 +1,171 @@
+"""Capture: rig files, synthetic rigs, metrics against skimage and closed forms, and a sphere reconstructed from
+8 views."""
+
+import json
+
+import numpy as np
+import pytest
+import torch
+import trimesh
+
+from pchands_warp.capture import metrics
+from pchands_warp.capture.fit import FitConfig, Stage
+from pchands_warp.capture.reconstruct import reconstruct, registration_input, select_views, write_reconstruction
+from pchands_warp.capture.rig import load_rig
+from pchands_warp.capture.synth import ClutterBackdrop, hemisphere_directions, manipulator_source, synthesize
+from pchands_warp.io.library import load_manipulator
+
+RADIUS = 0.05
+
+
+@pytest.fixture(autouse=True)
+def one_torch_thread():
+    """torch's CPU threads spin against other processes on a shared 2-core machine: one thread is faster."""
+    threads = torch.get_num_threads()
+    torch.set_num_threads(1)
+    yield
+    torch.set_num_threads(threads)
+
+
+def striped_sphere(q):
+    sphere = trimesh.creation.icosphere(subdivisions=3, radius=RADIUS)
+    u = sphere.vertices / RADIUS
+    rgb = 0.5 + 0.4 * np.stack([np.sin(9 * u[:, 0]), np.sin(9 * u[:, 1] + 1), np.sin(9 * u[:, 2] + 2)], axis=1)
+    sphere.visual.vertex_colors = np.concatenate([np.round(255 * rgb), np.full((len(rgb), 1), 255)], 1).astype(np.uint8)
+    return [sphere]
+
+
+@pytest.fixture(scope="module")
+def sphere_rig(tmp_path_factory):
+    return load_rig(synthesize(striped_sphere, np.zeros(0), tmp_path_factory.mktemp("sphere"), views=8, held_out=1,
+                               size=48, supersample=2))
+
+
+def test_synthetic_rig_files_and_calibration(sphere_rig):
+    rig = sphere_rig
+    assert len(rig.split("train")) == 8 and len(rig.split("test")) == 1
+    center = 0.5 * (rig.lower + rig.upper)
+    np.testing.assert_allclose(center, 0.0, atol=1e-3)
+    for view in rig.views:
+        pixel, z = view.camera.project(center[None])
+        np.testing.assert_allclose(pixel[0], [23.5, 23.5], atol=1e-6)  # every camera looks at the centre
+        image, mask = rig.image(view), rig.mask(view)
+        assert image.shape == (48, 48, 3) and 0.1 < mask.mean() < 0.9
+        assert image[~mask].std() > 0.05  # a cluttered backdrop
+    assert np.isclose(rig.true_surface().area, striped_sphere(None)[0].area)
+    distances = np.linalg.norm(np.array([v.camera.center for v in rig.views]) - center, axis=1)
+    assert np.all(distances < rig.background_radius)
+
+
+def test_rig_json_errors_name_the_field(sphere_rig, tmp_path):
+    data = json.loads((sphere_rig.folder / "cameras.json").read_text())
+
+    def broken(edit, match):
+        bad = json.loads(json.dumps(data))
+        edit(bad)
+        (tmp_path / "cameras.json").write_text(json.dumps(bad))
+        with pytest.raises(ValueError, match=match):
+            load_rig(tmp_path)
+
+    broken(lambda d: d.update(format="other"), "expected \"format\"")
+    broken(lambda d: d["cameras"][0].pop("K"), r"cameras\[0\]: missing K")
+    broken(lambda d: d["cameras"][1].update(split="val"), r"cameras\[1\].split: expected one of")
+    broken(lambda d: d["bounds"].update(upper=d["bounds"]["lower"]), "bounds: upper .* must exceed")
+    broken(lambda d: d["background"].update(radius=0.01), "background.radius 0.01 m must enclose every camera")
+    broken(lambda d: d["cameras"][2].update(world_to_camera=np.diag([1, 1, -1, 1]).tolist()), "not a rotation")
+    with pytest.raises(FileNotFoundError, match="no camera file"):
+        load_rig(tmp_path / "nowhere")
+    small = sphere_rig.views[0]
+    bad = json.loads(json.dumps(data))
+    bad["cameras"][0]["width"] = 47
+    (tmp_path / "cameras.json").write_text(json.dumps(bad))
+    (tmp_path / "images").mkdir()
+    (tmp_path / "images" / f"{small.name}.png").write_bytes((sphere_rig.folder / small.image).read_bytes())
+    with pytest.raises(ValueError, match="is 48 x 48 pixels, the calibration says 47 x 48"):
+        rig = load_rig(tmp_path)
+        rig.image(rig.views[0])
+
+
+def test_manipulator_source_poses_link_meshes_and_an_object():
+    m = load_manipulator("robotiq_2f85")
+    meshes = manipulator_source(m)(m.clipped_zero)
+    assert len(meshes) == len(m.collision_shapes)
+    assert all(mesh.visual.kind == "vertex" for mesh in meshes)
+    with_object = manipulator_source(m, "tomato_soup_can")(m.clipped_zero)
+    assert len(with_object) == len(meshes) + 1
+    with pytest.raises(ValueError, match=r"q: expected \[6\]"):
+        manipulator_source(m)(np.zeros(3))
+
+
+def test_cameras_and_backdrop():
+    d = hemisphere_directions(20)
+    np.testing.assert_allclose(np.linalg.norm(d, axis=1), 1.0)
+    assert np.degrees(np.arcsin(d[:, 2])).min() > -25 and np.degrees(np.arcsin(d[:, 2])).max() < 75
+    backdrop = ClutterBackdrop(np.zeros(3), 2.0, seed=3)
+    origins = np.random.default_rng(0).uniform(-0.5, 0.5, (100, 3))
+    directions = np.random.default_rng(1).normal(size=(100, 3))
+    directions /= np.linalg.norm(directions, axis=1, keepdims=True)
+    np.testing.assert_allclose(np.linalg.norm(backdrop.points(origins, directions), axis=1), 1.0, atol=1e-9)
+    colors = backdrop(origins, directions)
+    assert colors.shape == (100, 3) and colors.min() >= 0 and colors.max() <= 1
+    # consistent across views: the same backdrop point seen from two origins has one colour
+    p = backdrop.points(origins, directions) * 2.0
+    other = origins[::-1]
+    toward = (p - other) / np.linalg.norm(p - other, axis=1, keepdims=True)
+    np.testing.assert_allclose(backdrop(other, toward), colors, atol=1e-6)
+
+
+def test_psnr_and_ssim_against_references():
+    from skimage.metrics import structural_similarity
+
+    rng = np.random.default_rng(0)
+    truth = rng.random((40, 50, 3))
+    noisy = np.clip(truth + rng.normal(scale=0.05, size=truth.shape), 0, 1)
+    expected = structural_similarity(noisy, truth, gaussian_weights=True, sigma=1.5, use_sample_covariance=False,
+                                     data_range=1.0, channel_axis=-1)
+    assert abs(metrics.ssim(noisy, truth) - expected) < 1e-6
+    assert metrics.ssim(truth, truth) == pytest.approx(1.0)
+    assert metrics.psnr(noisy, truth) == pytest.approx(-10 * np.log10(np.mean((noisy - truth) ** 2)))
+    assert metrics.psnr(truth, truth) == np.inf
+    mask = np.zeros((40, 50), bool)
+    mask[:10] = True
+    assert metrics.psnr(noisy, truth, mask) == pytest.approx(-10 * np.log10(np.mean((noisy - truth)[:10] ** 2)))
+    with pytest.raises(ValueError, match="images: expected two"):
+        metrics.psnr(truth, truth[:5])
+    with pytest.raises(ValueError, match="SSIM needs at least 11 x 11"):
+        metrics.ssim(truth[:8, :8], truth[:8, :8])
+
+
+def test_chamfer_of_concentric_spheres_and_the_union_surface():
+    a = trimesh.creation.icosphere(subdivisions=5, radius=0.05)
+    b = trimesh.creation.icosphere(subdivisions=5, radius=0.052)
+    assert metrics.chamfer_distance(b, a, count=5000) == pytest.approx(0.002, rel=0.02)
+    assert metrics.chamfer_distance(a, a, count=5000) < 1e-4
+    # two overlapping balls: samples inside the other ball are not on the outer surface
+    pair = trimesh.util.concatenate([a, a.copy().apply_translation([0.06, 0, 0])])
+    outer = metrics.visible_surface_samples(pair, 4000)
+    centres = np.array([[0, 0, 0], [0.06, 0, 0]])
+    distance = np.linalg.norm(outer[:, None] - centres[None], axis=2)
+    assert np.all(distance.min(axis=1) > 0.0499 - 1e-4)
+    assert np.all(distance.max(axis=1) >= 0.0499 - 1e-4)
+
+
+def test_select_views_spreads_them(sphere_rig):
+    train = sphere_rig.split("train")
+    assert len(select_views(train, 3)) == 3 and select_views(train, None) == train
+    with pytest.raises(ValueError, match="at least 1 training view"):
+        select_views(train, 0)
+
+
+def test_sphere_from_8_views_recovers_its_radius(sphere_rig, tmp_path):
+    config = FitConfig(stages=(Stage(24, 100), Stage(48, 150)), rays=1024, warmup=30, occupancy_every=25)
+    result = reconstruct(sphere_rig, config, device="cpu")
+    radii = np.linalg.norm(registration_input(result).vertices, axis=1)
+    assert abs(np.median(radii) / RADIUS - 1) < 0.02
+    assert result.metrics["chamfer_mm"] < 2.0
+    written = write_reconstruction(result, tmp_path / "out")
+    assert {p.name for p in written} >= {"mesh.ply", "field.npz", "metrics.json", "views.png"}
+    mesh = trimesh.load(tmp_path / "out" / "mesh.ply", process=False)
+    assert len(mesh.vertices) == len(result.mesh.vertices) and mesh.visual.vertex_colors.shape[1] == 4
+    with pytest.raises(FileExistsError, match="pass --overwrite"):
+        write_reconstruction(result, tmp_path / "out")
