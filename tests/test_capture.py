@@ -157,7 +157,7 @@ def test_select_views_spreads_them(sphere_rig):
         select_views(train, 0)
 
 
-@pytest.mark.xfail(strict=True, reason="the fit leaves fog, not a surface, within the CPU budget (README: Capture status)")
+@pytest.mark.xfail(strict=True, reason="the fit leaves fog, not a surface, in the CPU budget (README: Capture)")
 def test_sphere_from_8_views_recovers_its_radius(sphere_rig, tmp_path):
     config = FitConfig(stages=(Stage(24, 100), Stage(48, 150)), rays=1024, warmup=30, occupancy_every=25)
     result = reconstruct(sphere_rig, config, device="cpu")
