@@ -113,8 +113,8 @@ def reconstruct(rig: Rig | str | Path, config: FitConfig | None = None, views: i
             scores["psnr_hand"] = float(np.mean([metrics.psnr(r.image, r.truth, m) for r, m in zip(renders, masks)]))
             scores["stray_opacity"] = float(np.mean([r.opacity[~m].mean() for r, m in zip(renders, masks)]))
     truth = rig.true_surface()
-    if truth is not None:
-        scores["chamfer_mm"] = 1e3 * metrics.chamfer_distance(mesh, truth)
+    if truth is not None:  # None (JSON null) when no surface was extracted
+        scores["chamfer_mm"] = 1e3 * metrics.chamfer_distance(mesh, truth) if len(mesh.faces) else None
     return Reconstruction(mesh, fit, renders, scores, iso)
 
 
