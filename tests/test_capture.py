@@ -93,7 +93,7 @@ def test_manipulator_source_poses_link_meshes_and_an_object():
     assert all(mesh.visual.kind == "vertex" for mesh in meshes)
     with_object = manipulator_source(m, "tomato_soup_can")(m.clipped_zero)
     assert len(with_object) == len(meshes) + 1
-    with pytest.raises(ValueError, match=r"q: expected \[6\]"):
+    with pytest.raises(ValueError, match=rf"q: expected \[{m.dof}\] joint values"):
         manipulator_source(m)(np.zeros(3))
 
 
