@@ -10,12 +10,10 @@ import numpy as np
 from pchands_warp.io.library import bundled_manipulators, load_manipulator
 from pchands_warp.kinematics.fk import fk_many
 
-PLOT_CONFIGS = 3
-
 
 def fk_report(out_dir, samples: int = 1000, seed: int = 0, device: str | None = None) -> dict[str, Path]:
     """Write ``fk_table.md`` (per-manipulator shape, timing and anchor extent) and ``anchors.png``."""
-    from matplotlib.figure import Figure
+    from pchands_warp.io.files import save_text_atomically
 
     out_dir = Path(out_dir)
     out_dir.mkdir(parents=True, exist_ok=True)
@@ -39,30 +37,47 @@ def fk_report(out_dir, samples: int = 1000, seed: int = 0, device: str | None = 
     rows.append(f"{total} configurations of {len(manipulators)} manipulators in one launch: {elapsed * 1e3:.1f} ms "
                 f"({total / elapsed:,.0f} configs/s) on {device or 'the default device'}.")
     table = out_dir / "fk_table.md"
-    table.write_text("\n".join(rows) + "\n")
+    save_text_atomically(table, "\n".join(rows) + "\n")
 
-    cols = 4
-    fig = Figure(figsize=(4 * cols, 4 * int(np.ceil(len(manipulators) / cols))))
-    for k, (m, r) in enumerate(zip(manipulators, results)):
-        ax = fig.add_subplot(int(np.ceil(len(manipulators) / cols)), cols, k + 1, projection="3d")
-        for c in range(PLOT_CONFIGS):
-            a = r.anchors[c]
-            ax.scatter(a[:, 0], a[:, 1], a[:, 2], s=8, label=f"q{c}")
-            for finger in range(5):
-                chain = a[4 * finger:4 * finger + 4]
-                ax.plot(chain[:, 0], chain[:, 1], chain[:, 2], lw=1, color=f"C{c}")
-        ax.set_title(f"{m.name} ({m.n_fingers} fingers, {m.dof} dof)", fontsize=9)
-        points = r.anchors[:PLOT_CONFIGS].reshape(-1, 3)
-        centre, half = 0.5 * (points.max(0) + points.min(0)), 0.5 * np.ptp(points, axis=0).max()
-        ax.set_xlim(centre[0] - half, centre[0] + half)
-        ax.set_ylim(centre[1] - half, centre[1] + half)
-        ax.set_zlim(centre[2] - half, centre[2] + half)
-        ax.set_box_aspect((1, 1, 1))
-        ax.tick_params(labelsize=6)
-    fig.tight_layout()
-    png = out_dir / "anchors.png"
-    fig.savefig(png, dpi=80)
+    png = anchors_figure(manipulators, [0.5 * (m.lower + m.upper) for m in manipulators], out_dir / "anchors.png",
+                         device=device)
     return {"table": table, "plot": png}
+
+
+def anchors_figure(manipulators, configurations, path, cols: int = 4, device: str | None = None) -> Path:
+    """Each manipulator at one configuration (its mid-range one in the demo): shaded links coloured by finger,
+    its 22 anchors as dots."""
+    from matplotlib.figure import Figure
+
+    from pchands_warp.io.files import save_png_atomically
+    from pchands_warp.render.hand_views import draw_view, finger_legend_handles, render_poses
+
+    rows = int(np.ceil(len(manipulators) / cols))
+    fig = Figure(figsize=(2.4 * cols, 2.5 * rows + 0.6), layout="constrained")
+    axes = fig.subplots(rows, cols, squeeze=False)
+    for ax in axes.flat:
+        ax.set_axis_off()
+    for ax, m, q in zip(axes.flat, manipulators, configurations):
+        ax.set_axis_on()
+        draw_view(ax, render_poses(m, q[None], width=240, height=240, device=device)[0])
+        ax.set_title(f"{m.name}\n{m.n_fingers} fingers, {m.dof} dof", fontsize=7)
+    fig.suptitle("Bundled manipulators, every joint at mid-range: links coloured by finger, anchors as dots",
+                 fontsize=9)
+    fig.legend(handles=finger_legend_handles(), loc="outside lower center", ncols=7, fontsize=7, frameon=False)
+    return save_png_atomically(fig, path, dpi=100)
+
+
+SWEEP_MANIPULATORS = ("robotiq_2f85", "kinova_3f_right", "allegro_hand_right", "leap_hand_right", "shadow_hand_right",
+                      "human_hand_right")
+
+
+def sweep_picture(out_dir, device: str | None = None) -> Path:
+    """``pc1_sweep.png``: the bundled synergy model's PC1 decoded on a gripper, a 3-finger and four hands."""
+    from pchands_warp.synergy.model import SynergyModel
+    from pchands_warp.synergy.report import sweep_figure
+
+    return sweep_figure(SynergyModel.load("pchands17"), Path(out_dir) / "pc1_sweep.png", names=list(SWEEP_MANIPULATORS),
+                        device=device)
 
 
 def lift_report(out_dir, seed: int = 0, overwrite: bool = False) -> dict[str, Path]:
@@ -98,7 +113,9 @@ def cmd_demo(args) -> int:
     out = check_output_dir(args.out, overwrite=args.overwrite)
     paths = fk_report(out, samples=args.samples, device=args.device)
     print(Path(paths["table"]).read_text())
-    print(f"report: {paths['table']} and {paths['plot']}")
+    sweep = sweep_picture(out, device=args.device)
+    print(f"report: {paths['table']}, {paths['plot']} (the manipulators and their anchors) and {sweep} (the "
+          "bundled synergy model's PC1 on six of them)")
     if not args.no_sim:
         lift = lift_report(out, overwrite=args.overwrite)
         r = lift["result"]

@@ -14,20 +14,20 @@ def stages_dir() -> Path:
     return Path(str(resources.files("pchands_warp.stages_usd")))
 
 
-def bundled_names(folder: str) -> list[str]:
-    """Names of the stages bundled under ``stages_usd/<folder>``."""
-    return sorted(p.stem for p in (stages_dir() / folder).glob("*.usda"))
+def bundled_names(folder: str, suffix: str = ".usda") -> list[str]:
+    """Names of the files bundled under ``stages_usd/<folder>`` (stages, or files of ``suffix``)."""
+    return sorted(p.stem for p in (stages_dir() / folder).glob(f"*{suffix}"))
 
 
-def bundled_or_path(name_or_path, folder: str, what: str) -> Path:
-    """``name_or_path`` if that file exists, else the bundled stage ``stages_usd/<folder>/<name>.usda``."""
+def bundled_or_path(name_or_path, folder: str, what: str, suffix: str = ".usda") -> Path:
+    """``name_or_path`` if that file exists, else the bundled file ``stages_usd/<folder>/<name><suffix>``."""
     path = Path(name_or_path)
     if path.exists():
         return path
-    bundled = stages_dir() / folder / f"{name_or_path}.usda"
+    bundled = stages_dir() / folder / f"{name_or_path}{suffix}"
     if path.suffix or not bundled.exists():
         raise FileNotFoundError(f"{name_or_path}: no such file, and no bundled {what} of that name "
-                                f"(bundled: {', '.join(bundled_names(folder))})")
+                                f"(bundled: {', '.join(bundled_names(folder, suffix)) or 'none'})")
     return bundled
 
 

@@ -16,9 +16,6 @@ FINGER_BASES = (4, 8, 12, 16)  # index, middle, ring, little proximal anchors
 PALM = (20, 21)
 N_KEYPOINTS = 9  # seed 002: the five fingertips and four wrist points
 WRIST_AXIS_LENGTH = 0.05  # metres from the wrist origin to each of its three axis keypoints
-# polylines through the anchors, for drawing: each finger from its palm anchor to its tip, then the palm edge
-FINGER_CHAINS = ((20, 0, 1, 2, 3), (20, 4, 5, 6, 7), (20, 8, 9, 10, 11), (21, 12, 13, 14, 15), (21, 16, 17, 18, 19),
-                 (20, 21))
 
 
 def _anchor_weights() -> np.ndarray:

@@ -21,7 +21,7 @@ from pathlib import Path
 import numpy as np
 
 from pchands_warp.core.transforms import quat_from_matrix, quat_multiply, quat_rotate
-from pchands_warp.io.library import load_manipulator
+from pchands_warp.io.library import bundled_or_path, load_manipulator
 from pchands_warp.kinematics.ik import solve_anchors
 from pchands_warp.model.anchors import ANCHOR_WEIGHTS, aperture
 from pchands_warp.model.manipulator import Manipulator
@@ -227,16 +227,16 @@ class SynergyModel:
 
     @classmethod
     def load(cls, path, manipulators=None) -> SynergyModel:
-        """Read a model written by ``save``. Its manipulators are the bundled ones of the recorded names, or the
-        loaded ``manipulators`` given here (the file's recorded sources are never opened: a model file cannot
-        make this process read another file)."""
+        """Read a model written by ``save``: a path, or the name of a bundled model (``"pchands17"``). Its
+        manipulators are the bundled ones of the recorded names, or the loaded ``manipulators`` given here (the
+        file's recorded sources are never opened: a model file cannot make this process read another file)."""
         import torch
 
         from pchands_warp.synergy.net import CVAE
 
-        path = Path(path)
+        path = bundled_or_path(path, "synergy", "synergy model", ".pt")
         if not path.is_file():
-            raise FileNotFoundError(f"{path}: no such synergy model file")
+            raise FileNotFoundError(f"{path}: not a synergy model file")
         try:
             payload = torch.load(path, weights_only=True)
             meta = json.loads(payload["meta"])

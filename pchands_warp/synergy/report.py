@@ -11,7 +11,7 @@ import numpy as np
 from pchands_warp.io.files import save_png_atomically, save_stage_atomically, save_text_atomically
 from pchands_warp.io.stage import add_posed_manipulator, new_stage, set_time_range, valid_identifier
 from pchands_warp.kinematics.fk import fk
-from pchands_warp.model.anchors import FINGER_CHAINS, FINGERTIPS, aperture
+from pchands_warp.model.anchors import FINGERTIPS, aperture
 from pchands_warp.synergy.model import SynergyModel
 
 SWEEP_REBOUND = 0.05  # a sweep is monotonic if it never reopens by more than 5 % of its aperture range
@@ -80,36 +80,34 @@ def format_metrics(result: dict) -> str:
 
 
 def sweep_figure(model: SynergyModel, path, names: list[str] | None = None, points: int = 7, span: float = 1.5,
-                 pc: int = 1) -> Path:
-    """A PNG grid: one row per manipulator, one column per point of the sweep along ``pc``; anchors drawn as chains."""
+                 pc: int = 1, device: str | None = None) -> Path:
+    """A PNG grid: one row per manipulator (one camera each), one column per point of the sweep along ``pc``;
+    the hands decoded there, shaded and coloured by finger, their grip aperture (seed 000 §4) in mm below."""
     from matplotlib.figure import Figure
 
+    from pchands_warp.render.hand_views import draw_view, finger_legend_handles, render_poses
 
     names = names or model.names
     s = np.zeros((points, pc))
     s[:, pc - 1] = np.linspace(-span, span, points) * np.sqrt(model.pca_variance[pc - 1])
-    fig = Figure(figsize=(1.4 * points, 1.4 * len(names)))
+    fig = Figure(figsize=(1.3 * points + 0.8, 1.45 * len(names) + 0.9), layout="constrained")
     axes = fig.subplots(len(names), points, squeeze=False)
     for row, name in enumerate(names):
-        anchors = model.decode_anchors(name, s)
-        flat = anchors.reshape(-1, 3) - anchors.reshape(-1, 3).mean(axis=0)
-        view = np.linalg.svd(flat, full_matrices=False)[2][:2]  # the plane the sweep spans most
-        for col in range(points):
+        m = model.manipulators[model.index(name)]
+        q = model.decode(name, s).astype(np.float32)
+        openings = 1e3 * aperture(fk(m, q, device="cpu").anchors)
+        for col, view in enumerate(render_poses(m, q, width=160, height=160, device=device)):
             ax = axes[row, col]
-            xy = (anchors[col] - anchors.reshape(-1, 3).mean(axis=0)) @ view.T
-            for chain in FINGER_CHAINS:
-                ax.plot(xy[chain, 0], xy[chain, 1], "-o", ms=1.5, lw=1)
-            ax.set_aspect("equal")
-            ax.set_xlim(-0.12, 0.12)
-            ax.set_ylim(-0.12, 0.12)
-            ax.set_xticks([])
-            ax.set_yticks([])
+            draw_view(ax, view, anchors=False, scale_bar=col == 0)
+            ax.set_xlabel(f"{openings[col]:.0f} mm", fontsize=6, labelpad=1)
             if col == 0:
                 ax.set_ylabel(name.replace("_", " "), fontsize=6)
             if row == 0:
                 ax.set_title(f"{s[col, pc - 1] / np.sqrt(model.pca_variance[pc - 1]):+.1f}σ", fontsize=7)
-    fig.suptitle(f"PC{pc} sweep: decoded anchors, each row in the plane its sweep spans most", fontsize=8)
-    fig.tight_layout()
+    fig.suptitle(f"Decoded along PC{pc} (columns: latent value in standard deviations; under each hand: grip "
+                 "aperture, thumb tip to fingertips)", fontsize=8)
+    fig.legend(handles=finger_legend_handles(anchors=False), loc="outside lower center", ncols=6, fontsize=6,
+               frameon=False)
     return save_png_atomically(fig, path, dpi=120)
 
 
