@@ -27,6 +27,16 @@ def open_configuration(m: Manipulator) -> np.ndarray:
 
 def closing_configuration(m: Manipulator, sweeps: int = 2) -> np.ndarray:
     """The configuration ``[dof]`` of smallest aperture by coordinate descent over {lower, middle, upper} per joint."""
+    return _aperture_extreme(m, sweeps, widest=False)
+
+
+def opening_configuration(m: Manipulator, sweeps: int = 2) -> np.ndarray:
+    """The configuration ``[dof]`` of largest aperture by coordinate ascent over {lower, middle, upper} per joint
+    (a gripper's jaws wide open, whatever its q = 0 means)."""
+    return _aperture_extreme(m, sweeps, widest=True)
+
+
+def _aperture_extreme(m: Manipulator, sweeps: int, widest: bool) -> np.ndarray:
     if not m.has_anchors:
         raise ValueError(f"{m.name}: a scripted grasp needs the 22 anchors (links A_00 … A_21)")
     q = open_configuration(m)
@@ -35,7 +45,8 @@ def closing_configuration(m: Manipulator, sweeps: int = 2) -> np.ndarray:
             candidates = np.repeat(q[None], 3, axis=0)
             candidates[:, d] = [m.lower[d], 0.5 * (m.lower[d] + m.upper[d]), m.upper[d]]
             result = fk(m, candidates.astype(np.float32), device="cpu")
-            q = candidates[int(np.argmin(aperture(result.anchors)))]
+            opening = aperture(result.anchors)
+            q = candidates[int(np.argmax(opening) if widest else np.argmin(opening))]
     return q
 
 

@@ -125,18 +125,40 @@ def object_stage_path(name_or_path) -> Path:
     return bundled_or_path(name_or_path, "objects", "object")
 
 
-def object_info(name_or_path) -> ObjectInfo:
-    """Name, mass, height and radius of an object stage, read from its collision parts."""
-    path = object_stage_path(name_or_path)
+def _object_stage(path: Path) -> Usd.Stage:
     stage = Usd.Stage.Open(str(path))
     prim = stage.GetDefaultPrim()
     if not prim or prim.GetAttribute("pchands:format").Get() != FORMAT:
         raise ValueError(f"{path}: not an object stage written by pchands_warp (no pchands:format = {FORMAT})")
-    points = [np.array(p.GetAttribute("points").Get()) for p in prim.GetChildren()
-              if p.HasAPI(UsdPhysics.CollisionAPI)]
-    if not points:
+    return stage
+
+
+def collision_parts(name_or_path) -> list[tuple[np.ndarray, np.ndarray]]:
+    """The convex collision parts of an object stage as ``(vertices [V, 3], faces [F, 3])`` in the object's frame
+    (origin at the bottom centre), the geometry the simulation collides with."""
+    path = object_stage_path(name_or_path)
+    stage = _object_stage(path)
+    prim = stage.GetDefaultPrim()
+    parts = []
+    for child in prim.GetChildren():
+        if not child.HasAPI(UsdPhysics.CollisionAPI):
+            continue
+        counts = np.asarray(child.GetAttribute("faceVertexCounts").Get())
+        if np.any(counts != 3):
+            raise ValueError(f"{path}: {child.GetPath()} has faces that are not triangles")
+        parts.append((np.asarray(child.GetAttribute("points").Get(), dtype=np.float64),
+                      np.asarray(child.GetAttribute("faceVertexIndices").Get(), dtype=np.int64).reshape(-1, 3)))
+    if not parts:
         raise ValueError(f"{path}: {prim.GetPath()} has no collision shape")
-    pts = np.concatenate(points)
+    return parts
+
+
+def object_info(name_or_path) -> ObjectInfo:
+    """Name, mass, height and radius of an object stage, read from its collision parts."""
+    path = object_stage_path(name_or_path)
+    stage = _object_stage(path)
+    prim = stage.GetDefaultPrim()
+    pts = np.concatenate([v for v, _ in collision_parts(path)])
     return ObjectInfo(name=prim.GetAttribute("pchands:name").Get(), path=path,
                       mass=float(UsdPhysics.MassAPI(prim).GetMassAttr().Get()), height=float(pts[:, 2].max()),
                       radius=float(np.linalg.norm(pts[:, :2], axis=1).max()))

@@ -19,7 +19,7 @@ import warp as wp
 
 from pchands_warp.core.arrays import check_finite, check_indices, check_shape, kind_of, to_host, to_warp
 from pchands_warp.core.autodiff import Recorder, apply
-from pchands_warp.core.device import device_of
+from pchands_warp.core.device import device_of, launch_ranges, run_ranges
 from pchands_warp.kernels import collision as kernels
 
 PENETRATION, CLEARANCE, SIGMOID = kernels.PENALTY_PENETRATION, kernels.PENALTY_CLEARANCE, kernels.PENALTY_SIGMOID
@@ -89,20 +89,30 @@ class CollisionMesh:
         wp.copy(self.mesh.points, to_warp("vertices", vertices, wp.vec3, self.device))
         self.mesh.refit()
 
-    def _query(self, points: wp.array) -> Query:
+    def _query(self, points: wp.array, max_distance: float = FAR) -> Query:
         n = points.shape[0]
         q = Query(*(wp.empty(n, dtype=dt, device=self.device)
                     for dt in (wp.float32, wp.vec3, wp.vec3, wp.int32, wp.vec3)))
-        if n:
-            wp.launch(kernels.mesh_signed_distance, dim=n, inputs=[self.mesh.id, self.sign_method, points, FAR],
-                      outputs=[q.distance, q.gradient, q.closest, q.face, q.barycentric], device=self.device)
+
+        def launch(lo: int, hi: int) -> None:
+            wp.launch(kernels.mesh_signed_distance, dim=hi - lo,
+                      inputs=[self.mesh.id, self.sign_method, points[lo:hi], float(max_distance)],
+                      outputs=[a[lo:hi] for a in (q.distance, q.gradient, q.closest, q.face, q.barycentric)],
+                      device=self.device)
+
+        run_ranges(launch_ranges(self.device, n), launch)
         return q
 
-    def query(self, points) -> Query:
-        """The closest-point query of ``points [P, 3]`` (any kind) as Warp arrays (not differentiable)."""
+    def query(self, points, max_distance: float = FAR) -> Query:
+        """The closest-point query of ``points [P, 3]`` (any kind) as Warp arrays (not differentiable).
+
+        Points farther than ``max_distance`` from the surface find nothing (face -1, distance ``max_distance``,
+        gradient 0): a short radius makes the query of far points cheap (the BVH prunes them early)."""
         check_shape("points", points, ("P", 3))
         check_finite("points", points)
-        return self._query(to_warp("points", points, wp.vec3, self.device))
+        if not max_distance > 0:
+            raise ValueError(f"max_distance: must be positive, got {max_distance}")
+        return self._query(to_warp("points", points, wp.vec3, self.device), max_distance)
 
     def _per_point(self, points, vertices, tape, value_of):
         """Run a per-point value ``value_of(rec, query) -> (value [P], d value / d point [P] vec3)`` on

@@ -16,6 +16,7 @@ from pchands_warp.kinematics.fk import walk_frames
 from pchands_warp.kinematics.model import kinematics_model
 from pchands_warp.model.geometry import shape_mesh
 from pchands_warp.model.manipulator import Manipulator
+from pchands_warp.model.sampling import farthest_point_indices
 
 
 @dataclass(frozen=True)
@@ -40,15 +41,26 @@ class SelfCollision:
     Links joined by fixed joints form one rigid group; shapes of the same group, or of a group and its parent
     group (they touch at their joint), are never paired, nor are pairs already closer than ``margin`` at
     ``reference_q`` (default: the middle of the joint ranges).
+
+    For fast, approximate queries inside optimisation loops: ``max_vertices`` tests only that many of each hull's
+    vertices (farthest-point subset), and ``query_radius`` skips vertices farther than it (m) from the other
+    hull's surface (a link's vertex deeper inside another link than that is missed); the defaults test every
+    vertex at any distance.
     """
 
-    def __init__(self, manipulator: Manipulator, margin: float = 0.0, reference_q=None, device: str | None = None):
+    def __init__(self, manipulator: Manipulator, margin: float = 0.0, reference_q=None, device: str | None = None,
+                 max_vertices: int | None = None, query_radius: float = 1.0e6):
         self.manipulator, self.margin = manipulator, float(margin)
+        if not query_radius > margin:
+            raise ValueError(f"query_radius must exceed the margin {margin}, got {query_radius}")
+        self.query_radius = float(query_radius)
         self.device = resolve_device(device)
         m = manipulator
         group = [m.rigid_point(int(f), np.zeros(3))[0] for f in range(m.n_frames)]
         parent_group = {g: (group[m.frame_parent[g]] if m.frame_parent[g] >= 0 else -1) for g in set(group)}
         self._shapes = [(m.body_frame[m.body_index(s.body)], *shape_mesh(s)) for s in m.collision_shapes]
+        self._tested = [v if max_vertices is None or len(v) <= max_vertices
+                        else v[np.sort(farthest_point_indices(v, max_vertices))] for _, v, _ in self._shapes]
         self._meshes = [wp.Mesh(points=wp.array(v.astype(np.float32), dtype=wp.vec3, device=self.device),
                                 indices=wp.array(f.ravel(), dtype=wp.int32, device=self.device),
                                 support_winding_number=True) for _, v, f in self._shapes]
@@ -66,7 +78,7 @@ class SelfCollision:
     def _build_items(self) -> PairItems:
         frame_a, points, frame_b, mesh_b, pair_of = [], [], [], [], []
         for k, (a, b) in enumerate(self.pairs):
-            fa, va, _ = self._shapes[a]
+            fa, va = self._shapes[a][0], self._tested[a]
             frame_a.append(np.full(len(va), fa))
             points.append(va)
             frame_b.append(np.full(len(va), self._shapes[b][0]))
@@ -97,7 +109,8 @@ class SelfCollision:
         if batch and items.count:
             wp.launch(kernels.link_pair_penetration, dim=(batch, items.count),
                       inputs=[*model.joint_arrays(), items.frame_a, items.point, items.frame_b, items.mesh_b,
-                              items.pair if per_pair else items.none, groups, self.margin, frame_pos, frame_quat],
+                              items.pair if per_pair else items.none, groups, self.margin, self.query_radius,
+                              frame_pos, frame_quat],
                       outputs=[loss, grad], device=self.device)
         return loss, grad
 

@@ -274,12 +274,24 @@ def _control_loop(sim: SimModel, stepper: _Stepper, export: ContactExport, traje
         bar.update(control_every)
 
 
+def _start_at_trajectories(sim: SimModel, trajectories: list[Trajectory]) -> None:
+    """Place every world's base and fingers at its own trajectory's first sample (instead of the scene's pose)."""
+    import newton
+
+    q = sim.model.joint_q.numpy().reshape(sim.worlds, sim.coords_per_world)
+    _set_targets(sim, trajectories, 0.0, q)
+    sim.model.joint_q.assign(q.ravel())
+    newton.eval_fk(sim.model, sim.model.joint_q, sim.model.joint_qd, sim.model)
+
+
 def simulate(scene, trajectory: Trajectory | list[Trajectory], solver: str = "mujoco", worlds: int = 1, seed: int = 0,
              jitter: Jitter | None = None, dt: float = 0.002, control_every: int = 10, device: str | None = None,
-             progress: bool = False, sim: SimModel | None = None) -> SimRecord:
+             progress: bool = False, sim: SimModel | None = None, start_at_trajectory: bool = False) -> SimRecord:
     """Simulate ``scene`` following ``trajectory`` for its duration; returns the ``SimRecord``.
 
-    ``trajectory`` drives every world, or a list holds one trajectory per world (all of one duration).
+    ``trajectory`` drives every world, or a list holds one trajectory per world (all of one duration);
+    ``start_at_trajectory`` starts each world's base and fingers at its trajectory's first sample rather than at
+    the scene's pose (worlds trying different grasps each start at their own pre-grasp pose).
 
     Control runs at ``1 / (control_every * dt)`` Hz (50 Hz by default): each tick samples the trajectory's targets
     (held between ticks), advances ``control_every`` physics steps, then records and checks the state. NaN or
@@ -295,6 +307,8 @@ def simulate(scene, trajectory: Trajectory | list[Trajectory], solver: str = "mu
     if len(trajectories) not in (1, sim.worlds) or len({t.duration for t in trajectories}) != 1:
         raise ValueError(f"expected one trajectory or one per world ({sim.worlds}), all of one duration; got "
                          f"{len(trajectories)} lasting {sorted({t.duration for t in trajectories})} s")
+    if start_at_trajectory:
+        _start_at_trajectories(sim, trajectories)
     newton_solver, solver_name = make_solver(sim, solver)
     export = contact_export(sim, newton_solver, solver_name)
     ticks = int(round(trajectories[0].duration / (dt * control_every)))

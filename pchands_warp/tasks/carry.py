@@ -8,7 +8,7 @@
 
 from __future__ import annotations
 
-from dataclasses import replace
+from dataclasses import dataclass, replace
 
 import numpy as np
 
@@ -84,46 +84,138 @@ def grasp_scene(manipulator: str, obj: str, style: str | None = None,
     return scene, k, info
 
 
-def _carry(manipulator, obj, moves, worlds, seed, solver, device, progress, out, closing=None,
-           overwrite: bool = False) -> np.ndarray:
-    """Grasp ``obj``, then move the grasp pose by each ``(seconds, offset)`` of ``moves`` (the last one held);
-    returns the object's centre of mass ``[frames, worlds, 3]`` and writes the record to ``out`` if given."""
-    scene, k, _ = grasp_scene(manipulator, obj, closing=closing)
+@dataclass
+class GraspChoice:
+    """How a carry task grasps: ``method`` "synthesised" (optimised by ``grasp.synthesis``, the default) or
+    "scripted" (``grasp_scene``'s per-style plan); ``candidates`` optimised, of which the ``screen`` best ranked are
+    tried in simulation first (one per world, no jitter) and the one that lifts the object highest kept (0: the
+    best ranked is taken as it is); ``synergy`` optimises in a synergy model's latent space; or ``grasps``, a
+    ``GraspSet`` already synthesised."""
+
+    method: str = "synthesised"
+    candidates: int = 64
+    screen: int = 0
+    synergy: object = None
+    grasps: object = None
+    seed: int = 0
+
+
+GRASP_METHODS = ("synthesised", "scripted")
+
+
+def synthesised_plan(manipulator, obj, grasps, index: int = 0) -> tuple[Scene, Keyframes]:
+    """The scene and keyframes of grasp ``index`` of a ``GraspSet``: the hand ``APPROACH_DISTANCE`` back along
+    the grasp's approach direction at its pre-grasp configuration, moving onto the grasp pose, then closing to
+    the squeeze configuration."""
+    from pchands_warp.grasp.synthesis import APPROACH_DISTANCE
+
+    m = as_manipulator(manipulator)
+    pose = grasps.poses[index]
+    pre = shifted(pose, -APPROACH_DISTANCE * grasps.approach[index])
+    k = Keyframes([], [], [])
+    k.add(0.0, grasps.q_pregrasp[index], pre)
+    k.add(0.3, grasps.q_pregrasp[index], pre)
+    k.add(1.0, grasps.q_pregrasp[index], pose)
+    k.add(0.8, grasps.q_squeeze[index], pose)
+    scene = Scene(m, base_pos=tuple(pre[:3]), base_quat=tuple(pre[3:]),
+                  objects=[PlacedObject(obj, (0.0, 0.0, 0.0))], q0=grasps.q_pregrasp[index])
+    return scene, k
+
+
+def _synthesised(m: Manipulator, obj, choice: GraspChoice, device):
+    from pchands_warp.grasp.synthesis import synthesize
+
+    if choice.grasps is not None:
+        return choice.grasps
+    space = None
+    if choice.synergy is not None:
+        from pchands_warp.grasp.synergy_space import SynergySpace
+
+        space = SynergySpace(choice.synergy, m)
+    return synthesize(m, obj, candidates=choice.candidates, seed=choice.seed, space=space)
+
+
+def _with_moves(k: Keyframes, moves) -> Keyframes:
+    """The grasp keyframes followed by moves of the grasp pose by each ``(seconds, offset)`` (the last one held)."""
     grasp = k.poses[-1]
     for seconds, offset in moves:
         k.add(seconds, k.q[-1], shifted(grasp, offset))
+    return k
+
+
+def _screen(m: Manipulator, obj, grasps, moves, count: int, solver, device) -> int:
+    """Simulate the ``count`` best-ranked grasps, one per world without jitter; the index of the one whose
+    object ends highest (ties: the better ranked)."""
+    from pchands_warp.sim.runner import Jitter
+
+    count = min(count, len(grasps))
+    plans = [synthesised_plan(m, obj, grasps, i) for i in range(count)]
+    stage = open_scene(plans[0][0])
+    trajectories = [_with_moves(k, moves).trajectory(stage.manipulator) for _, k in plans]
+    record = simulate(stage, trajectories, solver=solver, worlds=count, device=device, jitter=Jitter(0.0, 0.0),
+                      start_at_trajectory=True)
+    com = record.arrays()["object_com"][:, :, 0]
+    rise = com[-1, :, 2] - com[0, :, 2]
+    return int(np.argmax(np.round(rise, 3)))
+
+
+def _carry(manipulator, obj, moves, worlds, seed, solver, device, progress, out, closing=None,
+           overwrite: bool = False, grasp: GraspChoice | None = None) -> tuple[np.ndarray, dict]:
+    """Grasp ``obj``, then move the grasp pose by each ``(seconds, offset)`` of ``moves`` (the last one held);
+    returns the object's centre of mass ``[frames, worlds, 3]`` and what was grasped, and writes the record to
+    ``out`` if given."""
+    choice = grasp or GraspChoice()
+    if choice.method not in GRASP_METHODS:
+        raise ValueError(f"grasp: expected one of {GRASP_METHODS}, got '{choice.method}'")
+    m = as_manipulator(manipulator)
+    if closing is not None or choice.method == "scripted":
+        scene, k, _ = grasp_scene(m, obj, closing=closing)
+        about = {"grasp": "scripted"}
+    else:
+        grasps = _synthesised(m, obj, choice, device)
+        index = _screen(m, obj, grasps, moves, choice.screen, solver, device) if choice.screen > 1 else 0
+        scene, k = synthesised_plan(m, obj, grasps, index)
+        about = {"grasp": f"synthesised ({grasps.space} space)", "grasp_rank": index,
+                 "grasp_energy": float(grasps.total[index]), "grasp_seconds": float(grasps.seconds)}
+    k = _with_moves(k, moves)
     record = simulate(scene, k.trajectory(open_scene(scene).manipulator), solver=solver, worlds=worlds, seed=seed,
                       device=device, progress=progress)
     if out:
         record.write(out, overwrite=overwrite)
-    return record.arrays()["object_com"][:, :, 0]
+    return record.arrays()["object_com"][:, :, 0], about
+
+
+def _name(x) -> str:
+    return x.name if isinstance(x, Manipulator) else str(x)
 
 
 def lift(manipulator=None, obj=None, worlds: int = 16, seed: int = 0, solver: str = "mujoco", device=None,
-         progress: bool = False, out=None, closing=None, overwrite: bool = False) -> dict:
+         progress: bool = False, out=None, closing=None, overwrite: bool = False,
+         grasp: GraspChoice | None = None) -> dict:
     """Close on the object, lift it 10 cm, hold 2 s; success if it is still >= 8 cm up (per world).
 
-    ``closing`` = (open, closed) configurations replaces the scripted closing (see ``grasp_scene``).
+    ``grasp`` chooses the grasp (``GraspChoice``: synthesised by default); ``closing`` = (open, closed)
+    configurations runs the scripted plan with that closing instead (see ``grasp_scene``).
     """
     manipulator, obj = manipulator or DEFAULTS["lift"][0], obj or DEFAULTS["lift"][1]
     up = [0.0, 0.0, LIFT_HEIGHT]
-    com = _carry(manipulator, obj, [(1.0, up), (2.0, up)], worlds, seed, solver, device, progress, out, closing,
-                 overwrite)
+    com, about = _carry(manipulator, obj, [(1.0, up), (2.0, up)], worlds, seed, solver, device, progress, out,
+                        closing, overwrite, grasp)
     rise = com[-1, :, 2] - com[0, :, 2]
-    return summary("lift", worlds, rise >= LIFT_SUCCESS, manipulator=manipulator, object=obj,
-                    lift_height_m=LIFT_HEIGHT, mean_final_rise_m=float(rise.mean()), min_final_rise_m=float(rise.min()))
+    return summary("lift", worlds, rise >= LIFT_SUCCESS, manipulator=_name(manipulator), object=str(obj),
+                   lift_height_m=LIFT_HEIGHT, mean_final_rise_m=float(rise.mean()), min_final_rise_m=float(rise.min()),
+                   **about)
 
 
 def relocate(manipulator=None, obj=None, worlds: int = 16, seed: int = 0, solver: str = "mujoco", device=None,
-             progress: bool = False, out=None, overwrite: bool = False) -> dict:
+             progress: bool = False, out=None, overwrite: bool = False, grasp: GraspChoice | None = None) -> dict:
     """Grasp, lift and carry the object to a target; success if its centre of mass ends within 8 cm of it."""
     manipulator, obj = manipulator or DEFAULTS["relocate"][0], obj or DEFAULTS["relocate"][1]
     moves = [(1.0, [0.0, 0.0, LIFT_HEIGHT]), (1.5, RELOCATE_OFFSET), (1.0, RELOCATE_OFFSET)]
-    com = _carry(manipulator, obj, moves, worlds, seed, solver, device, progress, out, overwrite=overwrite)
+    com, about = _carry(manipulator, obj, moves, worlds, seed, solver, device, progress, out, overwrite=overwrite,
+                        grasp=grasp)
     target = com[0] + RELOCATE_OFFSET  # per world: the jittered start of the centre of mass plus the carry offset
     dist = np.linalg.norm(com[-1] - target, axis=-1)
-    return summary("relocate", worlds, dist <= RELOCATE_RADIUS, manipulator=manipulator, object=obj,
-                    target_offset_m=RELOCATE_OFFSET.tolist(), success_radius_m=RELOCATE_RADIUS,
-                    mean_distance_m=float(dist.mean()), max_distance_m=float(dist.max()))
-
-
+    return summary("relocate", worlds, dist <= RELOCATE_RADIUS, manipulator=_name(manipulator), object=str(obj),
+                   target_offset_m=RELOCATE_OFFSET.tolist(), success_radius_m=RELOCATE_RADIUS,
+                   mean_distance_m=float(dist.mean()), max_distance_m=float(dist.max()), **about)

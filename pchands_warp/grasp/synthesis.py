@@ -1,0 +1,190 @@
+"""Grasp synthesis: optimise a batch of candidate grasps, rank them by energy, and plan how to reach each.
+
+``synthesize(manipulator, obj)`` starts ``candidates`` grasps from varied approach directions
+(``GraspProblem.initial``), runs Adam on the weighted energy (``optim.minimize``; every term logged), evaluates
+the terms once more with exact (unbounded) penetration queries, and ranks the candidates: those whose approach is
+clear first, then by total energy. For each it also plans the execution the tasks use:
+
+- the approach direction in the world (the hand's approach axis rotated by the grasp),
+- a pre-grasp configuration: the optimised one opened towards the open hand by the largest fraction of
+  ``PREGRASP_OPENINGS`` whose hull stays out of the object and the table at the grasp pose and along the last
+  ``APPROACH_DISTANCE`` of the approach,
+- a squeeze configuration: past the optimised one by ``SQUEEZE`` of the open-to-closed range, so the fingers
+  press on the object when the position drives close towards it.
+
+``GraspSet.save`` writes ``grasps.npz`` (fields in ``GraspSet``'s docstring).
+"""
+
+from __future__ import annotations
+
+import time
+from dataclasses import dataclass, field
+from pathlib import Path
+
+import numpy as np
+import torch
+
+from pchands_warp.grasp.problem import TERMS, GraspProblem, JointSpace, Weights
+from pchands_warp.grasp.target import GraspObject
+from pchands_warp.io.files import save_npz_atomically
+from pchands_warp.io.library import as_manipulator
+from pchands_warp.optim import minimize, rotation_from_6d
+
+STEPS, LEARNING_RATE = 200, 0.02
+PREGRASP_OPENINGS = (1.0, 0.75, 0.5, 0.3)  # fraction of the way from the optimised towards the open hand
+APPROACH_DISTANCE = 0.08  # m: the hand moves onto the grasp along its approach direction over this distance
+SQUEEZE = 0.5  # fraction of the open-to-closed joint range past the optimised configuration
+CLEAR_TOLERANCE = 1e-6  # m^2: summed squared penetration below which a pose counts as clear
+
+
+@dataclass
+class GraspSet:
+    """Candidate grasps of one manipulator on one object, best first (``grasps.npz`` holds these fields).
+
+    poses [N, 7]             root-body world pose (position m, quaternion x, y, z, w); the object stands with its
+                             bottom centre at the origin, the table top at z = 0
+    q [N, dof]               optimised joint configuration (``joint_names`` order)
+    q_pregrasp [N, dof]      configuration the hand approaches with
+    q_squeeze [N, dof]       configuration the fingers are driven to (past ``q``)
+    approach [N, 3]          world direction the hand moves along onto the grasp
+    approach_clear [N]       bool: the approach at ``q_pregrasp`` stays out of the object and the table
+    total [N]                weighted energy; energy_<term> [N] each term unweighted (``TERMS``)
+    rank [N]                 0 = best (the arrays are sorted by it); candidate [N]: index in the optimised batch
+    weights [terms]          the term weights; history_<term> [logs] batch-mean per logged step
+    """
+
+    manipulator: str
+    object: str
+    space: str
+    poses: np.ndarray
+    q: np.ndarray
+    q_pregrasp: np.ndarray
+    q_squeeze: np.ndarray
+    approach: np.ndarray
+    approach_clear: np.ndarray
+    total: np.ndarray
+    energies: dict[str, np.ndarray]
+    candidate: np.ndarray
+    weights: dict[str, float]
+    history: dict[str, list[float]] = field(default_factory=dict)
+    seconds: float = 0.0
+    joint_names: tuple[str, ...] = ()
+
+    def __len__(self) -> int:
+        return len(self.total)
+
+    @property
+    def rank(self) -> np.ndarray:
+        return np.arange(len(self))
+
+    def best(self, k: int = 1) -> GraspSet:
+        """The first ``k`` grasps."""
+        pick = slice(0, k)
+        return GraspSet(self.manipulator, self.object, self.space, self.poses[pick], self.q[pick],
+                        self.q_pregrasp[pick], self.q_squeeze[pick], self.approach[pick], self.approach_clear[pick],
+                        self.total[pick], {n: e[pick] for n, e in self.energies.items()}, self.candidate[pick],
+                        self.weights, self.history, self.seconds, self.joint_names)
+
+    def save(self, path):
+        """``grasps.npz`` (fields in the class docstring), written whole or not at all."""
+        arrays = {"manipulator": np.array(self.manipulator), "object": np.array(self.object),
+                  "space": np.array(self.space), "joint_names": np.array(self.joint_names), "poses": self.poses,
+                  "q": self.q, "q_pregrasp": self.q_pregrasp, "q_squeeze": self.q_squeeze, "approach": self.approach,
+                  "approach_clear": self.approach_clear, "total": self.total, "rank": self.rank,
+                  "candidate": self.candidate, "terms": np.array(TERMS),
+                  "weights": np.array([self.weights[t] for t in TERMS]), "seconds": np.array(self.seconds)}
+        arrays.update({f"energy_{t}": self.energies[t] for t in TERMS})
+        arrays.update({f"history_{k}": np.asarray(v) for k, v in self.history.items()})
+        return save_npz_atomically(path, **arrays)
+
+    @classmethod
+    def load(cls, path) -> GraspSet:
+        """Read a ``grasps.npz`` written by ``save``."""
+        path = Path(path)
+        if not path.is_file():
+            raise FileNotFoundError(f"{path}: no such grasps file")
+        with np.load(path, allow_pickle=False) as data:
+            missing = [f for f in ("poses", "q", "q_pregrasp", "q_squeeze", "approach", "total", "terms")
+                       if f not in data.files]
+            if missing:
+                raise ValueError(f"{path}: not a grasps file (missing {', '.join(missing)})")
+            terms = [str(t) for t in data["terms"]]
+            return cls(str(data["manipulator"]), str(data["object"]), str(data["space"]), data["poses"], data["q"],
+                       data["q_pregrasp"], data["q_squeeze"], data["approach"], data["approach_clear"],
+                       data["total"], {t: data[f"energy_{t}"] for t in terms}, data["candidate"],
+                       dict(zip(terms, data["weights"].tolist())),
+                       {k[len("history_"):]: data[k].tolist() for k in data.files if k.startswith("history_")},
+                       float(data["seconds"]), tuple(str(n) for n in data["joint_names"]))
+
+
+def _schedule(steps: int):
+    """Cosine decay of the learning rate to a tenth."""
+    return lambda step: 0.1 + 0.9 * 0.5 * (1.0 + np.cos(np.pi * step / max(steps, 1)))
+
+
+def synthesize(manipulator, obj, candidates: int = 64, steps: int = STEPS, lr: float = LEARNING_RATE, seed: int = 0,
+               device: str = "cpu", space=None, weights: Weights | None = None, penetration_mode: str = "hinge",
+               progress: bool = False) -> GraspSet:
+    """Optimise ``candidates`` grasps of ``manipulator`` (a ``Manipulator`` or a name) on ``obj`` (a bundled
+    object name or an object-stage path) and rank them (module docstring). ``space`` is a ``JointSpace``
+    (default) or a ``SynergySpace`` over the same manipulator."""
+    if candidates < 1 or steps < 0:
+        raise ValueError(f"candidates must be >= 1 and steps >= 0, got {candidates} and {steps}")
+    m = as_manipulator(manipulator)
+    start = time.perf_counter()
+    problem = GraspProblem(m, GraspObject(obj, device), space or JointSpace(m, device), weights or Weights(),
+                           penetration_mode)
+    params = problem.initial(candidates, seed)
+    result = minimize(problem.objective(), params, steps=steps, lr=lr, log_every=max(steps // 20, 1),
+                      lr_schedule=_schedule(steps), callback=lambda step, p: problem.space.refresh(p),
+                      progress=progress)
+    return rank(problem, result.params, result.history, time.perf_counter() - start)
+
+
+def rank(problem: GraspProblem, params: dict, history: dict, seconds: float) -> GraspSet:
+    """Exact energies, execution plans and the ranking of optimised ``params`` (see the module docstring)."""
+    m = problem.manipulator
+    with torch.no_grad():
+        q = problem.space.configuration(params).cpu().double().numpy()
+    q = np.clip(q, m.lower, m.upper)
+    poses = problem.poses(params)
+    exact_problem = problem.exact()
+    exact = _energies_at(exact_problem, poses, q)
+    total = sum(problem.weights.as_dict()[t] * exact[t] for t in TERMS)
+    approach_local, _, _, q_open, q_closed = problem.approach_frame()
+    approach = _rotation_matrices(params) @ approach_local
+    q_pre, clear = _pregrasp(exact_problem, poses, q, q_open, approach)
+    q_squeeze = np.clip(q + SQUEEZE * (q_closed - q_open), m.lower, m.upper)
+    order = np.lexsort((total, ~clear))
+    return GraspSet(m.name, problem.target.name, problem.space.name, poses[order], q[order], q_pre[order],
+                    q_squeeze[order], approach[order], clear[order], total[order],
+                    {t: exact[t][order] for t in TERMS}, order, problem.weights.as_dict(), history, seconds,
+                    m.joint_names)
+
+
+def _rotation_matrices(params: dict) -> np.ndarray:
+    with torch.no_grad():
+        return rotation_from_6d(params["rotation"]).cpu().double().numpy()
+
+
+def _energies_at(exact: GraspProblem, poses: np.ndarray, q: np.ndarray) -> dict[str, np.ndarray]:
+    with torch.no_grad():
+        return {t: e.cpu().double().numpy() for t, e in exact.energies(exact.leaves_at(poses, q)).items()}
+
+
+def _pregrasp(exact: GraspProblem, poses: np.ndarray, q: np.ndarray, q_open: np.ndarray,
+              approach: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """Per grasp the most open pre-grasp configuration of ``PREGRASP_OPENINGS`` whose hull is clear of the object
+    and the table at the grasp and along the approach; (q_pregrasp [N, dof], clear [N])."""
+    chosen, clear = q.copy(), np.zeros(len(q), dtype=bool)
+    for fraction in reversed(PREGRASP_OPENINGS):  # least open first, so the most open clear one wins
+        q_try = q + fraction * (q_open - q)
+        ok = np.ones(len(q), dtype=bool)
+        for offset in (0.0, 0.5 * APPROACH_DISTANCE, APPROACH_DISTANCE):
+            shifted = poses.copy()
+            shifted[:, :3] -= offset * approach
+            e = _energies_at(exact, shifted, q_try)
+            ok &= e["penetration"] + e["table"] < CLEAR_TOLERANCE
+        chosen[ok] = q_try[ok]
+        clear |= ok
+    return chosen, clear
