@@ -211,9 +211,15 @@ class GraspProblem:
 
     def exact(self) -> GraspProblem:
         """The same problem in joint space with unbounded penetration queries (for evaluating final grasps: the
-        optimisation's radius skips points deeper than it), sharing the hull points and self-collision model."""
+        optimisation's radius skips points deeper than it)."""
+        return self.in_joint_space(FAR)
+
+    def in_joint_space(self, penetration_radius: float | None = None) -> GraspProblem:
+        """The same problem in joint space (evaluated with ``leaves_at``), sharing the hull points and the
+        self-collision model."""
         other = copy.copy(self)
-        other.space, other.penetration_radius = JointSpace(self.manipulator, self.device), FAR
+        other.space = JointSpace(self.manipulator, self.device)
+        other.penetration_radius = self.penetration_radius if penetration_radius is None else penetration_radius
         other._memo = (None, None)
         return other
 

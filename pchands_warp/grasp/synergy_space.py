@@ -14,6 +14,8 @@ converges along with the optimisation, one iteration per step.
 
 from __future__ import annotations
 
+import copy
+
 import numpy as np
 import torch
 
@@ -39,6 +41,7 @@ class SynergySpace:
         if not 1 <= k <= model.pca_components.shape[0]:
             raise ValueError(f"k: expected 1 … {model.pca_components.shape[0]} synergies, got {k}")
         self.k, self.device = k, device
+        self._net = copy.deepcopy(model.net).to(device)  # the model's own stays where it is
         f32 = lambda x: torch.tensor(np.asarray(x), dtype=torch.float32, device=device)  # noqa: E731
         frame = model.frames[self.index]
         self._mean, self._basis = f32(model.pca_mean[self.index]), f32(model.pca_components[:k])
@@ -54,7 +57,7 @@ class SynergySpace:
         z = self._mean + s @ self._basis
         one_hot = torch.nn.functional.one_hot(torch.full((len(s),), self.index, dtype=torch.int64, device=s.device),
                                               len(model.names)).to(s.dtype)
-        x = model.net.decode(z, one_hot).view(len(s), 22, 3) * self._norm_std + self._norm_mean
+        x = self._net.decode(z, one_hot).view(len(s), 22, 3) * self._norm_std + self._norm_mean
         return (x - self._translation) @ self._rotation  # R^T (p' - t), row vectors
 
     def leaf(self, q: np.ndarray) -> torch.Tensor:

@@ -153,7 +153,7 @@ def rank(problem: GraspProblem, params: dict, history: dict, seconds: float) -> 
     total = sum(problem.weights.as_dict()[t] * exact[t] for t in TERMS)
     approach_local, _, _, q_open, q_closed = problem.approach_frame()
     approach = _rotation_matrices(params) @ approach_local
-    q_pre, clear = _pregrasp(exact_problem, poses, q, q_open, approach)
+    q_pre, clear = _pregrasp(problem.in_joint_space(), poses, q, q_open, approach)
     q_squeeze = np.clip(q + SQUEEZE * (q_closed - q_open), m.lower, m.upper)
     order = np.lexsort((total, ~clear))
     return GraspSet(m.name, problem.target.name, problem.space.name, poses[order], q[order], q_pre[order],
@@ -172,7 +172,7 @@ def _energies_at(exact: GraspProblem, poses: np.ndarray, q: np.ndarray) -> dict[
         return {t: e.cpu().double().numpy() for t, e in exact.energies(exact.leaves_at(poses, q)).items()}
 
 
-def _pregrasp(exact: GraspProblem, poses: np.ndarray, q: np.ndarray, q_open: np.ndarray,
+def _pregrasp(joint: GraspProblem, poses: np.ndarray, q: np.ndarray, q_open: np.ndarray,
               approach: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
     """Per grasp the most open pre-grasp configuration of ``PREGRASP_OPENINGS`` whose hull is clear of the object
     and the table at the grasp and along the approach; (q_pregrasp [N, dof], clear [N])."""
@@ -183,7 +183,7 @@ def _pregrasp(exact: GraspProblem, poses: np.ndarray, q: np.ndarray, q_open: np.
         for offset in (0.0, 0.5 * APPROACH_DISTANCE, APPROACH_DISTANCE):
             shifted = poses.copy()
             shifted[:, :3] -= offset * approach
-            e = _energies_at(exact, shifted, q_try)
+            e = _energies_at(joint, shifted, q_try)
             ok &= e["penetration"] + e["table"] < CLEAR_TOLERANCE
         chosen[ok] = q_try[ok]
         clear |= ok

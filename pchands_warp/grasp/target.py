@@ -71,15 +71,16 @@ class GraspObject:
         closest points of the nearest part. Points with no part's surface within ``max_distance`` get
         ``d = max_distance`` and no gradient (cheap queries for terms that vanish beyond a margin; a point deeper
         than that inside the object is not seen either)."""
-        flat = points.detach().reshape(-1, 3).contiguous().float()
+        if not max_distance > 0:
+            raise ValueError(f"max_distance: must be positive, got {max_distance}")
+        flat = wp.from_torch(points.detach().reshape(-1, 3).contiguous().float(), dtype=wp.vec3)
         best_d = best_n = best_c = None
         for mesh in self.meshes:
             with torch_stream(self.device):
                 q = mesh.query(flat, max_distance=max_distance)
-            d = wp.to_torch(q.distance)
-            n, c = wp.to_torch(q.gradient), wp.to_torch(q.closest)
+            d, n, c = wp.to_torch(q.distance), wp.to_torch(q.gradient), wp.to_torch(q.closest)
             if best_d is None:
-                best_d, best_n, best_c = d.clone(), n.clone(), c.clone()
+                best_d, best_n, best_c = d, n, c
                 continue
             closer = d < best_d
             best_d = torch.where(closer, d, best_d)

@@ -73,7 +73,7 @@ class PosedManipulator:
     def world(self, params: dict, local: torch.Tensor) -> torch.Tensor:
         """Root-frame points ``[B, P, 3]`` in the world."""
         rotation = rotation_from_6d(params["rotation"])
-        return torch.einsum("bij,bpj->bpi", rotation, local.to(rotation.dtype)) + params["position"][:, None]
+        return local.to(rotation.dtype) @ rotation.transpose(-1, -2) + params["position"][:, None]
 
     def anchors(self, params: dict) -> torch.Tensor:
         """World anchors ``[B, 22, 3]``."""
