@@ -5,7 +5,7 @@ from __future__ import annotations
 import json
 from pathlib import Path
 
-from pchands_warp.cli.common import add_device, add_overwrite, floats, positive_int
+from pchands_warp.cli.common import add_device, add_overwrite, floats, non_negative_int, positive_int
 
 
 def _placed(spec: str):
@@ -75,19 +75,62 @@ def cmd_sim(args) -> int:
     return 0
 
 
+def _grasp_choice(args):
+    from pchands_warp.tasks.carry import GraspChoice
+
+    synergy = None
+    if args.synergy:
+        from pchands_warp.synergy.model import SynergyModel
+
+        synergy = SynergyModel.load(args.synergy)
+    return GraspChoice(args.grasp, args.candidates, args.screen, synergy, synergies=args.synergies)
+
+
 def cmd_task(args) -> int:
     from pchands_warp.tasks import run_task
 
+    if args.matrix:
+        return _matrix(args)
+    extra = {"grasp": _grasp_choice(args)} if args.name in ("lift", "relocate") else {}
     result = run_task(args.name, manipulator=args.manipulator, obj=args.object, worlds=args.worlds, seed=args.seed,
                       solver=args.solver, device=args.device, progress=not args.json, out=args.out,
-                      overwrite=args.overwrite)
+                      overwrite=args.overwrite, **extra)
     print(json.dumps(result) if args.json else "\n".join(f"{k}: {v}" for k, v in result.items()))
+    return 0
+
+
+def _matrix(args) -> int:
+    from pchands_warp.io.files import check_output_dir
+    from pchands_warp.io.library import bundled_manipulators
+    from pchands_warp.io.objects import bundled_objects
+    from pchands_warp.tasks.matrix import success_matrix
+
+    if args.name != "lift":
+        raise ValueError(f"--matrix runs the lift task, not {args.name}")
+    if not args.out:
+        raise ValueError("--matrix needs --out DIR (matrix.json and matrix.png)")
+    if args.manipulator or args.object:
+        raise ValueError("--matrix takes --manipulators and --objects (lists), not --manipulator / --object")
+    out = check_output_dir(args.out, inputs=[args.synergy], overwrite=args.overwrite)
+    matrix = success_matrix(args.manipulators or bundled_manipulators(), args.objects or bundled_objects(),
+                            worlds=args.worlds, seed=args.seed, solver=args.solver, device=args.device,
+                            grasp=_grasp_choice(args), out=out, progress=not args.json)
+    if args.json:
+        print(json.dumps(matrix))
+    else:
+        from pchands_warp.tasks.matrix import cell_label
+
+        for cell in matrix["cells"]:
+            print(f"{cell['manipulator']:>20} {cell['object']:>16}: {cell_label(cell).replace(chr(10), ' ')}"
+                  + (f"  ({cell['reason'] or cell.get('error', '')})" if not cell["fits"] or "error" in cell else ""))
+        print(f"wrote {out / 'matrix.json'} and {out / 'matrix.png'}")
     return 0
 
 
 def add_commands(sub) -> None:
     from pchands_warp.sim.runner import SOLVERS
     from pchands_warp.tasks import TASKS
+    from pchands_warp.tasks.carry import GRASP_METHODS
 
     scene = sub.add_parser("scene", help="compose, inspect and validate USD scenes")
     scene_sub = scene.add_subparsers(dest="scene_command", required=True)
@@ -133,7 +176,21 @@ def add_commands(sub) -> None:
     p.add_argument("--seed", type=int, default=0)
     p.add_argument("--solver", choices=SOLVERS, default="mujoco")
     add_device(p)
-    p.add_argument("--out", help="also write the simulation result (RESULT.npz, RESULT.usda)")
+    p.add_argument("--out", help="also write the simulation result (RESULT.npz, RESULT.usda); with --matrix, the "
+                   "folder for matrix.json and matrix.png")
     add_overwrite(p)
     p.add_argument("--json", action="store_true", help="print one JSON object")
+    g = p.add_argument_group("grasps (lift, relocate)")
+    g.add_argument("--grasp", choices=GRASP_METHODS, default="synthesised",
+                   help="synthesised (optimised for the pair, default) or scripted (per-style plan)")
+    g.add_argument("--candidates", type=positive_int, default=64, help="grasps optimised (default 64)")
+    g.add_argument("--screen", type=non_negative_int, default=0,
+                   help="simulate the N best-ranked grasps first, one per world, and keep the best (default 0: "
+                        "take the best-ranked)")
+    g.add_argument("--synergy", help="a synergy model (.pt): optimise grasps in its latent space")
+    g.add_argument("--synergies", type=positive_int, default=3, help="--synergy: how many synergies (default 3)")
+    g = p.add_argument_group("success matrix (lift)")
+    g.add_argument("--matrix", action="store_true", help="every manipulator x object pair: matrix.json + matrix.png")
+    g.add_argument("--manipulators", nargs="+", help="--matrix rows (default: every bundled manipulator)")
+    g.add_argument("--objects", nargs="+", help="--matrix columns (default: every bundled object)")
     p.set_defaults(run=cmd_task)

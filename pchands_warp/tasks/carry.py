@@ -89,8 +89,8 @@ class GraspChoice:
     """How a carry task grasps: ``method`` "synthesised" (optimised by ``grasp.synthesis``, the default) or
     "scripted" (``grasp_scene``'s per-style plan); ``candidates`` optimised, of which the ``screen`` best ranked are
     tried in simulation first (one per world, no jitter) and the one that lifts the object highest kept (0: the
-    best ranked is taken as it is); ``synergy`` optimises in a synergy model's latent space; or ``grasps``, a
-    ``GraspSet`` already synthesised."""
+    best ranked is taken as it is); ``synergy`` (a ``SynergyModel``) optimises its first ``synergies`` latent
+    coordinates instead of the joints; or ``grasps``, a ``GraspSet`` already synthesised."""
 
     method: str = "synthesised"
     candidates: int = 64
@@ -98,6 +98,7 @@ class GraspChoice:
     synergy: object = None
     grasps: object = None
     seed: int = 0
+    synergies: int = 3
 
 
 GRASP_METHODS = ("synthesised", "scripted")
@@ -123,16 +124,18 @@ def synthesised_plan(manipulator, obj, grasps, index: int = 0) -> tuple[Scene, K
 
 
 def _synthesised(m: Manipulator, obj, choice: GraspChoice, device):
+    from pchands_warp.core.device import resolve_device
     from pchands_warp.grasp.synthesis import synthesize
 
+    device = resolve_device(device)
     if choice.grasps is not None:
         return choice.grasps
     space = None
     if choice.synergy is not None:
         from pchands_warp.grasp.synergy_space import SynergySpace
 
-        space = SynergySpace(choice.synergy, m)
-    return synthesize(m, obj, candidates=choice.candidates, seed=choice.seed, space=space)
+        space = SynergySpace(choice.synergy, m, k=choice.synergies, device=device)
+    return synthesize(m, obj, candidates=choice.candidates, seed=choice.seed, space=space, device=device)
 
 
 def _with_moves(k: Keyframes, moves) -> Keyframes:
