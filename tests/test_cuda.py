@@ -164,3 +164,29 @@ def test_simulation_on_cuda_matches_the_cpu():
     np.testing.assert_allclose(gpu["object_pose"][-1, :, 0, :3], np.repeat(cpu["object_pose"][-1, :, 0, :3], 4, 0),
                                atol=2e-3)
     np.testing.assert_allclose(gpu["body_q"][-1, 0, 0, :3], cpu["body_q"][-1, 0, 0, :3], atol=1e-3)
+
+
+def test_grasp_energies_and_gradients_cpu_and_cuda_agree():
+    torch = pytest.importorskip("torch")
+    if not torch.cuda.is_available():
+        pytest.skip("torch has no CUDA")
+    from pchands_warp.grasp.problem import GraspProblem
+    from pchands_warp.grasp.target import GraspObject
+
+    m = pw.load_manipulator("allegro_hand_right")
+    results = []
+    for dev in ("cpu", "cuda:0"):
+        problem = GraspProblem(m, GraspObject("tomato_soup_can", dev))
+        params = problem.initial(8, seed=0)
+        with torch.no_grad():
+            params["position"] *= 0.9  # closer in, so contact, penetration and closure are all active
+        total, terms = problem.objective().evaluate(params)
+        total.sum().backward()
+        results.append(({k: v.detach().cpu().numpy() for k, v in terms.items()},
+                        {k: v.grad.cpu().numpy() for k, v in params.items()}))
+    (cpu_terms, cpu_grads), (gpu_terms, gpu_grads) = results
+    for name in cpu_terms:
+        np.testing.assert_allclose(gpu_terms[name], cpu_terms[name], rtol=1e-3, atol=1e-7)
+    for name in cpu_grads:
+        scale = np.abs(cpu_grads[name]).max()
+        np.testing.assert_allclose(gpu_grads[name], cpu_grads[name], rtol=1e-2, atol=1e-3 * scale)

@@ -233,3 +233,58 @@ def test_candidates_start_around_the_object_with_the_palm_facing_it(gripper, sph
         e = problem.exact().energies(params)
     assert e["penetration"].max().item() < 1e-6  # open jaws straddle the sphere or stand off it
     assert JointSpace(gripper).configuration(params).shape == (16, 1)
+
+
+@pytest.fixture(scope="module")
+def synergy_model():
+    from pchands_warp.synergy.model import SynergyModel
+
+    return SynergyModel.fit(["robotiq_2f85", "allegro_hand_right"], samples_per_manipulator=300, epochs=20,
+                            align_rounds=0)
+
+
+def test_synergy_space_decodes_like_the_model_and_its_ik_step_is_differentiable(synergy_model):
+    from pchands_warp.grasp.synergy_space import SynergySpace
+    from pchands_warp.kinematics.ik import solve_anchors
+    from pchands_warp.model.anchors import ANCHOR_WEIGHTS
+
+    hand = pw.load_manipulator("allegro_hand_right")
+    space = SynergySpace(synergy_model, hand, k=3)
+    rng = np.random.default_rng(3)
+    s = rng.normal(0.0, 0.5, (4, 3)) * np.sqrt(synergy_model.pca_variance[:3])
+    root = synergy_model.frames[1].inverse_apply(synergy_model.decode_anchors(hand, s))
+    with torch.no_grad():
+        np.testing.assert_allclose(space.anchors(torch.tensor(s, dtype=torch.float32)).numpy(), root, atol=1e-5)
+    leaf = space.leaf(np.clip(hand.sample(4, seed=0), hand.lower, hand.upper))
+    params = {"s": leaf}
+    for _ in range(30):  # one IK iteration per refresh converges to the IK solution of the decoded anchors
+        space.refresh(params)
+    with torch.no_grad():
+        q = space.configuration(params).numpy()
+    target = space.anchors(leaf).detach().double().numpy()
+    reference = solve_anchors(hand, target, ANCHOR_WEIGHTS, iterations=80).q
+    def residual(qq):
+        return np.average(np.linalg.norm(pw.fk(hand, qq).anchors - target, axis=-1), axis=1, weights=ANCHOR_WEIGHTS)
+
+    assert np.all(residual(np.clip(q, hand.lower, hand.upper)) <= residual(reference) + 2e-3)
+    s64 = leaf.detach().double().numpy().copy()
+    probe = torch.tensor(s64, requires_grad=True)
+    weights = torch.tensor(rng.normal(size=(4, hand.dof)))
+    (space.configuration({"s": probe.float()}).double() * weights).sum().backward()
+    fd = central_difference(lambda: float((space.configuration({"s": torch.tensor(s64, dtype=torch.float32)})
+                                           .double() * weights).sum()), s64, 1e-3)
+    np.testing.assert_allclose(probe.grad.numpy(), fd, rtol=5e-2, atol=5e-2 * np.abs(fd).max())
+
+
+def test_synthesis_in_synergy_space_runs_and_reports_every_term(synergy_model):
+    from pchands_warp.grasp.problem import TERMS
+    from pchands_warp.grasp.synergy_space import SynergySpace
+    from pchands_warp.grasp.synthesis import synthesize
+
+    gripper = pw.load_manipulator("robotiq_2f85")
+    grasps = synthesize(gripper, "tomato_soup_can", candidates=8, steps=40,
+                        space=SynergySpace(synergy_model, gripper, k=2))
+    assert grasps.space == "synergy" and len(grasps) == 8
+    assert set(grasps.energies) == set(TERMS) and np.all(np.isfinite(grasps.total))
+    assert np.all(grasps.q >= gripper.lower - 1e-9) and np.all(grasps.q <= gripper.upper + 1e-9)
+    assert grasps.history["total"][-1] < grasps.history["total"][0]

@@ -63,6 +63,13 @@ def _primitives(args, device) -> str:
     return format_primitives_rows(profile_primitives(args.data, repeats=args.repeats, device=device))
 
 
+def _grasp(args, device) -> str:
+    from pchands_warp.profiling.grasp import DEFAULT_CANDIDATES, format_grasp_rows, profile_grasp
+
+    return format_grasp_rows(profile_grasp(args.manipulator, args.object, args.candidates or DEFAULT_CANDIDATES,
+                                           args.steps, device))
+
+
 def _family(sub, name: str, help: str, run, repeats: int | None = 20, baselines: bool = True):
     p = sub.add_parser(name, help=help)
     add_device(p, repeat=True)
@@ -96,6 +103,12 @@ def add_commands(sub) -> None:
     p = _family(families, "primitives", "PCA + ProMP library fits and composition, against movement_primitives",
                 _primitives, 5, False)
     p.add_argument("--data", help="demonstrations (default: the bundled synthetic set)")
+    p = _family(families, "grasp", "grasp candidates optimised per second, against one at a time", _grasp, None,
+                False)
+    p.add_argument("--manipulator", default="allegro_hand_right")
+    p.add_argument("--object", default="tomato_soup_can")
+    p.add_argument("--candidates", type=positive_int, nargs="+", help="batch sizes (default 16 64 256)")
+    p.add_argument("--steps", type=positive_int, default=200, help="Adam steps per run (default 200)")
     p = _family(families, "synergy", "anchor data set and encode/decode throughput", _synergy, None, False)
     p.add_argument("--model", help="a model file for the encode/decode rows")
     p.add_argument("--samples", type=positive_int, default=10_000, help="configurations per manipulator")

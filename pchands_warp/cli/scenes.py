@@ -184,9 +184,9 @@ def add_commands(sub) -> None:
     g.add_argument("--grasp", choices=GRASP_METHODS, default="synthesised",
                    help="synthesised (optimised for the pair, default) or scripted (per-style plan)")
     g.add_argument("--candidates", type=positive_int, default=64, help="grasps optimised (default 64)")
-    g.add_argument("--screen", type=non_negative_int, default=0,
-                   help="simulate the N best-ranked grasps first, one per world, and keep the best (default 0: "
-                        "take the best-ranked)")
+    g.add_argument("--screen", type=non_negative_int, default=4,
+                   help="simulate the N best-ranked grasps first, one per world, and keep the best (default 4; "
+                        "0 or 1: take the best-ranked)")
     g.add_argument("--synergy", help="a synergy model (.pt): optimise grasps in its latent space")
     g.add_argument("--synergies", type=positive_int, default=3, help="--synergy: how many synergies (default 3)")
     g = p.add_argument_group("success matrix (lift)")

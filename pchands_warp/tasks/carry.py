@@ -89,12 +89,12 @@ class GraspChoice:
     """How a carry task grasps: ``method`` "synthesised" (optimised by ``grasp.synthesis``, the default) or
     "scripted" (``grasp_scene``'s per-style plan); ``candidates`` optimised, of which the ``screen`` best ranked are
     tried in simulation first (one per world, no jitter) and the one that lifts the object highest kept (0: the
-    best ranked is taken as it is); ``synergy`` (a ``SynergyModel``) optimises its first ``synergies`` latent
+    best ranked is taken as it is; default 4); ``synergy`` (a ``SynergyModel``) optimises its first ``synergies`` latent
     coordinates instead of the joints; or ``grasps``, a ``GraspSet`` already synthesised."""
 
     method: str = "synthesised"
     candidates: int = 64
-    screen: int = 0
+    screen: int = 4
     synergy: object = None
     grasps: object = None
     seed: int = 0

@@ -1,0 +1,65 @@
+"""Synthesised grasps executed in simulation (MuJoCo C, one world): a gripper lifts a box, and an object the
+bundled set does not hold (a capsule made here and imported through the CLI) is lifted by a gripper and a hand;
+the grasp command writes its three files; the fit check refuses objects wider than the stroke."""
+
+import json
+
+import numpy as np
+import pytest
+import trimesh
+
+import pchands_warp as pw
+from pchands_warp.cli.main import main
+from pchands_warp.grasp.reach import fit
+from pchands_warp.grasp.target import GraspObject
+from pchands_warp.io.objects import write_object_stage
+from pchands_warp.tasks.carry import GraspChoice, lift
+
+
+@pytest.fixture(scope="module")
+def capsule_stage(tmp_path_factory):
+    """A capsule (r 2.5 cm, 11 cm tall) written as an STL and imported with `pchands scene import-object`."""
+    folder = tmp_path_factory.mktemp("capsule")
+    mesh = trimesh.creation.capsule(height=0.06, radius=0.025, count=[24, 24])
+    mesh.export(folder / "capsule.stl")
+    assert main(["scene", "import-object", str(folder / "capsule.stl"), "--mass", "0.15", "--out",
+                 str(folder)]) == 0
+    return folder / "capsule.usda"
+
+
+def test_a_gripper_lifts_a_box(tmp_path):
+    box = trimesh.creation.box(extents=[0.05, 0.06, 0.09])
+    stage = write_object_stage(tmp_path / "box.usda", "box", box, [box], mass=0.25)
+    result = lift("franka_gripper", str(stage), worlds=1, grasp=GraspChoice(candidates=16))
+    assert result["grasp"] == "synthesised (joint space)"
+    assert result["success_rate"] == 1.0, result
+
+
+@pytest.mark.parametrize("manipulator", ["robotiq_2f85", "allegro_hand_right"])
+def test_an_unseen_object_is_lifted_by_a_gripper_and_a_hand(manipulator, capsule_stage, capsys):
+    capsys.readouterr()
+    assert main(["task", "lift", "--manipulator", manipulator, "--object", str(capsule_stage), "--worlds", "1",
+                 "--candidates", "24", "--json"]) == 0
+    result = json.loads(capsys.readouterr().out.strip().splitlines()[-1])
+    assert result["success_rate"] == 1.0, result
+
+
+def test_grasp_command_writes_grasps_stage_and_picture(capsule_stage, tmp_path, capsys):
+    out = tmp_path / "grasps"
+    assert main(["grasp", "robotiq_2f85", str(capsule_stage), "--out", str(out), "--candidates", "8",
+                 "--steps", "30"]) == 0
+    assert "rank" in capsys.readouterr().out
+    with np.load(out / "grasps.npz") as data:
+        assert data["poses"].shape == (8, 7) and data["q"].shape == (8, 1)
+        assert list(data["rank"]) == list(range(8)) and np.all(np.diff(data["total"][data["approach_clear"]]) >= 0)
+        assert {f"energy_{t}" for t in data["terms"]} <= set(data.files)
+    assert (out / "grasps.usda").stat().st_size > 0 and (out / "grasps.png").stat().st_size > 0
+    assert main(["grasp", "robotiq_2f85", str(capsule_stage), "--out", str(out), "--steps", "1"]) == 2  # exists
+
+
+def test_the_fit_check_refuses_objects_wider_than_the_stroke(tmp_path):
+    wide = trimesh.creation.box(extents=[0.09, 0.09, 0.07])
+    stage = write_object_stage(tmp_path / "wide.usda", "wide", wide, [wide], mass=0.2)
+    rethink = fit(pw.load_manipulator("rethink_egripper"), GraspObject(stage))
+    assert not rethink.fits and "stroke" in rethink.reason and rethink.width == pytest.approx(0.07)
+    assert fit(pw.load_manipulator("allegro_hand_right"), GraspObject(stage)).fits
