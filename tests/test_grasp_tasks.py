@@ -18,9 +18,11 @@ from pchands_warp.tasks.carry import GraspChoice, lift
 
 @pytest.fixture(scope="module")
 def capsule_stage(tmp_path_factory):
-    """A capsule (r 2.5 cm, 11 cm tall) written as an STL and imported with `pchands scene import-object`."""
+    """A capsule (r 2.5 cm, 11 cm long) lying on the table (standing on a round end it would topple), written as
+    an STL and imported with `pchands scene import-object`."""
     folder = tmp_path_factory.mktemp("capsule")
     mesh = trimesh.creation.capsule(height=0.06, radius=0.025, count=[24, 24])
+    mesh.apply_transform(trimesh.transformations.rotation_matrix(np.pi / 2, [1.0, 0.0, 0.0]))
     mesh.export(folder / "capsule.stl")
     assert main(["scene", "import-object", str(folder / "capsule.stl"), "--mass", "0.15", "--out",
                  str(folder)]) == 0
