@@ -13,7 +13,7 @@ import sys
 import traceback
 import zipfile
 
-from pchands_warp.cli import capture, demo, kinematics, primitives, profile, scenes, synergy
+from pchands_warp.cli import capture, demo, grasp, kinematics, primitives, profile, scenes, synergy
 
 USER_ERRORS = (ValueError, OSError, zipfile.BadZipFile, EOFError)  # bad input, and files the OS will not write
 
@@ -62,7 +62,7 @@ def build_parser() -> argparse.ArgumentParser:
                                      "simulation for hands and manipulators.")
     parser.add_argument("--verbose", action="store_true", help="Warp's messages, and tracebacks with errors")
     sub = parser.add_subparsers(dest="command", required=True)
-    for module in (kinematics, profile, scenes, synergy, primitives, capture, demo):
+    for module in (kinematics, profile, scenes, grasp, synergy, primitives, capture, demo):
         module.add_commands(sub)
     return parser
 

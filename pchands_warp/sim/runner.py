@@ -295,12 +295,22 @@ def _record(sim: SimModel, solver_name: str, history: DeviceHistory, times: np.n
                      body_q, coords, forces, loop_seconds)
 
 
+def _start_at_trajectories(sim: SimModel, trajectories: list[Trajectory]) -> None:
+    """Place every world's base and fingers at its own trajectory's first sample (instead of the scene's pose)."""
+    import newton
+
+    sim.model.joint_q.assign(tick_targets(sim, trajectories, np.zeros(1))[0].ravel())
+    newton.eval_fk(sim.model, sim.model.joint_q, sim.model.joint_qd, sim.model)
+
+
 def simulate(scene, trajectory: Trajectory | list[Trajectory], solver: str = "mujoco", worlds: int = 1, seed: int = 0,
              jitter: Jitter | None = None, dt: float = 0.002, control_every: int = 10, device: str | None = None,
-             progress: bool = False, sim: SimModel | None = None) -> SimRecord:
+             progress: bool = False, sim: SimModel | None = None, start_at_trajectory: bool = False) -> SimRecord:
     """Simulate ``scene`` following ``trajectory`` for its duration; returns the ``SimRecord``.
 
-    ``trajectory`` drives every world, or a list holds one trajectory per world (all of one duration).
+    ``trajectory`` drives every world, or a list holds one trajectory per world (all of one duration);
+    ``start_at_trajectory`` starts each world's base and fingers at its trajectory's first sample rather than at
+    the scene's pose (worlds trying different grasps each start at their own pre-grasp pose).
 
     Control runs at ``1 / (control_every * dt)`` Hz (50 Hz by default): each tick samples the trajectory's targets
     (held between ticks), advances ``control_every`` physics steps, then records and checks the state. NaN or
@@ -319,6 +329,8 @@ def simulate(scene, trajectory: Trajectory | list[Trajectory], solver: str = "mu
     sim = sim or build_model(scene, worlds, seed, jitter, device)
     if len(trajectories) not in (1, sim.worlds):
         raise ValueError(f"expected one trajectory or one per world ({sim.worlds}), got {len(trajectories)}")
+    if start_at_trajectory:
+        _start_at_trajectories(sim, trajectories)
     newton_solver, solver_name = make_solver(sim, solver)
     export = contact_export(sim, newton_solver, solver_name)
     ticks = int(round(trajectories[0].duration / (dt * control_every)))
