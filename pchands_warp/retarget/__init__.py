@@ -1,0 +1,1 @@
+"""Human demonstrations to robot trajectories."""

@@ -1,0 +1,138 @@
+"""Kinematic retargeting of a hand motion onto a manipulator: the seed's point-space method and the IK baseline.
+
+Both place the manipulator's end-effector frame on the motion's wrist frame (its four wrist points coincide with
+the human's: both are the same construction on frames of one convention), then solve the fingers by batched
+damped least squares (``kinematics.solve_points``) in that frame:
+
+- ``points`` (seed 002 §0.2): every human fingertip goes through its finger's rigid ICP map (``pointspace``)
+  into the robot's reachable space first (eq. 3);
+- ``ik`` (the seed's naive IK baseline): the human fingertips are the targets as they are.
+
+With an anchor motion each finger's three phalanx anchors join the fingertip as targets (through the same map),
+weighted ``posture_weight``: they choose among the postures that reach a fingertip, which is what makes a
+redundant finger (4 joints, 3 coordinates) recover its own motion. The first frame is solved from 16 starts at once
+(the best is kept: wide joint ranges have several basins), then the frames follow in chunks of 8, each chunk one
+batch warm-started from the chunk before: a warm start frame to frame keeps each finger in one basin (one batch
+from frame 0 puts LEAP's thumb in the wrong one mid-motion), and chunks keep the launches few.
+"""
+
+from __future__ import annotations
+
+import time
+from dataclasses import dataclass
+
+import numpy as np
+
+from pchands_warp.io.library import as_manipulator
+from pchands_warp.kinematics.ik import solve_points
+from pchands_warp.kinematics.model import PointSet
+from pchands_warp.model.anchors import FINGERTIPS
+from pchands_warp.model.manipulator import Manipulator
+from pchands_warp.retarget.motion import HandMotion
+from pchands_warp.retarget.pointspace import HUMAN, FingerMaps, finger_maps_many
+
+METHODS = ("points", "ik")
+POSTURE_WEIGHT = 0.1
+ITERATIONS = 60
+WARM_ITERATIONS = 20  # per chunk after the first, which starts near its solution
+CHUNK = 8
+DAMPING = 0.003  # rad-scale damping of the DLS steps: 0.01 stalls on joints the anchors barely see
+STARTS = 16
+FINGER_ANCHORS = np.array([[f - 3, f - 2, f - 1, f] for f in FINGERTIPS])  # [5, 4]: phalanges then tip
+
+
+@dataclass
+class Retargeted:
+    """A kinematic trajectory of ``manipulator``: ``q [T, dof]`` (joint_names order), ``base_pose [T, 7]`` (root
+    body, world), the fingertip targets ``[T, 5, 3]`` (world) and each fingertip's distance from its target
+    ``error [T, 5]`` (m)."""
+
+    manipulator: Manipulator
+    method: str
+    q: np.ndarray
+    base_pose: np.ndarray
+    targets: np.ndarray
+    error: np.ndarray
+    maps: FingerMaps | None
+    seconds: float
+
+
+def finger_points(m: Manipulator, posture: bool) -> PointSet:
+    """The IK point set: the five fingertip anchors, then (``posture``) the 15 phalanx anchors, finger by finger."""
+    index = list(FINGERTIPS) + ([int(a) for a in FINGER_ANCHORS[:, :3].ravel()] if posture else [])
+    return PointSet(m.anchor_frame[index], m.anchor_offset[index])
+
+
+def wrist_targets(motion: HandMotion) -> tuple[np.ndarray, np.ndarray | None]:
+    """The motion's fingertips ``[T, 5, 3]`` and (anchor motions) phalanx anchors ``[T, 5, 3, 3]`` in its wrist
+    frame."""
+    tips = motion.to_wrist(motion.fingertips)
+    if motion.anchors is None:
+        return tips, None
+    phalanges = motion.to_wrist(motion.anchors[:, FINGER_ANCHORS[:, :3].ravel()])
+    return tips, phalanges.reshape(len(motion), 5, 3, 3)
+
+
+def first_frame(m: Manipulator, points: PointSet, targets: np.ndarray, weights: np.ndarray, iterations: int,
+                starts: int, device) -> np.ndarray:
+    """The first frame's solution ``[dof]``: the best of ``starts`` solves (the middle of the limits and seeded
+    uniform samples) in one batch, since wide joint ranges (LEAP's ±120°) have more than one basin."""
+    q0 = np.concatenate([np.clip(0.5 * (m.lower + m.upper), m.lower, m.upper)[None], m.sample(starts - 1, seed=0)])
+    r = solve_points(m, points, np.repeat(targets[:1], starts, axis=0), weights, q0=q0, iterations=iterations,
+                     damping=DAMPING, device=device)
+    return r.q[int(np.argmin((r.error ** 2 * weights).sum(axis=1)))]
+
+
+def solve_chunks(m: Manipulator, points: PointSet, targets: np.ndarray, weights: np.ndarray,
+                 iterations: int = ITERATIONS, chunk: int = CHUNK, device=None) -> np.ndarray:
+    """``q [T, dof]``: frame 0 from several starts, then the frames in chunks of ``chunk``, each chunk one batch
+    warm-started from the last solution of the chunk before (``chunk=1``: frame by frame, as dex-retargeting;
+    ``chunk=T``: one batch)."""
+    if chunk < 1:
+        raise ValueError(f"chunk: must be >= 1, got {chunk}")
+    previous = first_frame(m, points, targets, weights, iterations, STARTS, device)
+    rows = []
+    for lo in range(0, len(targets), chunk):
+        q = solve_points(m, points, targets[lo:lo + chunk], weights, q0=previous,
+                         iterations=iterations if lo == 0 else WARM_ITERATIONS, damping=DAMPING, device=device).q
+        rows.append(q)
+        previous = q[-1]
+    return np.concatenate(rows)
+
+
+def retarget(motion: HandMotion, manipulator, method: str = "points", maps: FingerMaps | None = None,
+             human: Manipulator | str = HUMAN, posture_weight: float = POSTURE_WEIGHT, iterations: int = ITERATIONS,
+             chunk: int = CHUNK, device: str | None = "cpu") -> Retargeted:
+    """The kinematic trajectory of ``manipulator`` for ``motion`` by ``method`` (module docstring); ``maps``
+    defaults to the ICP maps from ``human`` (a hand model, or the robot itself for self-retargeting)."""
+    if method not in METHODS:
+        raise ValueError(f"method: expected one of {', '.join(METHODS)}, got '{method}'")
+    m = as_manipulator(manipulator)
+    if not m.has_anchors:
+        raise ValueError(f"{m.name}: retargeting needs the 22 anchors (fingertips and phalanges)")
+    start = time.perf_counter()
+    if method == "points" and maps is None:
+        maps = finger_maps_many([m], human, device=device)[0]
+    tips, phalanges = wrist_targets(motion)
+    if method == "points":
+        tips = maps.apply(tips)
+        phalanges = maps.apply(phalanges) if phalanges is not None else None
+    posture = phalanges is not None and posture_weight > 0
+    targets = np.concatenate([tips, phalanges.reshape(len(motion), 15, 3)], axis=1) if posture else tips
+    weights = np.concatenate([np.ones(5), np.full(15, posture_weight)]) if posture else np.ones(5)
+    q = solve_chunks(m, finger_points(m, posture), targets, weights, iterations, chunk, device)
+    error = fingertip_error(m, q, tips, device)
+    return Retargeted(m, method, q, motion.wrist_pose.copy(), motion.from_wrist(tips), error,
+                      maps if method == "points" else None, time.perf_counter() - start)
+
+
+def fingertips_local(m: Manipulator, q: np.ndarray, device: str | None = "cpu") -> np.ndarray:
+    """Fingertip anchors ``[T, 5, 3]`` in the end-effector frame."""
+    from pchands_warp.kinematics.fk import fk
+
+    return fk(m, np.asarray(q, np.float32), device=device).anchors[:, list(FINGERTIPS)].astype(np.float64)
+
+
+def fingertip_error(m: Manipulator, q: np.ndarray, targets: np.ndarray, device: str | None = "cpu") -> np.ndarray:
+    """Distance ``[T, 5]`` of each fingertip from its end-effector-frame target ``[T, 5, 3]``."""
+    return np.linalg.norm(fingertips_local(m, q, device) - targets, axis=-1)
