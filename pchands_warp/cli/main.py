@@ -13,7 +13,7 @@ import sys
 import traceback
 import zipfile
 
-from pchands_warp.cli import demo, kinematics, primitives, profile, scenes, synergy
+from pchands_warp.cli import demo, kinematics, primitives, profile, retarget, scenes, synergy
 
 USER_ERRORS = (ValueError, FileNotFoundError, FileExistsError, NotADirectoryError, IsADirectoryError,
                PermissionError, zipfile.BadZipFile, EOFError)
@@ -63,7 +63,7 @@ def build_parser() -> argparse.ArgumentParser:
                                      "simulation for hands and manipulators.")
     parser.add_argument("--verbose", action="store_true", help="Warp's messages, and tracebacks with errors")
     sub = parser.add_subparsers(dest="command", required=True)
-    for module in (kinematics, profile, scenes, synergy, primitives, demo):
+    for module in (kinematics, profile, scenes, synergy, primitives, retarget, demo):
         module.add_commands(sub)
     return parser
 

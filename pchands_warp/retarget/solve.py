@@ -8,12 +8,16 @@ damped least squares (``kinematics.solve_points``) in that frame:
   into the robot's reachable space first (eq. 3);
 - ``ik`` (the seed's naive IK baseline): the human fingertips are the targets as they are.
 
-With an anchor motion each finger's three phalanx anchors join the fingertip as targets (through the same map),
-weighted ``posture_weight``: they choose among the postures that reach a fingertip, which is what makes a
-redundant finger (4 joints, 3 coordinates) recover its own motion. The first frame is solved from 16 starts at once
-(the best is kept: wide joint ranges have several basins), then the frames follow in chunks of 8, each chunk one
-batch warm-started from the chunk before: a warm start frame to frame keeps each finger in one basin (one batch
-from frame 0 puts LEAP's thumb in the wrong one mid-motion), and chunks keep the launches few.
+When the motion's hand is the manipulator itself (self-retargeting, ``human`` = the manipulator) and the motion has
+anchors, each finger's three phalanx anchors join the fingertip as targets, weighted ``posture_weight``: they
+choose among the postures that reach a fingertip, which is what makes a redundant finger (4 joints, 3 coordinates)
+recover its own motion. Through another hand's fingertip map they only pull the fingertips off their targets
+(Allegro from the human hand: 0 -> 22 mm mean at the thumb), so they are left out there by default.
+
+The first frame is solved from 16 starts at once (the best is kept: wide joint ranges have several basins), then
+the frames follow in chunks of 8, each chunk one batch warm-started from the chunk before: a warm start frame to
+frame keeps each finger in one basin (one batch from frame 0 puts LEAP's thumb in the wrong one mid-motion), and
+chunks keep the launches few.
 """
 
 from __future__ import annotations
@@ -101,10 +105,11 @@ def solve_chunks(m: Manipulator, points: PointSet, targets: np.ndarray, weights:
 
 
 def retarget(motion: HandMotion, manipulator, method: str = "points", maps: FingerMaps | None = None,
-             human: Manipulator | str = HUMAN, posture_weight: float = POSTURE_WEIGHT, iterations: int = ITERATIONS,
+             human: Manipulator | str = HUMAN, posture_weight: float | None = None, iterations: int = ITERATIONS,
              chunk: int = CHUNK, device: str | None = "cpu") -> Retargeted:
     """The kinematic trajectory of ``manipulator`` for ``motion`` by ``method`` (module docstring); ``maps``
-    defaults to the ICP maps from ``human`` (a hand model, or the robot itself for self-retargeting)."""
+    defaults to the ICP maps from ``human`` (a hand model, or the robot itself for self-retargeting);
+    ``posture_weight`` defaults to 0.1 when ``human`` is the manipulator, else 0."""
     if method not in METHODS:
         raise ValueError(f"method: expected one of {', '.join(METHODS)}, got '{method}'")
     m = as_manipulator(manipulator)
@@ -113,6 +118,8 @@ def retarget(motion: HandMotion, manipulator, method: str = "points", maps: Fing
     start = time.perf_counter()
     if method == "points" and maps is None:
         maps = finger_maps_many([m], human, device=device)[0]
+    if posture_weight is None:
+        posture_weight = POSTURE_WEIGHT if as_manipulator(human).name == m.name else 0.0
     tips, phalanges = wrist_targets(motion)
     if method == "points":
         tips = maps.apply(tips)
@@ -121,18 +128,16 @@ def retarget(motion: HandMotion, manipulator, method: str = "points", maps: Fing
     targets = np.concatenate([tips, phalanges.reshape(len(motion), 15, 3)], axis=1) if posture else tips
     weights = np.concatenate([np.ones(5), np.full(15, posture_weight)]) if posture else np.ones(5)
     q = solve_chunks(m, finger_points(m, posture), targets, weights, iterations, chunk, device)
-    error = fingertip_error(m, q, tips, device)
-    return Retargeted(m, method, q, motion.wrist_pose.copy(), motion.from_wrist(tips), error,
-                      maps if method == "points" else None, time.perf_counter() - start)
+    world = motion.from_wrist(tips)
+    error = np.linalg.norm(fingertips_world(m, q, motion.wrist_pose, device) - world, axis=-1)
+    return Retargeted(m, method, q, motion.wrist_pose.copy(), world, error, maps if method == "points" else None,
+                      time.perf_counter() - start)
 
 
-def fingertips_local(m: Manipulator, q: np.ndarray, device: str | None = "cpu") -> np.ndarray:
-    """Fingertip anchors ``[T, 5, 3]`` in the end-effector frame."""
+def fingertips_world(m: Manipulator, q: np.ndarray, base_pose: np.ndarray, device: str | None = "cpu") -> np.ndarray:
+    """Fingertip anchors ``[T, 5, 3]`` in the world for joints ``q [T, dof]`` and root poses ``[T, 7]``."""
+    from pchands_warp.core.transforms import quat_to_matrix
     from pchands_warp.kinematics.fk import fk
 
-    return fk(m, np.asarray(q, np.float32), device=device).anchors[:, list(FINGERTIPS)].astype(np.float64)
-
-
-def fingertip_error(m: Manipulator, q: np.ndarray, targets: np.ndarray, device: str | None = "cpu") -> np.ndarray:
-    """Distance ``[T, 5]`` of each fingertip from its end-effector-frame target ``[T, 5, 3]``."""
-    return np.linalg.norm(fingertips_local(m, q, device) - targets, axis=-1)
+    local = fk(m, np.asarray(q, np.float32), device=device).anchors[:, list(FINGERTIPS)].astype(np.float64)
+    return np.einsum("tij,tpj->tpi", quat_to_matrix(base_pose[:, 3:]), local) + base_pose[:, None, :3]

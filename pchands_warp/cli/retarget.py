@@ -1,0 +1,76 @@
+"""`pchands retarget MOTION --manipulator M --out DIR`: a human demonstration onto a manipulator (seed 002), refined
+(seed 003 A.2) and replayed in Newton."""
+
+from __future__ import annotations
+
+import json
+from pathlib import Path
+
+from pchands_warp.cli.common import add_device, add_overwrite, positive_int
+
+DEFAULT_STEPS = 300
+
+
+def cmd_retarget(args) -> int:
+    from pchands_warp.io.files import check_output_dir
+    from pchands_warp.retarget.motion import load_motion, motion_path
+    from pchands_warp.retarget.pipeline import run
+    from pchands_warp.retarget.report import OUTPUTS, write_outputs
+
+    source = motion_path(args.motion)
+    check_output_dir(args.out, [source], args.overwrite)
+    motion = load_motion(source)
+    result = run(motion, args.manipulator, args.method, human=args.human,
+                 refine_steps=args.steps if args.refine else None, sim=args.sim, contact_enter=args.contact_threshold,
+                 squeeze=args.squeeze, device=args.device or "cpu", progress=not args.json)
+    write_outputs(result, args.out, args.overwrite, [source])
+    m = result.metrics
+    if args.json:
+        print(json.dumps(m, indent=1))
+        return 0
+    print(f"{m['manipulator']} <- {source.name} ({m['frames']} frames at {m['fps']:g} fps), method {m['method']}")
+    for stage in ("kinematic", "refined"):
+        if stage in m:
+            s = m[stage]
+            line = (f"  {stage}: fingertip error {s['fingertip_error_mm']:.1f} mm "
+                    f"(max {s['fingertip_error_max_mm']:.1f})")
+            if "contact_f1" in s:
+                line += f", penetration max {s['penetration_max_mm']:.2f} mm, contact F1 {s['contact_f1']:.2f}"
+            print(line + f", jerk {s['jerk_rad_s3']:.0f} rad/s^3")
+    if "sim" in m:
+        s = m["sim"]
+        print(f"  replay ({s['solver']}): {'success' if s['success'] else 'failure'}; object path error max "
+              f"{s['path_error_max_mm']:.0f} mm, rise {s['rise_mm']:.0f} of {s['demonstrated_rise_mm']:.0f} mm")
+    speed = ", ".join(f"{k} {v:.0f} frames/s" for k, v in m["frames_per_s"].items())
+    print(f"  {speed}; wrote {', '.join(str(Path(args.out) / o) for o in OUTPUTS)}")
+    return 0
+
+
+def add_commands(sub) -> None:
+    from pchands_warp.retarget.contacts import CONTACT_ENTER
+    from pchands_warp.retarget.motion import DEMONSTRATION
+    from pchands_warp.retarget.pointspace import HUMAN
+    from pchands_warp.retarget.replay import SQUEEZE
+    from pchands_warp.retarget.solve import METHODS
+
+    p = sub.add_parser("retarget", help="a hand motion onto a manipulator: point-space (seed 002) or IK, refined "
+                       "against the object (seed 003 A.2), replayed in Newton")
+    p.add_argument("motion", help=f"a motion .npz (keypoints or anchors; see pchands_warp.retarget.motion) or a "
+                   f"bundled demonstration name (e.g. {DEMONSTRATION})")
+    p.add_argument("--manipulator", required=True, help="a bundled manipulator name or a URDF/MJCF/USD file")
+    p.add_argument("--out", type=Path, required=True, help="output folder")
+    p.add_argument("--method", choices=METHODS, default="points",
+                   help="points: per-finger ICP maps then IK (seed 002); ik: IK to the human fingertips")
+    p.add_argument("--human", default=HUMAN, help="the hand model whose fingertip clouds stand for the demonstrator "
+                   "(the manipulator itself for self-retargeting)")
+    p.add_argument("--refine", action="store_true", help="refine over the whole window (needs the motion's object)")
+    p.add_argument("--steps", type=positive_int, default=DEFAULT_STEPS, help="refinement steps (Adam)")
+    p.add_argument("--sim", action="store_true", help="replay in Newton with the object and report success")
+    p.add_argument("--contact-threshold", type=float, default=CONTACT_ENTER,
+                   help="τ: a fingertip enters contact at this distance from the object (m)")
+    p.add_argument("--squeeze", type=float, default=SQUEEZE, help="grip margin of the replay's contacting "
+                   "fingertips (m)")
+    p.add_argument("--json", action="store_true", help="print the metrics as JSON")
+    add_device(p)
+    add_overwrite(p)
+    p.set_defaults(run=cmd_retarget)
