@@ -164,3 +164,33 @@ def test_simulation_on_cuda_matches_the_cpu():
     np.testing.assert_allclose(gpu["object_pose"][-1, :, 0, :3], np.repeat(cpu["object_pose"][-1, :, 0, :3], 4, 0),
                                atol=2e-3)
     np.testing.assert_allclose(gpu["body_q"][-1, 0, 0, :3], cpu["body_q"][-1, 0, 0, :3], atol=1e-3)
+
+
+def test_retarget_and_refinement_cpu_and_cuda_agree():
+    torch = pytest.importorskip("torch")
+    if not torch.cuda.is_available():
+        pytest.skip("torch has no CUDA")
+    from pchands_warp.retarget.contacts import fingertip_contacts
+    from pchands_warp.retarget.metrics import hull_points_world
+    from pchands_warp.retarget.motion import default_motion_path, load_motion
+    from pchands_warp.retarget.objects import ObjectGeometry
+    from pchands_warp.retarget.pointspace import finger_maps
+    from pchands_warp.retarget.refine import refine
+    from pchands_warp.retarget.solve import retarget
+
+    motion = load_motion(default_motion_path())
+    maps = finger_maps("allegro_hand_right", samples=512)
+    cpu = retarget(motion, "allegro_hand_right", "points", maps=maps, device="cpu")
+    gpu = retarget(motion, "allegro_hand_right", "points", maps=maps, device="cuda:0")
+    np.testing.assert_allclose(gpu.q, cpu.q, atol=2e-3)
+    objects = {d: ObjectGeometry.load(motion.object, motion.object_pose, d) for d in ("cpu", "cuda:0")}
+    points = hull_points_world(cpu, 0.01)
+    terms = {d: [t.cpu().numpy() for t in o.penalties(o.to_local(torch.tensor(points, dtype=torch.float32,
+                                                                                device=d)))]
+             for d, o in objects.items()}
+    for a, b in zip(terms["cuda:0"], terms["cpu"]):
+        np.testing.assert_allclose(a, b, rtol=1e-4, atol=1e-9)
+    human = fingertip_contacts(objects["cpu"], motion.fingertips)
+    results = {d: refine(cpu, objects[d], human, steps=5, spacing=0.01, device=d) for d in objects}
+    for name, value in results["cpu"].after.items():
+        assert results["cuda:0"].after[name] == pytest.approx(value, rel=1e-3, abs=1e-7)

@@ -35,7 +35,7 @@ from pchands_warp.retarget.refine import (
     tracking,
 )
 from pchands_warp.retarget.replay import grip_joints
-from pchands_warp.retarget.solve import fingertips_world, retarget
+from pchands_warp.retarget.solve import retarget
 
 RNG = np.random.default_rng(0)
 IDENTITY = np.array([0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 1.0])
@@ -334,17 +334,20 @@ def test_refinement_lowers_geometry_and_contact_and_keeps_the_limits(demo):
     np.testing.assert_allclose(np.linalg.norm(result.retargeted.base_pose[:, 3:], axis=1), 1.0, atol=1e-6)
 
 
-def test_grip_presses_the_contacting_fingertips_towards_the_object(demo):
+def test_grip_closes_the_joints_of_contacting_fingers_only(demo):
+    from pchands_warp.grasp.scripted import closing_configuration
+    from pchands_warp.retarget.replay import finger_joints
+
     motion, obj, human = demo
-    r = retarget(motion, "allegro_hand_right", "ik")
-    q = grip_joints(r, obj, human, squeeze=0.01)
-    before = fingertips_world(r.manipulator, r.q, r.base_pose)
-    after = fingertips_world(r.manipulator, q, r.base_pose)
-    centre = obj.to_world(np.broadcast_to((obj.lower + obj.upper) / 2, (len(q), 1, 3)))
-    closer = np.linalg.norm(before - centre, axis=-1) - np.linalg.norm(after - centre, axis=-1)
-    assert human.weight[:, :3].max() == 1.0 and human.weight[:, :3].min() == 0.0
-    # thumb, index, middle (Allegro's ring and little fingertips are one): closer by squeeze x weight
-    np.testing.assert_allclose(closer[:, :3], 0.01 * human.weight[:, :3], atol=1e-3)
+    m = pw.load_manipulator("allegro_hand_right")
+    owner = finger_joints(m)
+    np.testing.assert_array_equal(owner[0], [n.startswith("r_0") and int(n[2:4]) < 4 for n in m.joint_names])
+    np.testing.assert_array_equal(owner[3], owner[4])  # Allegro's ring and little fingertips are one
+    r = retarget(motion, m, "ik")
+    q = grip_joints(r, human, grip=0.5)
+    weight = np.stack([human.weight[:, owner[:, d]].max(axis=1) for d in range(m.dof)], axis=1)
+    np.testing.assert_allclose(q, r.q + 0.5 * weight * (closing_configuration(m) - r.q), atol=1e-12)
+    assert np.all(q[human.weight.max(axis=1) == 0] == r.q[human.weight.max(axis=1) == 0])
 
 
 # --- command line ------------------------------------------------------------------------------------------------

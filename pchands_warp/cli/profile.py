@@ -63,6 +63,13 @@ def _primitives(args, device) -> str:
     return format_primitives_rows(profile_primitives(args.data, repeats=args.repeats, device=device))
 
 
+def _retarget(args, device) -> str:
+    from pchands_warp.profiling.retarget import format_retarget_rows, profile_retarget
+
+    return format_retarget_rows(profile_retarget(args.manipulator, args.frames, args.steps, device or "cpu",
+                                                 not args.no_baselines))
+
+
 def _family(sub, name: str, help: str, run, repeats: int | None = 20, baselines: bool = True):
     p = sub.add_parser(name, help=help)
     add_device(p, repeat=True)
@@ -96,6 +103,11 @@ def add_commands(sub) -> None:
     p = _family(families, "primitives", "PCA + ProMP library fits and composition, against movement_primitives",
                 _primitives, 5, False)
     p.add_argument("--data", help="demonstrations (default: the bundled synthetic set)")
+    p = _family(families, "retarget", "retargeting and refinement of a demonstration, against dex-retargeting",
+                _retarget, None)
+    p.add_argument("--manipulator", nargs="+", default=["allegro_hand_right", "leap_hand_right"])
+    p.add_argument("--frames", type=positive_int, default=300, help="frames of the (looped) demonstration")
+    p.add_argument("--steps", type=int, default=100, help="refinement steps (0: no refinement row)")
     p = _family(families, "synergy", "anchor data set and encode/decode throughput", _synergy, None, False)
     p.add_argument("--model", help="a model file for the encode/decode rows")
     p.add_argument("--samples", type=positive_int, default=10_000, help="configurations per manipulator")

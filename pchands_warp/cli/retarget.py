@@ -22,7 +22,7 @@ def cmd_retarget(args) -> int:
     motion = load_motion(source)
     result = run(motion, args.manipulator, args.method, human=args.human,
                  refine_steps=args.steps if args.refine else None, sim=args.sim, contact_enter=args.contact_threshold,
-                 squeeze=args.squeeze, device=args.device or "cpu", progress=not args.json)
+                 grip=args.grip, device=args.device or "cpu", progress=not args.json)
     write_outputs(result, args.out, args.overwrite, [source])
     m = result.metrics
     if args.json:
@@ -50,7 +50,7 @@ def add_commands(sub) -> None:
     from pchands_warp.retarget.contacts import CONTACT_ENTER
     from pchands_warp.retarget.motion import DEMONSTRATION
     from pchands_warp.retarget.pointspace import HUMAN
-    from pchands_warp.retarget.replay import SQUEEZE
+    from pchands_warp.retarget.replay import GRIP
     from pchands_warp.retarget.solve import METHODS
 
     p = sub.add_parser("retarget", help="a hand motion onto a manipulator: point-space (seed 002) or IK, refined "
@@ -68,8 +68,8 @@ def add_commands(sub) -> None:
     p.add_argument("--sim", action="store_true", help="replay in Newton with the object and report success")
     p.add_argument("--contact-threshold", type=float, default=CONTACT_ENTER,
                    help="τ: a fingertip enters contact at this distance from the object (m)")
-    p.add_argument("--squeeze", type=float, default=SQUEEZE, help="grip margin of the replay's contacting "
-                   "fingertips (m)")
+    p.add_argument("--grip", type=float, default=GRIP, help="the replay's grip margin: the fraction of the way "
+                   "from the trajectory to the closing configuration for the joints of contacting fingers")
     p.add_argument("--json", action="store_true", help="print the metrics as JSON")
     add_device(p)
     add_overwrite(p)

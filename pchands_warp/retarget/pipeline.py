@@ -11,7 +11,7 @@ from pchands_warp.retarget.motion import HandMotion
 from pchands_warp.retarget.objects import ObjectGeometry
 from pchands_warp.retarget.pointspace import HUMAN
 from pchands_warp.retarget.refine import Refinement, RefineWeights, refine
-from pchands_warp.retarget.replay import SQUEEZE, replay
+from pchands_warp.retarget.replay import GRIP, replay
 from pchands_warp.retarget.solve import Retargeted, retarget
 
 
@@ -33,7 +33,7 @@ class RetargetRun:
 
 def run(motion: HandMotion, manipulator, method: str = "points", human=HUMAN, refine_steps: int | None = None,
         sim: bool = False, contact_enter: float = CONTACT_ENTER, weights: RefineWeights | None = None,
-        squeeze: float = SQUEEZE, device: str | None = "cpu", progress: bool = False) -> RetargetRun:
+        grip: float = GRIP, device: str | None = "cpu", progress: bool = False) -> RetargetRun:
     """Retarget ``motion`` onto ``manipulator``; ``refine_steps`` refines (seed 003 A.2) and ``sim`` replays in
     Newton, both with the motion's object. ``metrics`` holds every figure the command prints."""
     m = as_manipulator(manipulator)
@@ -59,7 +59,7 @@ def run(motion: HandMotion, manipulator, method: str = "points", human=HUMAN, re
         metrics["refinement"] = out.refinement.summary()
         metrics["seconds"]["refine"] = out.refinement.seconds
     if sim:
-        out.sim, out.record = replay(out.final, motion, out.obj, out.human, squeeze, device=device, progress=progress)
+        out.sim, out.record = replay(out.final, motion, out.human, grip, device=device, progress=progress)
         metrics["sim"] = out.sim
         metrics["seconds"]["sim"] = out.sim["loop_seconds"]
     metrics["frames_per_s"] = {k: frames / v for k, v in metrics["seconds"].items() if v > 0}

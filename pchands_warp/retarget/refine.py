@@ -43,7 +43,7 @@ from pchands_warp.retarget.solve import Retargeted, fingertips_world
 
 BASE_LENGTH = 0.1  # m: ℓ, the length that makes base offsets commensurate with joint angles
 POSITION_UNIT = 0.1  # m per unit of the position parameter (Adam steps all parameters by about lr)
-GEO_SPACING = 0.01  # m between the surface samples the refinement uses (5 mm for the reported depth)
+GEO_SPACING = 0.005  # m between the surface samples the refinement uses (at 1 cm, 1.5 mm deep between them)
 TERMS = ("track", "geo", "contact", "temp", "limits")
 
 

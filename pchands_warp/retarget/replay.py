@@ -6,9 +6,9 @@ joints its q through the scene's PD drives (``sim.simulate``, MuJoCo, one world,
 
 A position-driven finger pushes only as hard as its target lies inside what it touches, and a kinematic
 trajectory that touches the surface holds nothing; so where the demonstration's fingertip k is in contact, the
-replay's target for it is moved ``squeeze`` (1.5 cm, times the contact weight w_{t,k}) further towards the
-object's centre and the finger joints re-solved from the trajectory's q (``kinematics.solve_points``): a grip
-margin, ours (the seed's controller is learned instead).
+replay's targets for the joints that move it go ``grip`` (half, times the contact weight w_{t,k}) of the way
+further towards the scripted closing configuration, the one the lift task closes to: a grip margin, ours (the
+seed's controller is learned instead).
 
 Success (the issue's rule): the object's origin stays within 2 cm of its demonstrated path at every recorded
 frame, or, for a lift (the demonstrated object rises >= 5 cm), it ends at least 80 % as high as demonstrated.
@@ -18,46 +18,48 @@ from __future__ import annotations
 
 import numpy as np
 
-from pchands_warp.core.transforms import quat_to_matrix
-from pchands_warp.kinematics.ik import solve_points
+from pchands_warp.grasp.scripted import closing_configuration
+from pchands_warp.kinematics.fk import jacobian
 from pchands_warp.kinematics.model import PointSet
 from pchands_warp.model.anchors import FINGERTIPS
 from pchands_warp.retarget.contacts import Contacts
 from pchands_warp.retarget.motion import HandMotion
-from pchands_warp.retarget.objects import ObjectGeometry
-from pchands_warp.retarget.solve import Retargeted, fingertips_world
+from pchands_warp.retarget.solve import Retargeted
 from pchands_warp.sim.runner import Jitter, simulate
 from pchands_warp.sim.scene import PlacedObject, Scene
 from pchands_warp.sim.trajectory import validate
 
-SQUEEZE = 0.015  # m
+GRIP = 0.5  # fraction of the way to the closing configuration
 PATH_TOLERANCE = 0.02  # m
 LIFT_RISE = 0.05  # m: a demonstration whose object rises this much is a lift
 LIFT_FRACTION = 0.8
 
 
-def grip_joints(r: Retargeted, obj: ObjectGeometry, contacts: Contacts, squeeze: float = SQUEEZE) -> np.ndarray:
-    """Joint targets ``[T, dof]`` with the contacting fingertips pressed ``squeeze`` into the object (module
-    docstring)."""
+def finger_joints(m) -> np.ndarray:
+    """``[5, dof]`` bool: which joints move each fingertip (non-zero columns of its Jacobian at the open pose and
+    the middle of the limits)."""
+    q = np.stack([m.clipped_zero, np.clip(0.5 * (m.lower + m.upper), m.lower, m.upper)]).astype(np.float32)
+    jac = jacobian(m, q, PointSet(m.anchor_frame[list(FINGERTIPS)], m.anchor_offset[list(FINGERTIPS)]), device="cpu")
+    return np.abs(jac).max(axis=(0, 2)) > 1e-6
+
+
+def grip_joints(r: Retargeted, contacts: Contacts, grip: float = GRIP) -> np.ndarray:
+    """Joint targets ``[T, dof]`` with the joints of each contacting finger moved ``grip x w_{t,k}`` of the way
+    towards the scripted closing configuration (``grasp.scripted.closing_configuration``); a joint shared by
+    several fingers takes the largest weight."""
     m = r.manipulator
-    tips = fingertips_world(m, r.q, r.base_pose)
-    centre = obj.to_world(np.broadcast_to((obj.lower + obj.upper) / 2, (len(tips), 1, 3)))
-    inward = centre - tips
-    inward /= np.maximum(np.linalg.norm(inward, axis=-1, keepdims=True), 1e-9)
-    pressed = tips + squeeze * contacts.weight[..., None] * inward
-    rotation = quat_to_matrix(r.base_pose[:, 3:])
-    local = np.einsum("tji,tpj->tpi", rotation, pressed - r.base_pose[:, None, :3])
-    points = PointSet(m.anchor_frame[list(FINGERTIPS)], m.anchor_offset[list(FINGERTIPS)])
-    return solve_points(m, points, local, q0=r.q, iterations=20, damping=0.003, device="cpu").q
+    owner = finger_joints(m)  # [5, dof]
+    weight = (contacts.weight[:, :, None] * owner[None]).max(axis=1)  # [T, dof]
+    return r.q + grip * weight * (closing_configuration(m)[None] - r.q)
 
 
-def replay(r: Retargeted, motion: HandMotion, obj: ObjectGeometry, contacts: Contacts, squeeze: float = SQUEEZE,
+def replay(r: Retargeted, motion: HandMotion, contacts: Contacts, grip: float = GRIP,
            solver: str = "mujoco", device: str | None = None, progress: bool = False):
     """Simulate ``r`` with the demonstration's object; returns (metrics dict, ``SimRecord``)."""
     if motion.object is None:
         raise ValueError(f"{motion.source}: replay needs the demonstration's object ('object', 'object_pose')")
     m = r.manipulator
-    q = grip_joints(r, obj, contacts, squeeze) if squeeze > 0 else r.q
+    q = grip_joints(r, contacts, grip) if grip > 0 else r.q
     start = motion.object_pose[0]
     scene = Scene(m, base_pos=tuple(r.base_pose[0, :3]), base_quat=tuple(r.base_pose[0, 3:]),
                   objects=[PlacedObject(motion.object, tuple(start[:3]), tuple(start[3:]))], q0=q[0])
@@ -74,6 +76,6 @@ def replay(r: Retargeted, motion: HandMotion, obj: ObjectGeometry, contacts: Con
     lifted = lift and rise >= LIFT_FRACTION * demo_rise
     metrics = {"success": bool(error.max() <= PATH_TOLERANCE or lifted), "path_error_max_mm": 1e3 * float(error.max()),
                "path_error_final_mm": 1e3 * float(error[-1]), "demonstrated_rise_mm": 1e3 * demo_rise,
-               "rise_mm": 1e3 * rise, "lifted": bool(lifted), "squeeze_mm": 1e3 * squeeze, "solver": record.solver,
+               "rise_mm": 1e3 * rise, "lifted": bool(lifted), "grip": grip, "solver": record.solver,
                "simulated_s": float(arrays["time"][-1]), "loop_seconds": record.loop_seconds}
     return metrics, record
