@@ -60,11 +60,12 @@ def _dex_rows(m, motion: HandMotion, points_targets: np.ndarray) -> list[dict]:
     rows = []
 
     def run(optimiser, refs):
-        optimiser.set_joint_limit(robot.joint_limits[optimiser.idx_pin2target])
-        q, last = [], np.clip(np.zeros(m.dof), m.lower, m.upper)
+        limits = robot.joint_limits[optimiser.idx_pin2target]
+        optimiser.set_joint_limit(limits)
+        q, last = [], np.clip(np.zeros(m.dof), limits[:, 0], limits[:, 1])
         start = time.perf_counter()
-        for ref in refs:
-            last = optimiser.retarget(ref, fixed, last)
+        for ref in refs:  # float32 solutions can round past nlopt's bounds: clipped back before the next start
+            last = optimiser.retarget(ref, fixed, np.clip(last, limits[:, 0], limits[:, 1]).astype(np.float64))
             q.append(last)
         return np.array(q, dtype=np.float64), time.perf_counter() - start
 
