@@ -250,6 +250,16 @@ def test_tracking_and_smoothness_against_numpy():
     assert smoothness(*[torch.tensor(x[:1]) for x in (q, p, r)]).item() == 0.0  # one frame: nothing to smooth
 
 
+def test_joint_limit_term_against_numpy():
+    from pchands_warp.optim.terms import joint_limits
+
+    m = pw.load_manipulator("allegro_hand_right")
+    q = m.lower + (m.upper - m.lower) * RNG.uniform(-0.3, 1.3, (4, m.dof))  # inside and outside the limits
+    ref = (np.maximum(q - m.upper, 0) ** 2 + np.maximum(m.lower - q, 0) ** 2).sum(1)
+    np.testing.assert_allclose(joint_limits(m, torch.tensor(q)).numpy(), ref, rtol=1e-12)
+    check_gradient(lambda x: joint_limits(m, x), [q])
+
+
 def test_contact_attraction_against_numpy():
     tips, targets = RNG.normal(size=(5, 5, 3)), RNG.normal(size=(5, 5, 3))
     w = RNG.uniform(0, 1, (5, 5)) * (RNG.random((5, 5)) < 0.6)
@@ -336,7 +346,7 @@ def test_refinement_lowers_geometry_and_contact_and_keeps_the_limits(demo):
 
 def test_grip_closes_the_joints_of_contacting_fingers_only(demo):
     from pchands_warp.grasp.scripted import closing_configuration
-    from pchands_warp.retarget.replay import finger_joints
+    from pchands_warp.retarget.replay import arrived, finger_joints
 
     motion, obj, human = demo
     m = pw.load_manipulator("allegro_hand_right")
@@ -345,9 +355,11 @@ def test_grip_closes_the_joints_of_contacting_fingers_only(demo):
     np.testing.assert_array_equal(owner[3], owner[4])  # Allegro's ring and little fingertips are one
     r = retarget(motion, m, "ik")
     q = grip_joints(r, human, grip=0.5)
-    weight = np.stack([human.weight[:, owner[:, d]].max(axis=1) for d in range(m.dof)], axis=1)
+    w = arrived(human)
+    assert np.all(w <= human.weight + 1e-12) and w.max() == 1.0  # only within contact segments
+    weight = np.stack([w[:, owner[:, d]].max(axis=1) for d in range(m.dof)], axis=1)
     np.testing.assert_allclose(q, r.q + 0.5 * weight * (closing_configuration(m) - r.q), atol=1e-12)
-    assert np.all(q[human.weight.max(axis=1) == 0] == r.q[human.weight.max(axis=1) == 0])
+    assert np.all(q[w.max(axis=1) == 0] == r.q[w.max(axis=1) == 0])
 
 
 # --- command line ------------------------------------------------------------------------------------------------

@@ -6,9 +6,10 @@ joints its q through the scene's PD drives (``sim.simulate``, MuJoCo, one world,
 
 A position-driven finger pushes only as hard as its target lies inside what it touches, and a kinematic
 trajectory that touches the surface holds nothing; so where the demonstration's fingertip k is in contact, the
-replay's targets for the joints that move it go ``grip`` (half, times the contact weight w_{t,k}) of the way
-further towards the scripted closing configuration, the one the lift task closes to: a grip margin, ours (the
-seed's controller is learned instead).
+replay's targets for the joints that move it go ``grip`` (half) of the way further towards the scripted closing
+configuration, the one the lift task closes to, once the fingertip has arrived (within 5 mm of its closest
+approach in the contact segment; pressing from the 2 cm entry on strikes the object on the way): a grip margin,
+ours (the seed's controller is learned instead).
 
 Success (the issue's rule): the object's origin stays within 2 cm of its demonstrated path at every recorded
 frame, or, for a lift (the demonstrated object rises >= 5 cm), it ends at least 80 % as high as demonstrated.
@@ -22,7 +23,7 @@ from pchands_warp.grasp.scripted import closing_configuration
 from pchands_warp.kinematics.fk import jacobian
 from pchands_warp.kinematics.model import PointSet
 from pchands_warp.model.anchors import FINGERTIPS
-from pchands_warp.retarget.contacts import Contacts
+from pchands_warp.retarget.contacts import Contacts, segment_weights
 from pchands_warp.retarget.motion import HandMotion
 from pchands_warp.retarget.solve import Retargeted
 from pchands_warp.sim.runner import Jitter, simulate
@@ -30,6 +31,7 @@ from pchands_warp.sim.scene import PlacedObject, Scene
 from pchands_warp.sim.trajectory import validate
 
 GRIP = 0.5  # fraction of the way to the closing configuration
+ARRIVED = 0.005  # m from a fingertip's closest approach in its contact segment
 PATH_TOLERANCE = 0.02  # m
 LIFT_RISE = 0.05  # m: a demonstration whose object rises this much is a lift
 LIFT_FRACTION = 0.8
@@ -43,13 +45,26 @@ def finger_joints(m) -> np.ndarray:
     return np.abs(jac).max(axis=(0, 2)) > 1e-6
 
 
+def arrived(contacts: Contacts, margin: float = ARRIVED) -> np.ndarray:
+    """``[T, 5]`` weights of the frames in which a contacting fingertip is within ``margin`` of its closest approach
+    in that contact segment (the finger has arrived; entering at τ = 2 cm it is still on its way), ramped as the
+    contact weights are."""
+    active = contacts.active.copy()
+    for k in range(active.shape[1]):
+        edges = np.flatnonzero(np.diff(np.concatenate([[0], active[:, k].astype(int), [0]])))
+        for start, stop in zip(edges[::2], edges[1::2]):
+            segment = contacts.distance[start:stop, k]
+            active[start:stop, k] = segment <= segment.min() + margin
+    return segment_weights(active)
+
+
 def grip_joints(r: Retargeted, contacts: Contacts, grip: float = GRIP) -> np.ndarray:
-    """Joint targets ``[T, dof]`` with the joints of each contacting finger moved ``grip x w_{t,k}`` of the way
-    towards the scripted closing configuration (``grasp.scripted.closing_configuration``); a joint shared by
-    several fingers takes the largest weight."""
+    """Joint targets ``[T, dof]`` with the joints of each arrived contacting finger moved ``grip`` times its
+    weight of the way towards the scripted closing configuration (``grasp.scripted.closing_configuration``); a
+    joint shared by several fingers takes the largest weight."""
     m = r.manipulator
     owner = finger_joints(m)  # [5, dof]
-    weight = (contacts.weight[:, :, None] * owner[None]).max(axis=1)  # [T, dof]
+    weight = (arrived(contacts)[:, :, None] * owner[None]).max(axis=1)  # [T, dof]
     return r.q + grip * weight * (closing_configuration(m)[None] - r.q)
 
 
