@@ -79,6 +79,13 @@ def _grasp(args, device) -> str:
                                            args.steps, device))
 
 
+def _retarget(args, device) -> str:
+    from pchands_warp.profiling.retarget import format_retarget_rows, profile_retarget
+
+    return format_retarget_rows(profile_retarget(args.manipulator, args.frames, args.steps, device or "cpu",
+                                                 not args.no_baselines))
+
+
 def _family(sub, name: str, help: str, run, repeats: int | None = 20, baselines: bool = True):
     p = sub.add_parser(name, help=help)
     add_device(p, repeat=True)
@@ -118,6 +125,13 @@ def add_commands(sub) -> None:
     p.add_argument("--object", default="tomato_soup_can")
     p.add_argument("--candidates", type=positive_int, nargs="+", help="batch sizes (default 16 64 256)")
     p.add_argument("--steps", type=positive_int, default=200, help="Adam steps per run (default 200)")
+
+
+    p = _family(families, "retarget", "retargeting and refinement of a demonstration, against dex-retargeting",
+                _retarget, None)
+    p.add_argument("--manipulator", nargs="+", default=["allegro_hand_right", "leap_hand_right"])
+    p.add_argument("--frames", type=positive_int, default=300, help="frames of the (looped) demonstration")
+    p.add_argument("--steps", type=int, default=100, help="refinement steps (0: no refinement row)")
     p = _family(families, "synergy", "anchor data set and encode/decode throughput", _synergy, None, False)
     p.add_argument("--model", help="a model file for the encode/decode rows")
     p.add_argument("--samples", type=positive_int, default=10_000, help="configurations per manipulator")
