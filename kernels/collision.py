@@ -265,3 +265,34 @@ def accumulate_scaled_rows(
     """out[b, j] += scale[b] rows[b, j]: the backward of per-configuration values whose gradients are rows."""
     b, j = wp.tid()
     out[b, j] = out[b, j] + scale[b] * rows[b, j]
+
+
+# ---------------------------------------------------------------------------------------------------------------
+# Nearest points (registration, seed 000 §6: template -> target correspondences)
+
+
+@wp.kernel(enable_backward=False)
+def nearest_index_within(
+    grid: wp.uint64,
+    points: wp.array(dtype=wp.vec3),
+    queries: wp.array(dtype=wp.vec3),
+    radius: float,
+    # Data out:
+    index: wp.array(dtype=int),
+    distance: wp.array(dtype=float),
+):
+    """Index of each query's nearest point within ``radius`` (-1 and ``radius`` when there is none; ties go to
+    the lower index)."""
+    i = wp.tid()
+    x = queries[i]
+    best = radius
+    found = int(-1)
+    neighbours = wp.hash_grid_query(grid, x, radius)
+    j = int(0)
+    while wp.hash_grid_query_next(neighbours, j):
+        d = wp.length(x - points[j])
+        if d <= radius and (found < 0 or d < best or (d == best and j < found)):
+            best = d
+            found = j
+    index[i] = found
+    distance[i] = best

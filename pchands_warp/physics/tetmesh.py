@@ -14,10 +14,12 @@ from pathlib import Path
 import numpy as np
 
 
-def tetrahedralize(vertices, faces, max_volume: float | None = None, min_ratio: float = 1.5):
+def tetrahedralize(vertices, faces, max_volume: float | None = None, min_ratio: float = 1.5,
+                   keep_surface: bool = False):
     """``(nodes [N, 3], tets [T, 4])`` filling the closed surface; tets are positively oriented.
 
-    ``max_volume`` bounds each tet's volume (m^3); ``min_ratio`` bounds the radius-edge ratio (quality).
+    ``max_volume`` bounds each tet's volume (m^3); ``min_ratio`` bounds the radius-edge ratio (quality);
+    ``keep_surface`` adds no Steiner points on the boundary (TetGen's -Y), so its faces stay the input's.
     """
     import tetgen
     import trimesh
@@ -25,7 +27,7 @@ def tetrahedralize(vertices, faces, max_volume: float | None = None, min_ratio: 
     surface = trimesh.Trimesh(np.asarray(vertices, float), np.asarray(faces, int), process=True)
     if not surface.is_watertight:
         raise ValueError("vertices/faces: the surface must be closed (watertight) to be tetrahedralized")
-    kwargs = {"quality": True, "minratio": float(min_ratio)}
+    kwargs = {"quality": True, "minratio": float(min_ratio), "nobisect": bool(keep_surface)}
     if max_volume is not None:
         kwargs["maxvolume"] = float(max_volume)
     nodes, tets, *_ = tetgen.TetGen(surface.vertices, surface.faces).tetrahedralize(**kwargs)
