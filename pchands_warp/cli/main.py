@@ -14,7 +14,7 @@ import traceback
 import warnings
 import zipfile
 
-from pchands_warp.cli import demo, kinematics, profile, scenes, synergy
+from pchands_warp.cli import demo, kinematics, profile, registration, scenes, synergy
 
 USER_ERRORS = (ValueError, FileNotFoundError, FileExistsError, NotADirectoryError, IsADirectoryError,
                PermissionError, zipfile.BadZipFile, EOFError)
@@ -65,7 +65,7 @@ def build_parser() -> argparse.ArgumentParser:
                                      "simulation for hands and manipulators.")
     parser.add_argument("--verbose", action="store_true", help="Warp's messages, and tracebacks with errors")
     sub = parser.add_subparsers(dest="command", required=True)
-    for module in (kinematics, profile, scenes, synergy, demo):
+    for module in (kinematics, profile, scenes, synergy, registration, demo):
         module.add_commands(sub)
     return parser
 

@@ -96,22 +96,23 @@ class Template:
         return self.nodes[: self.n_surface]
 
     def _torch_model(self, device, dtype):
-        """Per-device torch copies of the canonical arrays (built once)."""
+        """Per-device torch copies: the dense skinning matrix ``[N, n_bodies]``, the canonical nodes and the
+        inverse rest poses of the bodies (built once)."""
         import torch
 
         key = (str(device), dtype)
         if key not in self._cache:
             rest = fk(self.manipulator, self.rest_q[None])
-            rot = np.asarray(quat_matrix_torch(torch.tensor(rest.body_quat[0], dtype=torch.float64)))
-            local = np.einsum("nkji,nkj->nki", rot[self.bone_body], self.nodes[:, None] - rest.body_pos[0][
-                self.bone_body])  # R_b0^T (X - p_b0)
-            inverse_rot = np.swapaxes(rot, -1, -2)[self.bone_body]
+            dense = np.zeros((self.n_nodes, self.manipulator.n_bodies))
+            np.add.at(dense, (np.arange(self.n_nodes)[:, None], self.bone_body), self.bone_weight)
 
-            def t(x, dt=dtype):
-                return torch.as_tensor(np.array(x), dtype=dt, device=device)
+            def t(x):
+                return torch.as_tensor(np.array(x), dtype=dtype, device=device)
 
-            self._cache[key] = {"local": t(local), "inverse_rot": t(inverse_rot), "weight": t(self.bone_weight),
-                                "body": t(self.bone_body, torch.long)}
+            rot = quat_matrix_torch(t(rest.body_quat[0]))
+            self._cache[key] = {"weight": t(dense).to_sparse() if self.n_nodes * self.manipulator.n_bodies > 1e6
+                                else t(dense), "nodes": t(self.nodes), "rest_rot_t": rot.transpose(-1, -2),
+                                "rest_pos": t(rest.body_pos[0])}
         return self._cache[key]
 
     def nodes_posed(self, q, offsets=None, position=None, rotation=None):
@@ -119,7 +120,8 @@ class Template:
 
         ``q [B, dof]``; ``offsets [B, N, 3]`` or ``[N, 3]`` in the canonical frame; base ``position [B, 3]`` and
         ``rotation [B, 3, 3]`` (default identity). numpy in, numpy out; torch in, torch out, differentiable
-        w.r.t. q (through the FK kernels), offsets and the base pose.
+        w.r.t. q (through the FK kernels), offsets and the base pose. The bodies' relative transforms
+        G_b = T_b(q) T_b(rest_q)^-1 are blended per node (one matrix product with the skinning weights).
         """
         import torch
 
@@ -128,31 +130,33 @@ class Template:
         single = q_t.dim() == 1
         q_t = q_t[None] if single else q_t
         check_shape("q", q_t, ("B", self.manipulator.dof))
-        dtype, device = (torch.float64 if numpy_in else q_t.dtype), q_t.device
-        model = self._torch_model(device, dtype)
+        dtype = torch.float64 if numpy_in else q_t.dtype
+        model = self._torch_model(q_t.device, dtype)
         result = fk(self.manipulator, q_t)
-        body_rot = quat_matrix_torch(result.body_quat.to(dtype))[:, model["body"]]  # [B, N, K, 3, 3]
-        body_pos = result.body_pos.to(dtype)[:, model["body"]]  # [B, N, K, 3]
-        local = model["local"][None]
+        body_rot = quat_matrix_torch(result.body_quat.to(dtype)) @ model["rest_rot_t"]  # [B, n_bodies, 3, 3]
+        body_pos = result.body_pos.to(dtype) - torch.einsum("bnij,nj->bni", body_rot, model["rest_pos"])
+        relative = torch.cat([body_rot.flatten(2), body_pos], -1)  # [B, n_bodies, 12]
+        blended = torch.stack([model["weight"] @ g for g in relative])  # [B, N, 12]
+        x = model["nodes"][None]
         if offsets is not None:
             if not self.deformable:
                 raise ValueError(f"offsets: template '{self.name}' is rigid (a robot's links) and takes none")
             d = torch.as_tensor(np.array(offsets), dtype=dtype) if numpy_in else offsets.to(dtype)
             d = d[None] if d.dim() == 2 else d
             check_shape("offsets", d, (d.shape[0], self.n_nodes, 3))
-            local = local + torch.einsum("nkij,bnj->bnki", model["inverse_rot"], d)
-        blended = (model["weight"][None, :, :, None] * (torch.einsum("bnkij,bnkj->bnki", body_rot, local.expand(
-            len(q_t), -1, -1, -1)) + body_pos)).sum(2)
+            x = x + d
+        x = x.expand(len(q_t), -1, -1)
+        posed = torch.einsum("bnij,bnj->bni", blended[..., :9].reshape(*blended.shape[:2], 3, 3), x) + blended[..., 9:]
         if rotation is not None or position is not None:
             r = torch.as_tensor(np.array(rotation), dtype=dtype) if numpy_in and rotation is not None else rotation
             p = torch.as_tensor(np.array(position), dtype=dtype) if numpy_in and position is not None else position
             if r is not None:
                 r = r[None] if r.dim() == 2 else r
-                blended = torch.einsum("bij,bnj->bni", r.to(dtype), blended)
+                posed = torch.einsum("bij,bnj->bni", r.to(dtype), posed)
             if p is not None:
-                blended = blended + (p[None] if p.dim() == 1 else p).to(dtype)[:, None]
-        blended = blended[0] if single else blended
-        return blended.detach().numpy() if numpy_in else blended
+                posed = posed + (p[None] if p.dim() == 1 else p).to(dtype)[:, None]
+        posed = posed[0] if single else posed
+        return posed.detach().numpy() if numpy_in else posed
 
     def surface(self, q, offsets=None, position=None, rotation=None):
         """``(vertices [V, 3] or [B, V, 3], faces [F, 3])``: the posed surface (see ``nodes_posed``)."""
