@@ -5,9 +5,9 @@ import numpy as np
 import pytest
 import torch
 import trimesh
+from numdiff import central_difference
 
 import pchands_warp as pw
-from numdiff import central_difference
 from pchands_warp import optim
 from pchands_warp.kinematics import PointSet
 from pchands_warp.model.geometry import surface_samples

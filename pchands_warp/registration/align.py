@@ -1,6 +1,6 @@
 """Rigid pre-alignment of a template to a scan, with trimesh's registration: Umeyama/Kabsch
 (``trimesh.registration.procrustes``) on landmarks where at least three are given, else ICP
-(``trimesh.registration.icp``, point-to-closest-point on the template surface) from the centroid-aligned
+(``trimesh.registration.icp`` against the template's vertices) from the centroid-aligned
 principal axes (the four proper sign choices) and the identity, keeping the lowest mean residual.
 
 kiss-icp is made for LiDAR odometry (sequential sweeps, voxel maps, adaptive thresholds), not for one small
@@ -29,14 +29,14 @@ def _rotated(normals: np.ndarray | None, matrix: np.ndarray) -> np.ndarray | Non
     return None if normals is None else normals @ matrix[:3, :3].T
 
 
-def _residual(mesh, points: np.ndarray, normals: np.ndarray | None) -> float:
-    """Mean distance of points to a mesh's surface, plus ``NORMAL_PENALTY`` times the mean (1 - cos) / 2 of the
-    angle between each point's normal and its closest face's (a one-sided scan fits a flat hand's other side
-    almost as closely, but with its normals reversed)."""
-    _, distance, face = mesh.nearest.on_surface(points)
+def _residual(tree, vertex_normals: np.ndarray, points: np.ndarray, normals: np.ndarray | None) -> float:
+    """Mean distance of points to the template's vertices, plus ``NORMAL_PENALTY`` times the mean (1 - cos) / 2
+    of the angle between each point's normal and its nearest vertex's (a one-sided scan fits a flat hand's other
+    side almost as closely, but with its normals reversed)."""
+    distance, nearest = tree.query(points)
     score = float(distance.mean())
     if normals is not None:
-        score += NORMAL_PENALTY * float((1.0 - (normals * mesh.face_normals[face]).sum(1)).mean() / 2.0)
+        score += NORMAL_PENALTY * float((1.0 - (normals * vertex_normals[nearest]).sum(1)).mean() / 2.0)
     return score
 
 
@@ -44,13 +44,15 @@ def rigid_alignment(template_points: np.ndarray, template_faces: np.ndarray, tar
                     target_normals: np.ndarray | None = None, template_landmarks: np.ndarray | None = None,
                     landmarks: np.ndarray | None = None, seed: int = 0) -> list[tuple[np.ndarray, float]]:
     """Candidate ``(matrix [4, 4], score m)`` pairs, best first: rigid transforms taking the template (its rest
-    surface, root frame) onto the target, scored by the mean point-to-surface residual (with a normal term
-    where the target has normals). Landmarks give one candidate; ICP gives one per start, since a partial scan
-    of an articulated hand can fit a flipped rest template about as well as the right one (the caller tells
-    them apart after fitting the joints)."""
+    surface, root frame) onto the target, scored by the mean distance to the template's vertices (with a normal
+    term where the target has normals). Landmarks give one candidate; ICP (against the template's vertices,
+    a k-d tree) gives one per start, since a partial scan of an articulated hand can fit a flipped rest
+    template about as well as the right one (the caller tells them apart after fitting the joints)."""
     import trimesh
+    from scipy.spatial import cKDTree
 
-    mesh = trimesh.Trimesh(template_points, template_faces, process=False)
+    vertex_normals = trimesh.Trimesh(template_points, template_faces, process=False).vertex_normals
+    tree = cKDTree(template_points)
     rng = np.random.default_rng(seed)
     pick = rng.choice(len(target_points), min(ICP_POINTS, len(target_points)), replace=False)
     sample = target_points[pick]
@@ -61,7 +63,8 @@ def rigid_alignment(template_points: np.ndarray, template_faces: np.ndarray, tar
             matrix, _, _ = trimesh.registration.procrustes(template_landmarks[valid], landmarks[valid],
                                                            reflection=False, scale=False)
             inverse = np.linalg.inv(matrix)
-            return [(matrix, _residual(mesh, trimesh.transform_points(sample, inverse), _rotated(normals, inverse)))]
+            return [(matrix, _residual(tree, vertex_normals, trimesh.transform_points(sample, inverse),
+                                       _rotated(normals, inverse)))]
     found = []
     a_axes, b_axes = _principal_axes(sample), _principal_axes(template_points)
     candidates = [np.eye(3)]
@@ -72,8 +75,8 @@ def rigid_alignment(template_points: np.ndarray, template_faces: np.ndarray, tar
         initial = np.eye(4)
         initial[:3, :3] = rotation
         initial[:3, 3] = template_points.mean(0) - rotation @ sample.mean(0)
-        matrix, _, cost = trimesh.registration.icp(sample, mesh, initial=initial, max_iterations=ICP_ITERATIONS,
-                                                   reflection=False, scale=False)
-        found.append((np.linalg.inv(matrix), _residual(mesh, trimesh.transform_points(sample, matrix),
+        matrix, _, _ = trimesh.registration.icp(sample, template_points, initial=initial,
+                                                max_iterations=ICP_ITERATIONS, reflection=False, scale=False)
+        found.append((np.linalg.inv(matrix), _residual(tree, vertex_normals, trimesh.transform_points(sample, matrix),
                                                        _rotated(normals, matrix))))
     return sorted(found, key=lambda c: c[1])

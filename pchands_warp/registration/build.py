@@ -23,6 +23,7 @@ WEIGHT_EPS = 0.002  # m
 WEIGHT_POWER = 4.0
 SMOOTHING = 5  # Taubin iterations on the marching-cubes surface (removes the voxel terraces before decimation)
 DECIMATION_AGGRESSION = 2  # fast-simplification's aggression: low keeps the decimated surface manifold
+DECIMATION_TRIES = 10
 
 
 def bones(m: Manipulator, q) -> list[tuple[int, str, np.ndarray, np.ndarray, float]]:
@@ -106,6 +107,29 @@ def boundary_faces(tets: np.ndarray) -> np.ndarray:
     return faces[counts[inverse.reshape(-1)] == 1]
 
 
+def _decimated_volume(skin, faces: int, max_tet_volume: float) -> tuple[np.ndarray, np.ndarray]:
+    """TetGen's volume of the skin decimated to about ``faces`` triangles. Quadric decimation now and then
+    leaves a non-manifold edge or a self-intersection; the next budget (1 % more triangles, up to
+    ``DECIMATION_TRIES``) is tried then."""
+    import trimesh
+
+    from pchands_warp.physics.tetmesh import tetrahedralize
+
+    for k in range(DECIMATION_TRIES):
+        budget = int(round(faces * (1 + 0.01 * k)))
+        mesh = skin.simplify_quadric_decimation(face_count=budget, aggression=DECIMATION_AGGRESSION) \
+            if faces and len(skin.faces) > budget else skin
+        mesh = trimesh.Trimesh(mesh.vertices, mesh.faces, process=True)
+        if not mesh.is_watertight:
+            continue
+        try:
+            return tetrahedralize(mesh.vertices, mesh.faces, max_volume=max_tet_volume, keep_surface=True)
+        except RuntimeError:  # TetGen: the decimated surface intersects itself
+            continue
+    raise ValueError(f"faces: no decimation of the skin to {faces}-{budget} triangles gave a closed, "
+                     "self-intersection-free surface; try another budget or voxel")
+
+
 def human_template(m: Manipulator, voxel: float = 0.0015, faces: int = 6000, max_tet_volume: float = 2e-8,
                    n_bones: int = 4, name: str | None = None) -> Template:
     """A template over a human hand manipulator at its rest configuration (q = 0 clipped to the limits).
@@ -115,7 +139,6 @@ def human_template(m: Manipulator, voxel: float = 0.0015, faces: int = 6000, max
     """
     import trimesh
 
-    from pchands_warp.physics.tetmesh import tetrahedralize
     from pchands_warp.render.mesh import extract_mesh
 
     q0 = m.clipped_zero
@@ -135,12 +158,7 @@ def human_template(m: Manipulator, voxel: float = 0.0015, faces: int = 6000, max
     grid = np.stack(np.meshgrid(*axes, indexing="ij"), -1).reshape(-1, 3)
     sdf = smooth_union(bone_distances(m, q0, grid)[0]).reshape(shape)
     skin = trimesh.smoothing.filter_taubin(extract_mesh(-sdf, 0.0, lower, upper), iterations=SMOOTHING)
-    if faces and len(skin.faces) > faces:
-        skin = skin.simplify_quadric_decimation(face_count=faces, aggression=DECIMATION_AGGRESSION)
-    skin = trimesh.Trimesh(skin.vertices, skin.faces, process=True)
-    if not skin.is_watertight:
-        raise ValueError(f"faces: decimating the skin to {faces} triangles left it open; try another budget")
-    nodes, tets = tetrahedralize(skin.vertices, skin.faces, max_volume=max_tet_volume, keep_surface=True)
+    nodes, tets = _decimated_volume(skin, faces, max_tet_volume)
     surface = boundary_faces(tets)
     on_surface = np.unique(surface)
     order = np.concatenate([on_surface, np.setdiff1d(np.unique(tets), on_surface)])

@@ -87,6 +87,12 @@ class Weights:
     temporal: float = 1.0
 
 
+def default_weights(template: Template) -> Weights:
+    """``Weights()``, without self-penetration for rigid templates: a robot's scan is of links that do not
+    interpenetrate, and its many hull pairs would cost more than every other term together."""
+    return Weights() if template.deformable else Weights(self_penetration=0.0)
+
+
 @dataclass
 class Registration:
     """A registered frame: ``q [dof]``, base ``position [3]`` and ``rotation [3, 3]``, ``offsets [N, 3]`` (None
@@ -151,7 +157,8 @@ class Problem:
         self.faces = t(template.faces, torch.long)
         self.mesh = CollisionMesh(template.surface_nodes, template.faces, device=device, name=template.name)
         self.lower, self.upper = t(m.lower), t(m.upper)
-        self.prior_mean, self.prior_span = 0.5 * (self.lower + self.upper), torch.clamp(self.upper - self.lower, min=1e-3)
+        self.prior_mean = 0.5 * (self.lower + self.upper)
+        self.prior_span = torch.clamp(self.upper - self.lower, min=1e-3)
         if target.landmarks is not None and m.has_anchors:
             valid = ~np.isnan(target.landmarks).any(1)
             self.landmark_index = t(np.flatnonzero(valid), torch.long)
@@ -304,13 +311,13 @@ def register(template: Template, target, landmarks=None, *, stages=DEFAULT_STAGE
 
     ``init`` warm-starts from an earlier registration (a previous frame: its pose and offsets, and the
     ``temporal`` term against it); otherwise the template is rigidly pre-aligned and the first stage runs from
-    each of the ``hypotheses`` best alignments for a third of its steps, the one of lowest energy going on. ``stages`` run in order
-    (module docstring). Returns a ``Registration`` (numpy).
+    each of the ``hypotheses`` best alignments for a third of its steps, the one of lowest energy going on.
+    ``stages`` run in order (module docstring). Returns a ``Registration`` (numpy).
     """
     start = time.perf_counter()
     device = resolve_device(device)
     target = as_target(target, landmarks)
-    weights = weights or Weights()
+    weights = weights or default_weights(template)
     problem = Problem(template, target, weights, device, previous=init)
     if init is not None:
         starts = [(init.position, init.rotation)]
