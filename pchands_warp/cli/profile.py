@@ -57,6 +57,17 @@ def _synergy(args, device) -> str:
     return format_synergy_rows(profile_synergy(samples=args.samples, model=model))
 
 
+def _register(args, device) -> str:
+    import torch
+
+    from pchands_warp.profiling.registration import format_registration_rows, profile_registration
+
+    torch.set_num_threads(args.threads)
+    return format_registration_rows(args.template, profile_registration(
+        args.template, device, points=args.points, frames=args.frames, partial=not args.full,
+        steps_scale=args.steps_scale))
+
+
 def _family(sub, name: str, help: str, run, repeats: int | None = 20, baselines: bool = True):
     p = sub.add_parser(name, help=help)
     add_device(p, repeat=True)
@@ -90,3 +101,11 @@ def add_commands(sub) -> None:
     p = _family(families, "synergy", "anchor data set and encode/decode throughput", _synergy, None, False)
     p.add_argument("--model", help="a model file for the encode/decode rows")
     p.add_argument("--samples", type=positive_int, default=10_000, help="configurations per manipulator")
+    p = _family(families, "register", "seconds per registered frame (full, pose only, sequence) on synthetic scans",
+                _register, None, False)
+    p.add_argument("--template", default="human_hand_right")
+    p.add_argument("--points", type=positive_int, default=20_000, help="surface samples per scan before the view cut")
+    p.add_argument("--frames", type=positive_int, default=3, help="frames per row")
+    p.add_argument("--full", action="store_true", help="full scans (default: partial, one side)")
+    p.add_argument("--steps-scale", type=float, default=1.0, help="scale every stage's Adam steps")
+    p.add_argument("--threads", type=positive_int, default=1, help="torch threads (default 1)")

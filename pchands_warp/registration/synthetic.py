@@ -64,18 +64,21 @@ def visible(vertices: np.ndarray, faces: np.ndarray, points: np.ndarray, normals
 
 def synthetic_scan(template: Template, seed: int = 0, n_points: int = 5000, noise: float = 0.0003,
                    partial: bool = True, amplitude: float = 0.003, flexion: float = 0.5,
-                   max_rotation: float = np.pi) -> SyntheticScan:
+                   max_rotation: float = np.pi, frame: int = 0, motion: float = 0.0) -> SyntheticScan:
     """A scan of ``template`` at a random pose: joints uniform over the lower ``flexion`` fraction of their
     ranges (from the rest configuration), a random base rotation (up to ``max_rotation``) and position,
     smooth offsets up to ``amplitude`` m (deformable templates), ``n_points`` area-uniform samples (before the
-    view cut) with Gaussian noise of ``noise`` m per axis; ``partial`` keeps the half seen from a random side."""
+    view cut) with Gaussian noise of ``noise`` m per axis; ``partial`` keeps the half seen from a random side.
+    ``frame`` and ``motion`` make sequences: frame k closes every joint by k * motion of its range and moves the
+    base by k mm along x (the same seed draws the same start, offsets and view)."""
     import trimesh
 
     rng = np.random.default_rng(seed)
     m = template.manipulator
     q = np.clip(template.rest_q + flexion * rng.random(m.dof) * (m.upper - template.rest_q), m.lower, m.upper)
+    q = np.clip(q + frame * motion * (m.upper - m.lower), m.lower, m.upper)
     rotation = random_rotation(rng, max_rotation)
-    position = rng.uniform(-0.05, 0.05, 3)
+    position = rng.uniform(-0.05, 0.05, 3) + np.array([0.001 * frame, 0.0, 0.0])
     offsets = smooth_offsets(template, rng, amplitude) if template.deformable else None
     vertices, faces = template.surface(q, offsets, position, rotation)
     anchors = template.anchors(q, position, rotation)[0] if m.has_anchors else np.zeros((0, 3))
