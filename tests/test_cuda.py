@@ -164,3 +164,25 @@ def test_simulation_on_cuda_matches_the_cpu():
     np.testing.assert_allclose(gpu["object_pose"][-1, :, 0, :3], np.repeat(cpu["object_pose"][-1, :, 0, :3], 4, 0),
                                atol=2e-3)
     np.testing.assert_allclose(gpu["body_q"][-1, 0, 0, :3], cpu["body_q"][-1, 0, 0, :3], atol=1e-3)
+
+
+def test_registration_nearest_points_and_fit_on_cuda():
+    torch = pytest.importorskip("torch")
+    from pchands_warp.physics.nearest import NearestPoints
+    from pchands_warp.registration.register import DEFAULT_STAGES, register, with_stages
+    from pchands_warp.registration.synthetic import synthetic_scan
+    from pchands_warp.registration.template import load_template
+
+    rng = np.random.default_rng(0)
+    points, queries = rng.random((2000, 3)) * 0.1, rng.random((500, 3)) * 0.1
+    cpu = NearestPoints(points, 0.01).query(queries)
+    gpu = NearestPoints(torch.tensor(points, dtype=torch.float32, device="cuda:0"), 0.01).query(
+        torch.tensor(queries, dtype=torch.float32, device="cuda:0"))
+    np.testing.assert_array_equal(gpu[0].cpu().numpy(), cpu[0])
+    human = load_template("human_hand_right")
+    scan = synthetic_scan(human, seed=1, n_points=3000, partial=True)
+    stages = with_stages(DEFAULT_STAGES, 0.5)
+    on_cpu = register(human, scan.target, stages=stages, device="cpu")
+    on_gpu = register(human, scan.target, stages=stages, device="cuda:0")
+    assert abs(on_gpu.surface_error_mm - on_cpu.surface_error_mm) < 0.05
+    np.testing.assert_allclose(on_gpu.q, on_cpu.q, atol=np.radians(1.0))
