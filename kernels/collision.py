@@ -334,3 +334,34 @@ def record_vectors(
 @wp.kernel(enable_backward=False)
 def advance_tick(tick: wp.array(dtype=int)):
     tick[0] = tick[0] + 1
+
+
+# ---------------------------------------------------------------------------------------------------------------
+# Nearest points (registration, seed 000 §6: template -> target correspondences)
+
+
+@wp.kernel(enable_backward=False)
+def nearest_index_within(
+    grid: wp.uint64,
+    points: wp.array(dtype=wp.vec3),
+    queries: wp.array(dtype=wp.vec3),
+    radius: float,
+    # Data out:
+    index: wp.array(dtype=int),
+    distance: wp.array(dtype=float),
+):
+    """Index of each query's nearest point within ``radius`` (-1 and ``radius`` when there is none; ties go to
+    the lower index)."""
+    i = wp.tid()
+    x = queries[i]
+    best = radius
+    found = int(-1)
+    neighbours = wp.hash_grid_query(grid, x, radius)
+    j = int(0)
+    while wp.hash_grid_query_next(neighbours, j):
+        d = wp.length(x - points[j])
+        if d <= radius and (found < 0 or d < best or (d == best and j < found)):
+            best = d
+            found = j
+    index[i] = found
+    distance[i] = best

@@ -86,6 +86,17 @@ def _retarget(args, device) -> str:
                                                  not args.no_baselines))
 
 
+def _register(args, device) -> str:
+    import torch
+
+    from pchands_warp.profiling.registration import format_registration_rows, profile_registration
+
+    torch.set_num_threads(args.threads)
+    return format_registration_rows(args.template, profile_registration(
+        args.template, device, points=args.points, frames=args.frames, partial=not args.full,
+        steps_scale=args.steps_scale))
+
+
 def _family(sub, name: str, help: str, run, repeats: int | None = 20, baselines: bool = True):
     p = sub.add_parser(name, help=help)
     add_device(p, repeat=True)
@@ -139,3 +150,13 @@ def add_commands(sub) -> None:
                 _capture, 5)
     p.add_argument("--rig", help="a rig folder (default: the bundled human-hand capture)")
     add_fit_options(p)
+
+
+    p = _family(families, "register", "seconds per registered frame (full, pose only, sequence) on synthetic scans",
+                _register, None, False)
+    p.add_argument("--template", default="human_hand_right")
+    p.add_argument("--points", type=positive_int, default=20_000, help="surface samples per scan before the view cut")
+    p.add_argument("--frames", type=positive_int, default=3, help="frames per row")
+    p.add_argument("--full", action="store_true", help="full scans (default: partial, one side)")
+    p.add_argument("--steps-scale", type=float, default=1.0, help="scale every stage's Adam steps")
+    p.add_argument("--threads", type=positive_int, default=1, help="torch threads (default 1)")
