@@ -1,5 +1,6 @@
 """Compare two USD stages by content: the same prims, types, schemas and relationships, and attribute values
-equal up to a tolerance for numbers (exported text of floats differs in its last digits across machines)."""
+equal up to a tolerance for numbers (exported text of floats differs in its last digits across machines, and
+poses computed in float32 in their last bits)."""
 
 import numpy as np
 
@@ -13,7 +14,9 @@ def _value(v):
         return None
 
 
-def assert_stages_match(a, b, atol: float = 1e-9, rtol: float = 1e-9):
+def assert_stages_match(a, b, atol: float = 1e-6, rtol: float = 1e-6):
+    """Numbers agree to ``atol`` + ``rtol`` |value|: a micrometre for positions, which FK in float32 and the
+    scripted grasps' coordinate descent reach on any machine."""
     prims_a = {p.GetPath(): p for p in a.Traverse()}
     prims_b = {p.GetPath(): p for p in b.Traverse()}
     assert sorted(map(str, prims_a)) == sorted(map(str, prims_b))

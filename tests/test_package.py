@@ -28,6 +28,21 @@ def test_wheel_ships_kernels_and_stages(tmp_path):
     assert "pchands_warp/kernels/fk.py" in names
     assert "pchands_warp/stages_usd/manipulators/shadow_hand_right.usda" in names
     assert "pchands_warp/stages_usd/manipulators/LICENSE" in names
+    for data in ("synergy/pchands17.pt", "templates/human_hand_right.usda", "primitives/cleaning_synthetic.npz",
+                 "demonstrations/human_grasp_lift_tomato_soup_can.npz", "captures/human_hand_right/cameras.json",
+                 "scenes/lift_robotiq_2f85_tomato_soup_can.usda"):
+        assert f"pchands_warp/stages_usd/{data}" in names, data
+
+
+def test_subpackages_export_their_systems_and_load_heavy_modules_on_use():
+    import importlib
+
+    for name in ("sim", "grasp", "registration", "retarget", "synergy", "capture"):
+        package = importlib.import_module(f"pchands_warp.{name}")
+        assert package.__all__ and all(callable(getattr(package, n)) for n in package.__all__), name
+    probe = "import sys, pchands_warp.sim.scene; print('newton' in sys.modules)"
+    out = subprocess.run([sys.executable, "-c", probe], capture_output=True, text=True, check=True)
+    assert out.stdout.split()[-1] == "False"  # scenes are composed without importing Newton
 
 
 def run_cli(*args, cwd=None):
@@ -98,7 +113,8 @@ def test_cli_demo_writes_report(tmp_path):
     assert out.returncode == 0, out.stderr
     table = (tmp_path / "demo" / "fk_table.md").read_text()
     assert table.count("| yes |") == 17
-    assert (tmp_path / "demo" / "anchors.png").read_bytes()[:8] == b"\x89PNG\r\n\x1a\n"
+    for picture in ("anchors.png", "pc1_sweep.png"):
+        assert (tmp_path / "demo" / picture).read_bytes()[:8] == b"\x89PNG\r\n\x1a\n"
     lift = json.loads((tmp_path / "demo" / "lift.json").read_text())  # the lift task: physics sanity end to end
     assert lift["success_rate"] == 1.0 and lift["worlds"] == 1 and lift["min_final_rise_m"] >= 0.08
     assert (tmp_path / "demo" / "lift.usda").exists() and (tmp_path / "demo" / "lift_height.png").exists()

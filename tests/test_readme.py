@@ -31,29 +31,39 @@ def environment() -> dict:
     return env
 
 
-@pytest.fixture(scope="module")
-def reader_folder(tmp_path_factory):
-    folder = tmp_path_factory.mktemp("reader")
-    for name in SHIPPED:
-        (folder / name).symlink_to(ROOT / name)
+def fresh_folder(tmp_path_factory, name: str) -> Path:
+    folder = tmp_path_factory.mktemp(name)
+    for shipped in SHIPPED:
+        (folder / shipped).symlink_to(ROOT / shipped)
     return folder
+
+
+@pytest.fixture(scope="module")
+def python_folder(tmp_path_factory):
+    return fresh_folder(tmp_path_factory, "python")
+
+
+@pytest.fixture(scope="module")
+def shell_folder(tmp_path_factory):
+    """One folder for all commands, in order: a later command may read what an earlier one wrote."""
+    return fresh_folder(tmp_path_factory, "shell")
 
 
 def test_readme_has_examples():
     assert len(blocks("python")) >= 5 and len(commands()) >= 20
 
 
-def test_python_blocks_run_in_order(reader_folder):
+def test_python_blocks_run_in_order(python_folder):
     script = "\n\n".join(blocks("python"))
-    run = subprocess.run([sys.executable, "-c", script], cwd=reader_folder, env=environment(), capture_output=True,
+    run = subprocess.run([sys.executable, "-c", script], cwd=python_folder, env=environment(), capture_output=True,
                          text=True, timeout=900)
     assert run.returncode == 0, run.stderr[-4000:]
 
 
 @pytest.mark.parametrize("command", commands())
-def test_cli_example(command, reader_folder):
+def test_cli_example(command, shell_folder):
     if "cuda" in command and not cuda_available():
         pytest.skip("a CUDA example")
-    run = subprocess.run(shlex.split(command), cwd=reader_folder, env=environment(), capture_output=True, text=True,
+    run = subprocess.run(shlex.split(command), cwd=shell_folder, env=environment(), capture_output=True, text=True,
                          timeout=900)
     assert run.returncode == 0, f"{command}\n{run.stdout[-2000:]}\n{run.stderr[-2000:]}"

@@ -16,7 +16,7 @@ NAMES = ["robotiq_2f85", "google_gripper", "kinova_3f_right", "armar_hand_right"
          "human_hand_right"]
 
 
-SMALL = {"samples_per_manipulator": 500, "epochs": 60, "align_rounds": 1, "align_epochs": 10, "batch": 128, "seed": 0}
+SMALL = {"samples_per_manipulator": 500, "epochs": 60, "align_rounds": 2, "align_epochs": 10, "batch": 128, "seed": 0}
 
 
 @pytest.fixture(scope="module")
@@ -88,7 +88,7 @@ def test_pc1_closes_every_manipulator_and_the_sweep_transfers(model):
 
 
 def test_without_the_coherence_term_pc1_means_different_motions(model):
-    plain = SynergyModel.fit(NAMES, **SMALL, coherence=0.0)
+    plain = SynergyModel.fit(NAMES, **{**SMALL, "align_rounds": 1}, coherence=0.0)
     corr = {name: r["corr_pc1_aperture"] for name, r in metrics(plain, samples=300,
                                                                 ik_samples=5)["manipulators"].items()}
     assert max(corr.values()) > 0 > min(corr.values())  # PC1 closes some manipulators and opens others
@@ -121,9 +121,9 @@ def test_encode_decode_shapes_and_errors(model):
         model.encode("shadow_hand_right", np.zeros((1, 18)))
 
 
-def test_alignment_reports_a_residual_per_round(model):
-    residuals = model.history["alignment_residual_mm"]
-    assert len(residuals) == 1 and 0 < residuals[0] < 100
+def test_alignment_lowers_the_residual_round_by_round(model):
+    residuals = model.history["alignment_residual_mm"]  # 44.6 then 38.9 mm for this fit
+    assert len(residuals) == 2 and residuals[1] < 0.95 * residuals[0] < 60
     moved = [i for i, n in enumerate(model.names) if n not in ("robotiq_2f85", "google_gripper", "kinova_3f_right",
                                                                 "armar_hand_right")]
     assert all(np.linalg.norm(model.frames[i].trans) > 0 or model.frames[i].quat[3] < 1 for i in moved)

@@ -1,1 +1,10 @@
 """View-efficient hand capture (seed 000 §6): synthetic rigs, density-field reconstruction, mesh extraction."""
+
+# Imported eagerly: the function ``reconstruct`` shares its module's name, which a lazy export would lose to it.
+from pchands_warp.capture.fit import FitConfig, Stage
+from pchands_warp.capture.reconstruct import Reconstruction, reconstruct, registration_input, write_reconstruction
+from pchands_warp.capture.rig import Rig, load_rig
+from pchands_warp.capture.synth import manipulator_source, relaxed_pose, synthesize
+
+__all__ = ["FitConfig", "Reconstruction", "Rig", "Stage", "load_rig", "manipulator_source", "reconstruct",
+           "registration_input", "relaxed_pose", "synthesize", "write_reconstruction"]

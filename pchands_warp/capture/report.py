@@ -28,6 +28,7 @@ def save_view_grid(renders, scores: dict, file: str) -> None:
     axes[0, 0].set_title("captured (held out)", fontsize=9)
     axes[0, 2].set_title("|error| (mean over RGB)", fontsize=9)
     fig.colorbar(heat, ax=axes[:, 2], label="absolute error (linear RGB)", shrink=0.8)
-    summary = ", ".join(f"{k} {scores[k]:.3g}" for k in ("psnr", "ssim", "chamfer_mm", "seconds") if k in scores)
+    summary = ", ".join(f"{k} {scores[k]:.3g}" for k in ("psnr", "ssim", "chamfer_mm", "seconds")
+                        if scores.get(k) is not None)
     fig.suptitle(f"Held-out views: captured | rendered | error ({summary})", fontsize=10)
     fig.savefig(file, dpi=90, format="png")

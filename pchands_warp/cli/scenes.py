@@ -74,14 +74,15 @@ def cmd_sim(args) -> int:
 
 
 def _grasp_choice(args):
-    from pchands_warp.tasks.carry import GraspChoice
+    from pchands_warp.tasks.carry import DEFAULT_GRASP, GraspChoice
 
     synergy = None
     if args.synergy:
         from pchands_warp.synergy.model import SynergyModel
 
         synergy = SynergyModel.load(args.synergy)
-    return GraspChoice(args.grasp, args.candidates, args.screen, synergy, synergies=args.synergies)
+    return GraspChoice(args.grasp or DEFAULT_GRASP[args.name], args.candidates, args.screen, synergy,
+                       synergies=args.synergies)
 
 
 def cmd_task(args) -> int:
@@ -179,8 +180,8 @@ def add_commands(sub) -> None:
     add_overwrite(p)
     p.add_argument("--json", action="store_true", help="print one JSON object")
     g = p.add_argument_group("grasps (lift, relocate)")
-    g.add_argument("--grasp", choices=GRASP_METHODS, default="synthesised",
-                   help="synthesised (optimised for the pair, default) or scripted (per-style plan)")
+    g.add_argument("--grasp", choices=GRASP_METHODS, help="synthesised (optimised for the pair; lift's default) or "
+                   "scripted (per-style plan; relocate's default)")
     g.add_argument("--candidates", type=positive_int, default=64, help="grasps optimised (default 64)")
     g.add_argument("--screen", type=non_negative_int, default=4,
                    help="simulate the N best-ranked grasps first, one per world, and keep the best (default 4; "

@@ -8,7 +8,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from pchands_warp.core.transforms import quat_rotate
+from pchands_warp.core.transforms import quat_multiply, quat_rotate
 from pchands_warp.kinematics.fk import fk
 from pchands_warp.model.anchors import FINGERTIPS
 from pchands_warp.model.geometry import shape_mesh
@@ -112,6 +112,24 @@ def render_poses(m: Manipulator, q: np.ndarray, width: int = 320, height: int = 
         views.append(HandView(rgb, mask, anchors, anchor_fingers() if m.has_anchors else None,
                               float(camera.K[0, 0] / depth)))
     return views
+
+
+def render_scene(m: Manipulator, q, pose, meshes=(), colors=(), width: int = 480, height: int = 360,
+                 supersample: int = 2, device: str | None = None) -> np.ndarray:
+    """``m`` at ``q [dof]`` with its root at world ``pose [7]`` (position, quaternion x, y, z, w), beside other
+    world ``meshes`` (trimesh or ``(vertices, faces)``, one RGB colour each), seen by one camera framing them all:
+    ``rgb [H, W, 3]`` in [0, 1]."""
+    q = np.asarray(q, dtype=np.float32).reshape(1, -1)
+    pose = np.asarray(pose, dtype=np.float64).reshape(7)
+    result = fk(m, q, device="cpu")
+    body_pos = pose[:3] + quat_rotate(pose[3:], result.body_pos[0].astype(np.float64))
+    body_quat = quat_multiply(np.broadcast_to(pose[3:], result.body_quat[0].shape), result.body_quat[0])
+    vertices, faces, vertex_colors = posed_mesh(m, body_pos, body_quat)
+    meshes = list(meshes)
+    points = [vertices] + [np.asarray(mesh.vertices if hasattr(mesh, "vertices") else mesh[0]) for mesh in meshes]
+    camera = framing_camera(np.concatenate(points), width, height)
+    scene = MeshScene([(vertices, faces)] + meshes, [vertex_colors] + [tuple(c) for c in colors], device)
+    return scene.render(camera, background=BACKGROUND, supersample=supersample)[0]
 
 
 def draw_view(ax, view: HandView, anchors: bool = True, scale_bar: bool = True) -> None:

@@ -102,6 +102,8 @@ class GraspChoice:
 
 
 GRASP_METHODS = ("synthesised", "scripted")
+# relocate's carry drops synthesised Allegro grasps of the bottle (README: Tasks); its scripted side grasp holds
+DEFAULT_GRASP = {"lift": "synthesised", "relocate": "scripted"}
 
 
 def synthesised_plan(manipulator, obj, grasps, index: int = 0) -> tuple[Scene, Keyframes]:
@@ -212,11 +214,12 @@ def lift(manipulator=None, obj=None, worlds: int = 16, seed: int = 0, solver: st
 
 def relocate(manipulator=None, obj=None, worlds: int = 16, seed: int = 0, solver: str = "mujoco", device=None,
              progress: bool = False, out=None, overwrite: bool = False, grasp: GraspChoice | None = None) -> dict:
-    """Grasp, lift and carry the object to a target; success if its centre of mass ends within 8 cm of it."""
+    """Grasp, lift and carry the object to a target; success if its centre of mass ends within 8 cm of it.
+    ``grasp``: the scripted side grasp by default (``DEFAULT_GRASP``), or a ``GraspChoice``."""
     manipulator, obj = manipulator or DEFAULTS["relocate"][0], obj or DEFAULTS["relocate"][1]
     moves = [(1.0, [0.0, 0.0, LIFT_HEIGHT]), (1.5, RELOCATE_OFFSET), (1.0, RELOCATE_OFFSET)]
     com, about = _carry(manipulator, obj, moves, worlds, seed, solver, device, progress, out, overwrite=overwrite,
-                        grasp=grasp)
+                        grasp=grasp or GraspChoice(DEFAULT_GRASP["relocate"]))
     target = com[0] + RELOCATE_OFFSET  # per world: the jittered start of the centre of mass plus the carry offset
     dist = np.linalg.norm(com[-1] - target, axis=-1)
     return summary("relocate", worlds, dist <= RELOCATE_RADIUS, manipulator=_name(manipulator), object=str(obj),
