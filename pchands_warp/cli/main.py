@@ -49,7 +49,10 @@ def _native_stderr_silenced(silence: bool):
 def configure(verbose: bool) -> None:
     """Process-wide settings, made here and nowhere in the library: Warp's kernel cache and log level (a
     GPU-optional tool is quiet about a GPU it does not need; ``--verbose`` shows Warp's messages), a
-    non-interactive plotting backend and CoACD's log level."""
+    non-interactive plotting backend, CoACD's and trimesh's log levels (trimesh warns whenever even surface
+    sampling returns fewer points than asked, which the samplers here expect)."""
+    import logging
+
     import warp as wp
 
     from pchands_warp.core.device import init_warp, kernel_cache_dir
@@ -60,6 +63,7 @@ def configure(verbose: bool) -> None:
     with _native_stderr_silenced(not verbose):
         init_warp()
     os.environ.setdefault("MPLBACKEND", "Agg")
+    logging.getLogger("trimesh").setLevel(logging.INFO if verbose else logging.ERROR)
     try:
         import coacd
 

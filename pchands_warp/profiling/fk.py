@@ -10,7 +10,7 @@ import warp as wp
 from pchands_warp.core.autodiff import Recorder
 from pchands_warp.core.device import init_warp, resolve_device
 from pchands_warp.core.transforms import quat_from_axis_angle, quat_multiply, quat_rotate
-from pchands_warp.kinematics.fk import body_poses, frames
+from pchands_warp.kinematics.fk import body_poses, branch_frames, frames
 from pchands_warp.kinematics.model import kinematics_model
 from pchands_warp.model.manipulator import Manipulator
 
@@ -92,7 +92,8 @@ def profile_fk(m: Manipulator, batches=DEFAULT_BATCHES, device: str | None = Non
                baselines: bool = True) -> list[dict]:
     """Time one FK call (bodies, 22 anchors, 9 keypoints, outputs allocated) per batch size; one row per batch.
 
-    Uses the kernel ``pw.fk`` picks for the device (tree walk on CPU, per-output kernel on CUDA).
+    Uses the kernel ``pw.fk`` picks for the device (tree walk on CPU, per-output kernel on CUDA); on CUDA also
+    times the per-branch kernel (README: FK kernels), not yet measured against it on a GPU.
     """
     init_warp()
     device = resolve_device(device)
@@ -111,6 +112,14 @@ def profile_fk(m: Manipulator, batches=DEFAULT_BATCHES, device: str | None = Non
         moved = batch * fk_bytes_per_configuration(m)
         rows.append({"device": device, "batch": batch, "seconds": seconds, "configs_per_s": batch / seconds,
                      "anchors_per_s": 22 * batch / seconds, "gb_per_s": moved / seconds / 1e9})
+        if wp.get_device(device).is_cuda:  # the per-branch kernel, timed beside the per-output one it may replace
+
+            def run_branches():
+                rec = Recorder(None, device)
+                body_poses(rec, model, *branch_frames(model, q)[:2])
+                wp.synchronize_device(device)
+
+            rows[-1]["branches_seconds"] = best_of(run_branches, repeats)
         inputs.append(q_np)
     if not baselines:
         return rows
@@ -132,10 +141,11 @@ def format_rows(name: str, rows: list[dict]) -> str:
     lines = [f"FK of {name}: bodies + 22 anchors + 9 keypoints per configuration (best of repeated launches); "
              "GB/s = the outputs and inputs one call must move, over its time",
              f"{'device':>8} {'batch':>9} {'time':>10} {'configs/s':>12} {'anchors/s':>12} {'GB/s':>7} {'vs numpy':>9} "
-             f"{'vs pytorch_kinematics':>22}"]
+             f"{'vs pytorch_kinematics':>22} {'branches kernel':>16}"]
     for r in rows:
         vs_np = f"{r['numpy_seconds'] / r['seconds']:.1f}x" if "numpy_seconds" in r else "-"
         vs_pk = f"{r['pytorch_kinematics_seconds'] / r['seconds']:.1f}x" if "pytorch_kinematics_seconds" in r else "-"
+        branches = f"{r['branches_seconds'] * 1e3:.3f}ms" if "branches_seconds" in r else "-"
         lines.append(f"{r['device']:>8} {r['batch']:>9} {r['seconds'] * 1e3:>8.3f}ms {r['configs_per_s']:>12.3g} "
-                     f"{r['anchors_per_s']:>12.3g} {r['gb_per_s']:>7.1f} {vs_np:>9} {vs_pk:>22}")
+                     f"{r['anchors_per_s']:>12.3g} {r['gb_per_s']:>7.1f} {vs_np:>9} {vs_pk:>22} {branches:>16}")
     return "\n".join(lines)

@@ -154,7 +154,8 @@ def profile_collision(sizes=None, device: str | None = None, repeats: int = 10, 
 
 
 def format_elastic_rows(rows: list[dict]) -> str:
-    lines = ["Stable Neo-Hookean per tet (best of repeats); GB/s = the arrays the energy pass must move",
+    lines = ["Stable Neo-Hookean per tet (best of repeats); GB/s = the arrays the energy pass must move; tets: the "
+             "smallest cube lattice of 6 tets per cell holding each requested size",
              f"{'device':>8} {'what':<20} {'tets':>9} {'time':>10} {'tets/s':>10} {'GB/s':>7}  speed-up"]
     for r in rows:
         ratio = f"{r['baseline_seconds'] / r['seconds']:.1f}x vs {r['baseline']}" if "baseline" in r else "-"
