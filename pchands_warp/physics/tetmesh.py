@@ -7,6 +7,8 @@ registration needs so that surface and volume share vertices, and it needs only 
 
 from __future__ import annotations
 
+import contextlib
+import tempfile
 from pathlib import Path
 
 import numpy as np
@@ -33,7 +35,8 @@ def tetrahedralize(vertices, faces, max_volume: float | None = None, min_ratio: 
     kwargs = {"quality": True, "minratio": float(min_ratio), "nobisect": bool(keep_surface)}
     if max_volume is not None:
         kwargs["maxvolume"] = float(max_volume)
-    nodes, tets, *_ = tetgen.TetGen(surface.vertices, surface.faces).tetrahedralize(**kwargs)
+    with tempfile.TemporaryDirectory() as scratch, contextlib.chdir(scratch):  # TetGen writes _skipped.* to cwd
+        nodes, tets, *_ = tetgen.TetGen(surface.vertices, surface.faces).tetrahedralize(**kwargs)
     tets = np.asarray(tets, dtype=np.int64)
     shape = np.stack([nodes[tets[:, k]] - nodes[tets[:, 0]] for k in (1, 2, 3)], axis=-1)
     flip = np.linalg.det(shape) < 0
