@@ -99,7 +99,8 @@ def lift_report(out_dir, seed: int = 0, overwrite: bool = False) -> dict[str, Pa
     ax.plot(t, 100 * (z - z[0]), label="can centre of mass rise (cm)")
     ax.plot(t, 10 * q, label="gripper joint (rad x 10)")
     ax.axhline(100 * 0.08, ls="--", c="grey", lw=0.8, label="success: 8 cm")
-    ax.set_xlabel("time (s)")
+    ax.set(title=f"Lift: {result['manipulator']} and {result['object']} (1 world)", xlabel="time (s)",
+           ylabel="rise (cm) / joint (rad x 10)")
     ax.legend(fontsize=8)
     fig.tight_layout()
     save_png_atomically(fig, out_dir / "lift_height.png")
