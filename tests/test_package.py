@@ -34,6 +34,13 @@ def test_wheel_ships_kernels_and_stages(tmp_path):
         assert f"pchands_warp/stages_usd/{data}" in names, data
 
 
+def test_bundled_data_holds_no_path_of_this_checkout():
+    here = str(ROOT).encode()
+    for path in [*(ROOT / "stages_usd").rglob("*"), *(ROOT / "examples").rglob("*")]:
+        if path.is_file() and "__pycache__" not in path.parts:
+            assert here not in path.read_bytes(), path
+
+
 def test_subpackages_export_their_systems_and_load_heavy_modules_on_use():
     import importlib
 

@@ -1,5 +1,7 @@
 """PCHands synergies on a small data set: fitting, PC1 as open/close, encode/decode, alignment, files, pictures."""
 
+import json
+
 import numpy as np
 import pytest
 import torch
@@ -138,6 +140,8 @@ def test_fit_is_deterministic_and_files_round_trip(model, tmp_path):
     path = model.save(tmp_path / "model.pt")
     loaded = SynergyModel.load(path)
     assert loaded.names == model.names
+    sources = json.loads(torch.load(path, weights_only=True)["meta"])["sources"]
+    assert sources == [f"stages_usd/manipulators/{n}.usda" for n in model.names]  # no machine's absolute paths
     q_hand = load_manipulator("allegro_hand_right").sample(10, seed=2)
     np.testing.assert_allclose(loaded.encode("allegro_hand_right", q_hand), model.encode("allegro_hand_right", q_hand),
                                atol=1e-6)

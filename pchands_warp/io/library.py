@@ -14,6 +14,15 @@ def stages_dir() -> Path:
     return Path(str(resources.files("pchands_warp.stages_usd")))
 
 
+def recorded_path(path) -> str:
+    """``path`` as a file that records its inputs should hold it: ``stages_usd/<rest>`` for a bundled file (the
+    same on every machine and install), any other path as given."""
+    try:
+        return f"stages_usd/{Path(path).resolve().relative_to(stages_dir().resolve()).as_posix()}"
+    except ValueError:
+        return str(path)
+
+
 def bundled_names(folder: str, suffix: str = ".usda") -> list[str]:
     """Names of the files bundled under ``stages_usd/<folder>`` (stages, or files of ``suffix``)."""
     return sorted(p.stem for p in (stages_dir() / folder).glob(f"*{suffix}"))

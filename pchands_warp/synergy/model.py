@@ -21,7 +21,7 @@ from pathlib import Path
 import numpy as np
 
 from pchands_warp.core.transforms import quat_from_matrix, quat_multiply, quat_rotate
-from pchands_warp.io.library import bundled_or_path, load_manipulator
+from pchands_warp.io.library import bundled_or_path, load_manipulator, recorded_path
 from pchands_warp.kinematics.ik import solve_anchors
 from pchands_warp.model.anchors import ANCHOR_WEIGHTS, aperture
 from pchands_warp.model.manipulator import Manipulator
@@ -212,8 +212,8 @@ class SynergyModel:
 
         from pchands_warp.io.files import atomic_path, check_output
 
-        meta = {"format": FORMAT, "names": self.names, "sources": [m.source for m in self.manipulators], "k": self.k,
-                "history": self.history, "latent": self.net.latent}
+        meta = {"format": FORMAT, "names": self.names, "sources": [recorded_path(m.source) for m in self.manipulators],
+                "k": self.k, "history": self.history, "latent": self.net.latent}
         arrays = {"norm_mean": self.norm_mean, "norm_std": self.norm_std, "pca_mean": self.pca_mean,
                   "pca_components": self.pca_components, "pca_variance": self.pca_variance,
                   "frame_quat": np.stack([f.quat for f in self.frames]),
