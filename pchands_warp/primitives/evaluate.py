@@ -8,11 +8,12 @@ error over all phases and joints, then averaged over the demonstrations of a tas
 
 from __future__ import annotations
 
-import time
+import math
 
 import numpy as np
 import torch
 
+from pchands_warp.core.timing import best_of
 from pchands_warp.primitives.compose import best_single, blend, product_of_experts
 from pchands_warp.primitives.data import CleaningData
 from pchands_warp.primitives.model import DEFAULT_SAMPLES, fit_synergy_promps, pad_by_task
@@ -132,13 +133,5 @@ def fit_times(data: CleaningData, library, joints=None, n_basis: int = 20, varia
         padded, mask = pad_by_task(Yt, data.task, data.tasks)
         ProMP.fit(padded, n_basis=n_basis, mask=mask)
 
-    def best(fn) -> float:
-        fn()
-        times = []
-        for _ in range(repeats):
-            start = time.perf_counter()
-            fn()
-            times.append(time.perf_counter() - start)
-        return min(times)
-
-    return {"pca_promp_s": best(pca_promp), "promp_joint_space_s": best(joint_space), "tasks": len(data.tasks)}
+    return {"pca_promp_s": best_of(pca_promp, repeats, budget_s=math.inf),
+            "promp_joint_space_s": best_of(joint_space, repeats, budget_s=math.inf), "tasks": len(data.tasks)}

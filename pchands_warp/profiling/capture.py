@@ -6,7 +6,7 @@ from __future__ import annotations
 
 import time
 
-from pchands_warp.profiling.fk import best_of
+from pchands_warp.core.timing import best_of
 
 
 def default_rig():

@@ -2,13 +2,12 @@
 
 from __future__ import annotations
 
-import time
-
 import numpy as np
 import warp as wp
 
 from pchands_warp.core.autodiff import Recorder
 from pchands_warp.core.device import init_warp, resolve_device
+from pchands_warp.core.timing import best_of
 from pchands_warp.core.transforms import quat_from_axis_angle, quat_multiply, quat_rotate
 from pchands_warp.kinematics.fk import body_poses, branch_frames, frames
 from pchands_warp.kinematics.model import kinematics_model
@@ -40,20 +39,6 @@ def numpy_fk(m: Manipulator, q: np.ndarray) -> np.ndarray:
             lp, lq = pos[:, parent] + quat_rotate(quat[:, parent], lp), quat_multiply(quat[:, parent], lq)
         pos[:, f], quat[:, f] = lp, lq
     return pos
-
-
-def best_of(fn, repeats: int, budget_s: float = 2.0) -> float:
-    """Fastest of up to ``repeats`` timed calls after one warm-up (stops early past ``budget_s``)."""
-    fn()
-    times = []
-    deadline = time.perf_counter() + budget_s
-    for _ in range(repeats):
-        start = time.perf_counter()
-        fn()
-        times.append(time.perf_counter() - start)
-        if time.perf_counter() > deadline:
-            break
-    return min(times)
 
 
 def _pytorch_kinematics(m: Manipulator, device: str):

@@ -7,9 +7,9 @@ import numpy as np
 import warp as wp
 
 from pchands_warp.core.device import init_warp, resolve_device
+from pchands_warp.core.timing import best_of
 from pchands_warp.physics.collision import CollisionMesh
 from pchands_warp.physics.elastic import TetModel, lame_parameters
-from pchands_warp.profiling.fk import best_of
 
 DEFAULT_TETS = (10_000, 100_000, 1_000_000)
 DEFAULT_POINTS = (1_000, 100_000, 1_000_000, 10_000_000)

@@ -10,11 +10,13 @@ baselines once (they take seconds).
 
 from __future__ import annotations
 
+import math
 import time
 
 import numpy as np
 import torch
 
+from pchands_warp.core.timing import best_of
 from pchands_warp.primitives.compose import best_single, blend, product_of_experts
 from pchands_warp.primitives.data import LIBRARY, load_cleaning_data
 from pchands_warp.primitives.model import DEFAULT_SAMPLES, fit_synergy_promps, pad_by_task
@@ -56,16 +58,6 @@ def _reference(Y: np.ndarray, labels: list[str], tasks: list[str], n_basis: int,
         ref.mean_trajectory(t.copy())
 
 
-def _best(fn, repeats: int) -> float:
-    fn()
-    times = []
-    for _ in range(repeats):
-        start = time.perf_counter()
-        fn()
-        times.append(time.perf_counter() - start)
-    return min(times)
-
-
 def profile_primitives(data=None, repeats: int = 5, n_basis: int = 20, device: str | None = None) -> list[dict]:
     """Rows: loading and time normalisation, our pipeline and fits, and the movement_primitives baselines."""
     from pchands_warp.core.device import resolve_device
@@ -93,7 +85,8 @@ def profile_primitives(data=None, repeats: int = 5, n_basis: int = 20, device: s
         ProMP.fit(padded, n_basis=n_basis, mask=mask).mean(Y.shape[1])
         sync()
 
-    ours = {name: _best(fn, repeats) for name, fn in (("fit", fit), ("pipeline", pipeline), ("joint", joint_space))}
+    ours = {name: best_of(fn, repeats, budget_s=math.inf)
+            for name, fn in (("fit", fit), ("pipeline", pipeline), ("joint", joint_space))}
     start = time.perf_counter()
     _reference(Y_np, d.task, d.tasks, n_basis, library)
     on_scores = time.perf_counter() - start

@@ -8,7 +8,7 @@ import warp as wp
 
 from pchands_warp import render
 from pchands_warp.core.device import init_warp, resolve_device
-from pchands_warp.profiling.fk import best_of
+from pchands_warp.core.timing import best_of
 
 DEFAULT_SHAPES = ((1024, 64), (4096, 128), (16384, 256), (1_000_000, 100))
 NUMPY_MAX_SAMPLES = 5_000_000
