@@ -166,6 +166,40 @@ def attached_points(
     points[b, p] = frame_pos[b, k] + wp.quat_rotate(frame_quat[b, k], point_offset[p])
 
 
+@wp.func
+def moving_joint(
+    j: int,
+    q_value: float,
+    joint_pre: wp.array(dtype=wp.transform),
+    joint_type: wp.array(dtype=int),
+    joint_axis: wp.array(dtype=wp.vec3),
+    joint_pivot: wp.array(dtype=wp.vec3),
+    joint_scale: wp.array(dtype=float),
+    joint_offset: wp.array(dtype=float),
+) -> wp.transform:
+    """``pre_j * J_j(scale_j q + offset_j)``: moving frame j relative to the moving frame above it."""
+    value = joint_scale[j] * q_value + joint_offset[j]
+    return joint_pre[j] * joint_motion(joint_type[j], joint_axis[j], joint_pivot[j], value)
+
+
+@wp.func
+def store_target(
+    b: int,
+    t: int,
+    n_frames: int,
+    x: wp.transform,
+    frame_pos: wp.array2d(dtype=wp.vec3),
+    frame_quat: wp.array2d(dtype=wp.quat),
+    points: wp.array2d(dtype=wp.vec3),
+):
+    """Write target ``t`` of configuration ``b``: a frame pose (t < n_frames) or the point ``t - n_frames``."""
+    if t < n_frames:
+        frame_pos[b, t] = wp.transform_get_translation(x)
+        frame_quat[b, t] = wp.transform_get_rotation(x)
+    else:
+        points[b, t - n_frames] = wp.transform_get_translation(x)
+
+
 @wp.kernel(enable_backward=False)
 def forward_kinematics_chains(
     # Model (one model, frame indices local):
@@ -194,14 +228,9 @@ def forward_kinematics_chains(
     x = wp.transform_identity()
     for c in range(chain_start[t], chain_start[t + 1]):
         j = chain_frame[c]
-        value = joint_scale[j] * q[b, joint_dof[j]] + joint_offset[j]
-        x = x * joint_pre[j] * joint_motion(joint_type[j], joint_axis[j], joint_pivot[j], value)
-    x = x * target_tail[t]
-    if t < n_frames:
-        frame_pos[b, t] = wp.transform_get_translation(x)
-        frame_quat[b, t] = wp.transform_get_rotation(x)
-    else:
-        points[b, t - n_frames] = wp.transform_get_translation(x)
+        x = x * moving_joint(j, q[b, joint_dof[j]], joint_pre, joint_type, joint_axis, joint_pivot, joint_scale,
+                             joint_offset)
+    store_target(b, t, n_frames, x * target_tail[t], frame_pos, frame_quat, points)
 
 
 @wp.kernel(enable_backward=False)
@@ -236,13 +265,7 @@ def forward_kinematics_branches(
     for e in range(branch_start[k], branch_start[k + 1]):
         j = step_frame[e]
         if j >= 0:
-            value = joint_scale[j] * q[b, joint_dof[j]] + joint_offset[j]
-            x = x * joint_pre[j] * joint_motion(joint_type[j], joint_axis[j], joint_pivot[j], value)
+            x = x * moving_joint(j, q[b, joint_dof[j]], joint_pre, joint_type, joint_axis, joint_pivot, joint_scale,
+                                 joint_offset)
         for s in range(step_target_start[e], step_target_start[e + 1]):
-            y = x * target_tail[s]
-            t = target_id[s]
-            if t < n_frames:
-                frame_pos[b, t] = wp.transform_get_translation(y)
-                frame_quat[b, t] = wp.transform_get_rotation(y)
-            else:
-                points[b, t - n_frames] = wp.transform_get_translation(y)
+            store_target(b, target_id[s], n_frames, x * target_tail[s], frame_pos, frame_quat, points)

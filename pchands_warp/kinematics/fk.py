@@ -77,32 +77,29 @@ def walk_frames(rec: Recorder, model: KinematicsModel, q: wp.array, segments: Se
     return frame_pos, frame_quat, points
 
 
-def chain_frames(model: KinematicsModel, q: wp.array):
-    """Forward-only FK of one manipulator with one thread per (configuration, frame or point), coalesced."""
+def _frames_by_threads(kernel, kernel_model, threads: int, model: KinematicsModel, q: wp.array):
+    """Forward-only FK of one manipulator by ``kernel`` over (configuration, ``threads``): frames and points."""
     m = model.manipulators[0]
-    chains = chain_model(m, model.device)
     batch = q.shape[0]
     frame_pos = wp.empty((batch, m.n_frames), dtype=wp.vec3, device=model.device)
     frame_quat = wp.empty((batch, m.n_frames), dtype=wp.quat, device=model.device)
     points = wp.empty((batch, model.max_points), dtype=wp.vec3, device=model.device)
     if batch:
-        wp.launch(kernels.forward_kinematics_chains, dim=(batch, chains.n_targets), inputs=[*chains.inputs(), q],
+        wp.launch(kernel, dim=(batch, threads), inputs=[*kernel_model.inputs(), q],
                   outputs=[frame_pos, frame_quat, points], device=model.device)
     return frame_pos, frame_quat, points
 
 
+def chain_frames(model: KinematicsModel, q: wp.array):
+    """Forward-only FK with one thread per (configuration, frame or point), coalesced."""
+    chains = chain_model(model.manipulators[0], model.device)
+    return _frames_by_threads(kernels.forward_kinematics_chains, chains, chains.n_targets, model, q)
+
+
 def branch_frames(model: KinematicsModel, q: wp.array):
-    """Forward-only FK of one manipulator with one thread per (configuration, branch of its joint tree)."""
-    m = model.manipulators[0]
-    branches = branch_model(m, model.device)
-    batch = q.shape[0]
-    frame_pos = wp.empty((batch, m.n_frames), dtype=wp.vec3, device=model.device)
-    frame_quat = wp.empty((batch, m.n_frames), dtype=wp.quat, device=model.device)
-    points = wp.empty((batch, model.max_points), dtype=wp.vec3, device=model.device)
-    if batch:
-        wp.launch(kernels.forward_kinematics_branches, dim=(batch, branches.n_branches),
-                  inputs=[*branches.inputs(), q], outputs=[frame_pos, frame_quat, points], device=model.device)
-    return frame_pos, frame_quat, points
+    """Forward-only FK with one thread per (configuration, branch of the joint tree)."""
+    branches = branch_model(model.manipulators[0], model.device)
+    return _frames_by_threads(kernels.forward_kinematics_branches, branches, branches.n_branches, model, q)
 
 
 def frames(rec: Recorder, model: KinematicsModel, q: wp.array):
