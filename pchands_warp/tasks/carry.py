@@ -84,26 +84,26 @@ def grasp_scene(manipulator: str, obj: str, style: str | None = None,
     return scene, k, info
 
 
+GRASP_METHODS = ("synthesised", "scripted")
+# relocate's carry drops synthesised Allegro grasps of the bottle (README: Tasks); its scripted side grasp holds
+DEFAULT_GRASP = {"lift": "synthesised", "relocate": "scripted"}
+
+
 @dataclass
 class GraspChoice:
-    """How a carry task grasps: ``method`` "synthesised" (optimised by ``grasp.synthesis``, the default) or
+    """How a carry task grasps: ``method`` "synthesised" (optimised by ``grasp.synthesis``, lift's default) or
     "scripted" (``grasp_scene``'s per-style plan); ``candidates`` optimised, of which the ``screen`` best ranked are
     tried in simulation first (one per world, no jitter) and the one that lifts the object highest kept (0: the
     best ranked is taken as it is; default 4); ``synergy`` (a ``SynergyModel``) optimises its first ``synergies`` latent
     coordinates instead of the joints; or ``grasps``, a ``GraspSet`` already synthesised."""
 
-    method: str = "synthesised"
+    method: str = DEFAULT_GRASP["lift"]
     candidates: int = 64
     screen: int = 4
     synergy: object = None
     grasps: object = None
     seed: int = 0
     synergies: int = 3
-
-
-GRASP_METHODS = ("synthesised", "scripted")
-# relocate's carry drops synthesised Allegro grasps of the bottle (README: Tasks); its scripted side grasp holds
-DEFAULT_GRASP = {"lift": "synthesised", "relocate": "scripted"}
 
 
 def synthesised_plan(manipulator, obj, grasps, index: int = 0) -> tuple[Scene, Keyframes]:
