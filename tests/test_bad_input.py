@@ -113,6 +113,16 @@ def _fk_too_many_samples(tmp):
     return ["fk", "allegro_hand_right", "--samples", 10 ** 11, "--out", tmp / "fk.npz"], [], "PCHANDS_MEMORY_LIMIT_GB"
 
 
+def _grasp_too_many_candidates(tmp):
+    return (["grasp", "robotiq_2f85", "tomato_soup_can", "--candidates", 10 ** 9, "--out", tmp / "g"], [],
+            "PCHANDS_MEMORY_LIMIT_GB")
+
+
+def _capture_too_many_views(tmp):
+    return (["capture", "synth", "--manipulator", "robotiq_2f85", "--views", 10 ** 9, "--out", tmp / "rig"], [],
+            "PCHANDS_MEMORY_LIMIT_GB")
+
+
 def _fk_q_not_npy(tmp):
     q = tmp / "x.npz"
     np.savez(q, q=np.zeros((2, 7)))
@@ -180,6 +190,8 @@ CLI_CASES = {
     "sim trajectory of 1e6 s": _sim_long_trajectory,
     "sim truncated trajectory": _sim_truncated_trajectory,
     "sim --worlds 1e9": _sim_too_many_worlds,
+    "grasp --candidates 1e9": _grasp_too_many_candidates,
+    "capture synth --views 1e9": _capture_too_many_views,
     "scene new --base-pos nan": _scene_new_nan_base,
     "scene new --base-quat 0,0,0,0": _scene_new_zero_quat,
     "scene new onto an existing scene": _scene_new_existing,

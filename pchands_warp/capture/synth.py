@@ -16,6 +16,7 @@ import numpy as np
 import trimesh
 
 from pchands_warp.capture.rig import CAMERAS_FILE, RigView, rig_json, write_image
+from pchands_warp.core.limits import check_images
 from pchands_warp.core.transforms import quat_rotate
 from pchands_warp.io.files import check_output_dir, save_all
 from pchands_warp.render.raycast import Camera, MeshScene
@@ -143,6 +144,7 @@ def synthesize(source: HandSource, q, out, views: int = 20, held_out: int = 4, s
     if held_out < 0 or size < 8 or supersample < 1:
         raise ValueError(f"held_out >= 0, size >= 8 and supersample >= 1 expected, got {held_out}, {size}, "
                          f"{supersample}")
+    check_images(views + held_out, size, size, "views + held_out")
     out = check_output_dir(out, overwrite=overwrite)
     meshes = source(np.asarray(q, dtype=np.float64))
     everything = trimesh.util.concatenate(meshes)

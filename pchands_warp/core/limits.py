@@ -45,6 +45,18 @@ def check_batch(manipulator, n: int, device: str | None, what: str) -> None:
     check_memory(float(n) * per_config, resolve_device(device), f"{what} {n}")
 
 
+def check_grasp_candidates(candidates: int, hull_points: int, device: str, what: str) -> None:
+    """Grasp optimisation of ``candidates`` at once: per candidate its link-surface points' world positions,
+    distances, closest points and normals, their gradients and the optimiser's state (order of magnitude)."""
+    check_memory(float(candidates) * hull_points * GRASP_BYTES_PER_POINT, device, f"{what} {candidates}")
+
+
+def check_images(count: int, width: int, height: int, what: str) -> None:
+    """``count`` float64 RGB images and masks held on the host until they are written together."""
+    check_memory(float(count) * width * height * 4 * 8, "cpu", f"{what} {count}")
+
+
+GRASP_BYTES_PER_POINT = 256
 MODEL_BYTES_PER_BODY = 16_384  # Newton model, states, control and contact buffers per body and world (measured order)
 
 

@@ -24,6 +24,7 @@ from pathlib import Path
 import numpy as np
 import torch
 
+from pchands_warp.core.limits import check_grasp_candidates
 from pchands_warp.grasp.problem import TERMS, GraspProblem, JointSpace, Weights
 from pchands_warp.grasp.target import GraspObject
 from pchands_warp.io.files import save_npz_atomically
@@ -134,6 +135,7 @@ def synthesize(manipulator, obj, candidates: int = 64, steps: int = STEPS, lr: f
     start = time.perf_counter()
     problem = GraspProblem(m, GraspObject(obj, device), space or JointSpace(m, device), weights or Weights(),
                            penetration_mode)
+    check_grasp_candidates(candidates, problem.n_hull, device, "candidates")
     params = problem.initial(candidates, seed)
     result = minimize(problem.objective(), params, steps=steps, lr=lr, log_every=max(steps // 20, 1),
                       lr_schedule=_schedule(steps), callback=lambda step, p: problem.space.refresh(p),
