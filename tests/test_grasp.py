@@ -122,6 +122,28 @@ def test_force_closure_vanishes_for_antipodal_contacts_and_matches_numpy():
     np.testing.assert_allclose(xt.grad.numpy(), fd, rtol=1e-6, atol=1e-6)
 
 
+def test_sliding_normals_keep_the_face_normal_and_turn_like_a_sphere_of_their_radius():
+    rng = np.random.default_rng(2)
+    radius = 0.04
+    n = rng.normal(size=(6, 3))
+    n /= np.linalg.norm(n, axis=1, keepdims=True)
+    closest = radius * n  # points of a sphere of that radius about the origin, with its outward normals
+    points = closest + 0.003 * n  # queried 3 mm outside
+    x = torch.tensor(points, requires_grad=True)
+    sliding = energy.sliding_normals(x, torch.tensor(closest), torch.tensor(n), radius)
+    np.testing.assert_allclose(sliding.detach().numpy(), n, atol=1e-15)  # the value where queried
+    step = 1e-4 * np.cross(n, rng.normal(size=(6, 3)))  # a small slide along the surface
+    moved = energy.sliding_normals(torch.tensor(points + step), torch.tensor(closest), torch.tensor(n), radius)
+    on_sphere = (closest + step) / np.linalg.norm(closest + step, axis=1, keepdims=True)
+    np.testing.assert_allclose(moved.numpy(), on_sphere, atol=2e-7)  # = the sphere's normal to first order
+    weights = rng.normal(size=(6, 3))
+    (sliding * torch.tensor(weights)).sum().backward()
+    fd = central_difference(lambda: float((energy.sliding_normals(torch.tensor(points), torch.tensor(closest),
+                                                                  torch.tensor(n), radius).numpy() * weights).sum()),
+                            points, 1e-7)
+    np.testing.assert_allclose(x.grad.numpy(), fd, rtol=1e-6, atol=1e-6)
+
+
 def test_penetration_terms_match_numpy():
     d = np.array([[-0.01, -0.001, 0.0, 0.002, 0.5]])
     np.testing.assert_allclose(energy.penetration(torch.tensor(d)).numpy(), [1e-4 + 1e-6])

@@ -6,6 +6,10 @@
   ||G c||^2 with G = [I ... I; [x_1]x ... [x_n]x] and c the stacked inward normals, here with per-contact force
   weights w_i (the thumb opposes the other fingers together) and the lever arms x_i - o in units of the object's
   size L: ||sum_i w_i n_i||^2 + ||sum_i w_i ((x_i - o) / L) x n_i||^2.
+- ``sliding_normals``: the normals the closure term sees. A mesh's face normals are piecewise constant, so the
+  force part of E_fc would have no gradient w.r.t. the contact points; n(x) = normalise(R n_c + t(x)), with t the
+  point's drift along the face since the query, keeps the face normal's value and turns it as on a convex surface
+  of radius R (the object's half width) when the point slides, so contacts move round the object to oppose.
 - ``penetration``: sum_p [-d_p]_+^2 over the link-surface points (seed 003 A.2), or the sigmoid contact loss of
   seed 004 eq. 3.8, -sum_p (1 + exp(-k d_p))^-1, which pushes every point outwards (a soft penetration term).
 - the table (``optim.below_plane``), self-collision (``physics.self_collision``) and joint limits
@@ -37,6 +41,15 @@ def force_closure(points: torch.Tensor, normals: torch.Tensor, weights, origin, 
     force = (w * normals).sum(dim=1)
     torque = (w * torch.cross((points - o) / length, normals, dim=-1)).sum(dim=1)
     return (force * force).sum(dim=-1) + (torque * torque).sum(dim=-1)
+
+
+def sliding_normals(points: torch.Tensor, closest: torch.Tensor, normals: torch.Tensor, radius: float) -> torch.Tensor:
+    """normalise(R n + t), t = (x - c) - ((x - c) . n) n, for points ``[N, 3]`` with (detached) closest points and
+    outward unit normals ``[N, 3]`` and a curvature radius ``R`` (m): equal to ``n`` where it was queried, with
+    gradient (I - n n^T) / R w.r.t. the point."""
+    offset = points - closest
+    drift = offset - (offset * normals).sum(dim=-1, keepdim=True) * normals
+    return torch.nn.functional.normalize(radius * normals + drift, dim=-1)
 
 
 def penetration(d: torch.Tensor, mode: str = "hinge", steepness: float = DEFAULT_STEEPNESS) -> torch.Tensor:

@@ -17,7 +17,7 @@ from dataclasses import asdict, dataclass, field
 import numpy as np
 import torch
 
-from pchands_warp.grasp.energy import contact_distance, force_closure, penetration
+from pchands_warp.grasp.energy import contact_distance, force_closure, penetration, sliding_normals
 from pchands_warp.grasp.scripted import closing_configuration, opening_configuration, palm_frame
 from pchands_warp.grasp.target import GraspObject, Surface
 from pchands_warp.kinematics.fk import fk
@@ -41,6 +41,7 @@ SELF_COLLISION_RADIUS = 0.01  # m: vertices farther than this from another link 
 PHALANX_WEIGHT = 0.3  # contact attraction of the non-tip finger anchors, against 1 for the tips
 GRIPPER_INSERTION = 0.03  # m: open jaws start this far past the object's near surface (at most to its centre)
 HAND_STANDOFF = 0.015  # m: a hand's palm starts this far from the object's surface
+HAND_PRESHAPE = (0.0, 0.3)  # a hand starts this fraction of the way from open to closed (uniform per candidate)
 
 
 @dataclass
@@ -190,9 +191,15 @@ class GraspProblem:
             s = self.state(p, fresh=True)
             return contact_distance(s.contact_surface.d.reshape(b(s), -1), c.attraction)
 
+        # hands slide their contacts round the object to oppose (grasp.energy.sliding_normals); a gripper's jaws
+        # oppose by construction, and on them sliding normals lost lifts (README: Grasp synthesis)
+        curvature_radius = 0.5 * self.target.narrowest_width()[0] if self.manipulator.n_fingers > 3 else None
+
         def closure(p):
             s = self.state(p)
-            normals = -s.contact_surface.n.reshape(b(s), -1, 3)
+            outward = s.contact_surface.n if curvature_radius is None else sliding_normals(
+                s.contacts.reshape(-1, 3), s.contact_surface.c, s.contact_surface.n, curvature_radius)
+            normals = -outward.reshape(b(s), -1, 3)
             return force_closure(s.contacts, normals, c.force, self.target.centre, self.lever_length)
 
         def pen(p):
@@ -283,7 +290,7 @@ class GraspProblem:
             gap = np.full(n, HAND_STANDOFF)
         targets = t.centre + sides * (depth + gap)[:, None]
         positions = targets - np.einsum("bij,j->bi", rotations, point)
-        closing_amount = rng.uniform(0.0, 0.3, (n, 1)) if self.manipulator.n_fingers > 3 else np.zeros((n, 1))
+        closing_amount = rng.uniform(*HAND_PRESHAPE, (n, 1)) if self.manipulator.n_fingers > 3 else np.zeros((n, 1))
         q = q_open + closing_amount * (q_closed - q_open)
         q = np.clip(q + rng.normal(0.0, 0.03, q.shape) * (self.manipulator.upper - self.manipulator.lower),
                     self.manipulator.lower, self.manipulator.upper)

@@ -6,9 +6,11 @@ the terms once more with exact (unbounded) penetration queries, and ranks the ca
 clear first, then by total energy. For each it also plans the execution the tasks use:
 
 - the approach direction in the world (the hand's approach axis rotated by the grasp),
-- a pre-grasp configuration: the optimised one opened towards the open hand by the largest fraction of
+- a pre-grasp configuration: the optimised one opened towards the open hand by the first fraction of
   ``PREGRASP_OPENINGS`` whose hull stays out of the object and the table at the grasp pose and along the last
-  ``APPROACH_DISTANCE`` of the approach,
+  ``APPROACH_DISTANCE`` of the approach. A gripper opens as wide as it can (its jaws close together whatever the
+  opening); a hand opens as little as it can, so that its fingers and thumb, which travel different distances,
+  reach the object together rather than the first finger pushing it away from the thumb,
 - a squeeze configuration: past the optimised one by ``SQUEEZE`` of the open-to-closed range, so the fingers
   press on the object when the position drives close towards it.
 
@@ -32,7 +34,8 @@ from pchands_warp.io.library import as_manipulator
 from pchands_warp.optim import minimize, rotation_from_6d
 
 STEPS, LEARNING_RATE = 200, 0.02
-PREGRASP_OPENINGS = (1.0, 0.75, 0.5, 0.3)  # fraction of the way from the optimised towards the open hand
+# fractions of the way from the optimised towards the open hand, in order of preference (module docstring)
+PREGRASP_OPENINGS = {"gripper": (1.0, 0.75, 0.5, 0.3), "hand": (0.3, 0.5, 0.75, 1.0)}
 APPROACH_DISTANCE = 0.08  # m: the hand moves onto the grasp along its approach direction over this distance
 SQUEEZE = 0.5  # fraction of the open-to-closed joint range past the optimised configuration
 CLEAR_TOLERANCE = 1e-6  # m^2: summed squared penetration below which a pose counts as clear
@@ -155,7 +158,8 @@ def rank(problem: GraspProblem, params: dict, history: dict, seconds: float) -> 
     total = sum(problem.weights.as_dict()[t] * exact[t] for t in TERMS)
     approach_local, _, _, q_open, q_closed = problem.approach_frame()
     approach = _rotation_matrices(params) @ approach_local
-    q_pre, clear = _pregrasp(problem.in_joint_space(), poses, q, q_open, approach)
+    openings = PREGRASP_OPENINGS["hand" if m.n_fingers > 3 else "gripper"]
+    q_pre, clear = _pregrasp(problem.in_joint_space(), poses, q, q_open, approach, openings)
     q_squeeze = np.clip(q + SQUEEZE * (q_closed - q_open), m.lower, m.upper)
     order = np.lexsort((total, ~clear))
     return GraspSet(m.name, problem.target.name, problem.space.name, poses[order], q[order], q_pre[order],
@@ -174,12 +178,12 @@ def _energies_at(exact: GraspProblem, poses: np.ndarray, q: np.ndarray) -> dict[
         return {t: e.cpu().double().numpy() for t, e in exact.energies(exact.leaves_at(poses, q)).items()}
 
 
-def _pregrasp(joint: GraspProblem, poses: np.ndarray, q: np.ndarray, q_open: np.ndarray,
-              approach: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
-    """Per grasp the most open pre-grasp configuration of ``PREGRASP_OPENINGS`` whose hull is clear of the object
-    and the table at the grasp and along the approach; (q_pregrasp [N, dof], clear [N])."""
+def _pregrasp(joint: GraspProblem, poses: np.ndarray, q: np.ndarray, q_open: np.ndarray, approach: np.ndarray,
+              openings) -> tuple[np.ndarray, np.ndarray]:
+    """Per grasp the first pre-grasp configuration of ``openings`` (fractions towards ``q_open``) whose hull is
+    clear of the object and the table at the grasp and along the approach; (q_pregrasp [N, dof], clear [N])."""
     chosen, clear = q.copy(), np.zeros(len(q), dtype=bool)
-    for fraction in reversed(PREGRASP_OPENINGS):  # least open first, so the most open clear one wins
+    for fraction in reversed(openings):  # the least preferred first, so the first clear one wins
         q_try = q + fraction * (q_open - q)
         ok = np.ones(len(q), dtype=bool)
         for offset in (0.0, 0.5 * APPROACH_DISTANCE, APPROACH_DISTANCE):

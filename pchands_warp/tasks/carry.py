@@ -85,7 +85,7 @@ def grasp_scene(manipulator: str, obj: str, style: str | None = None,
 
 
 GRASP_METHODS = ("synthesised", "scripted")
-# relocate's carry drops synthesised Allegro grasps of the bottle (README: Tasks); its scripted side grasp holds
+# relocate's carry keeps synthesised Allegro grasps of the bottle in 4 of 8 worlds (README: Tasks); the scripted holds
 DEFAULT_GRASP = {"lift": "synthesised", "relocate": "scripted"}
 
 
