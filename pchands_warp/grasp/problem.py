@@ -18,7 +18,7 @@ import numpy as np
 import torch
 
 from pchands_warp.grasp.energy import contact_distance, force_closure, penetration, sliding_normals
-from pchands_warp.grasp.scripted import closing_configuration, opening_configuration, palm_frame
+from pchands_warp.grasp.scripted import closing_configuration, grasps_as_hand, opening_configuration, palm_frame
 from pchands_warp.grasp.target import GraspObject, Surface
 from pchands_warp.kinematics.fk import fk
 from pchands_warp.kinematics.model import PointSet
@@ -153,6 +153,9 @@ class GraspProblem:
                                             query_radius=SELF_COLLISION_RADIUS)
         self.posed = PosedManipulator(m, np.zeros((1, 3)), np.eye(3)[None], m.clipped_zero[None], device)
         self.lever_length = float(np.linalg.norm(self.target.vertices - self.target.centre, axis=1).max())
+        # hands slide their contacts round the object to oppose (grasp.energy.sliding_normals); a gripper's jaws
+        # oppose by construction, and on them sliding normals lost lifts (README: Grasp synthesis)
+        self.curvature_radius = 0.5 * self.target.narrowest_width()[0] if grasps_as_hand(m) else None
         self._memo, self._approach = (None, None), None
 
     # --- evaluation ---------------------------------------------------------------------------------------
@@ -191,14 +194,10 @@ class GraspProblem:
             s = self.state(p, fresh=True)
             return contact_distance(s.contact_surface.d.reshape(b(s), -1), c.attraction)
 
-        # hands slide their contacts round the object to oppose (grasp.energy.sliding_normals); a gripper's jaws
-        # oppose by construction, and on them sliding normals lost lifts (README: Grasp synthesis)
-        curvature_radius = 0.5 * self.target.narrowest_width()[0] if self.manipulator.n_fingers > 3 else None
-
         def closure(p):
             s = self.state(p)
-            outward = s.contact_surface.n if curvature_radius is None else sliding_normals(
-                s.contacts.reshape(-1, 3), s.contact_surface.c, s.contact_surface.n, curvature_radius)
+            outward = s.contact_surface.n if self.curvature_radius is None else sliding_normals(
+                s.contacts.reshape(-1, 3), s.contact_surface.c, s.contact_surface.n, self.curvature_radius)
             normals = -outward.reshape(b(s), -1, 3)
             return force_closure(s.contacts, normals, c.force, self.target.centre, self.lever_length)
 
@@ -257,7 +256,7 @@ class GraspProblem:
     def _approach_frame(self):
         m = self.manipulator
         q_closed = closing_configuration(m)
-        if m.n_fingers <= 3:  # grippers and the three-finger hand: jaws wide open, palm towards the closed tips
+        if not grasps_as_hand(m):  # grippers and the three-finger hand: jaws wide open, palm towards the closed tips
             q_open = opening_configuration(m)
             a = fk(m, np.stack([q_open, q_closed]).astype(np.float32), device="cpu").anchors.astype(np.float64)
             palm = a[0, list(PALM)].mean(axis=0)
@@ -284,13 +283,13 @@ class GraspProblem:
         tips = fk(self.manipulator, q_open[None].astype(np.float32), device="cpu").anchors[0][list(FINGERTIPS)]
         reach = float((tips.mean(axis=0) - point) @ approach)
         depth = t.support(sides)
-        if self.manipulator.n_fingers <= 3:
+        if not grasps_as_hand(self.manipulator):
             gap = np.maximum(HAND_STANDOFF, reach - np.minimum(GRIPPER_INSERTION, depth))
         else:
             gap = np.full(n, HAND_STANDOFF)
         targets = t.centre + sides * (depth + gap)[:, None]
         positions = targets - np.einsum("bij,j->bi", rotations, point)
-        closing_amount = rng.uniform(*HAND_PRESHAPE, (n, 1)) if self.manipulator.n_fingers > 3 else np.zeros((n, 1))
+        closing_amount = rng.uniform(*HAND_PRESHAPE, (n, 1)) if grasps_as_hand(self.manipulator) else np.zeros((n, 1))
         q = q_open + closing_amount * (q_closed - q_open)
         q = np.clip(q + rng.normal(0.0, 0.03, q.shape) * (self.manipulator.upper - self.manipulator.lower),
                     self.manipulator.lower, self.manipulator.upper)

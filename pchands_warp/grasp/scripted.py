@@ -1,5 +1,6 @@
 """Scripted grasps from the spine's FK: a closing configuration and a grasp frame for any manipulator with anchors.
 
+- ``grasps_as_hand``: whether a manipulator grasps like a hand (wraps the object) or like a gripper.
 - ``closing_configuration``: per joint, the value (lower, middle or upper limit) that shrinks the grip aperture
   (mean thumb-tip to fingertip distance, seed 000 §4) most, found by coordinate descent over the batched FK.
 - ``GraspFrame``: in the end-effector frame, the grasp point (mean fingertip at the closing configuration), the
@@ -19,6 +20,12 @@ from pchands_warp.core.transforms import quat_from_matrix
 from pchands_warp.kinematics.fk import fk
 from pchands_warp.model.anchors import FINGER_BASES, FINGERTIPS, INDEX_TIP, LITTLE_TIP, PALM, THUMB_TIP, aperture
 from pchands_warp.model.manipulator import Manipulator
+
+
+def grasps_as_hand(m: Manipulator) -> bool:
+    """More than three fingers: the manipulator wraps an object like a hand (side grasps, pre-shaped fingers, sliding
+    contact normals, tight pre-grasps); grippers and three-finger hands close their jaws on it from above."""
+    return m.n_fingers > 3
 
 
 def open_configuration(m: Manipulator) -> np.ndarray:

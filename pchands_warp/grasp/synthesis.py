@@ -28,6 +28,7 @@ import torch
 
 from pchands_warp.core.limits import check_grasp_candidates
 from pchands_warp.grasp.problem import TERMS, GraspProblem, JointSpace, Weights
+from pchands_warp.grasp.scripted import grasps_as_hand
 from pchands_warp.grasp.target import GraspObject
 from pchands_warp.io.files import save_npz_atomically
 from pchands_warp.io.library import as_manipulator
@@ -158,7 +159,7 @@ def rank(problem: GraspProblem, params: dict, history: dict, seconds: float) -> 
     total = sum(problem.weights.as_dict()[t] * exact[t] for t in TERMS)
     approach_local, _, _, q_open, q_closed = problem.approach_frame()
     approach = _rotation_matrices(params) @ approach_local
-    openings = PREGRASP_OPENINGS["hand" if m.n_fingers > 3 else "gripper"]
+    openings = PREGRASP_OPENINGS["hand" if grasps_as_hand(m) else "gripper"]
     q_pre, clear = _pregrasp(problem.in_joint_space(), poses, q, q_open, approach, openings)
     q_squeeze = np.clip(q + SQUEEZE * (q_closed - q_open), m.lower, m.upper)
     order = np.lexsort((total, ~clear))

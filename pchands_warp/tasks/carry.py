@@ -12,7 +12,7 @@ from dataclasses import dataclass, replace
 
 import numpy as np
 
-from pchands_warp.grasp.scripted import GraspFrame, base_pose_for, grasp_frame, palm_frame
+from pchands_warp.grasp.scripted import GraspFrame, base_pose_for, grasp_frame, grasps_as_hand, palm_frame
 from pchands_warp.io.library import as_manipulator
 from pchands_warp.io.objects import object_info
 from pchands_warp.kinematics.fk import fk
@@ -63,7 +63,7 @@ def _grasp_keyframes(m: Manipulator, frame: GraspFrame, grasp: np.ndarray, appro
 
 
 def _style(m: Manipulator) -> str:
-    return "top" if m.n_fingers <= 3 else "side"
+    return "side" if grasps_as_hand(m) else "top"
 
 
 def grasp_scene(manipulator: str, obj: str, style: str | None = None,
