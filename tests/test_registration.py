@@ -231,17 +231,21 @@ def surface_error(reg, scan) -> float:
     return float(np.abs(CollisionMesh(reg.vertices, reg.faces).signed_distance(scan.clean)).mean())
 
 
-@pytest.mark.parametrize("partial, limit", [(True, 0.5e-3), (False, 0.3e-3)])
-def test_human_registration_recovers_pose_and_offsets(human, partial, limit):
-    scan = synthetic_scan(human, seed=1, n_points=3000, partial=partial)
-    reg = register(human, scan.target, stages=with_stages(DEFAULT_STAGES, 0.5), device="cpu", hypotheses=5)
+@pytest.mark.parametrize("seed, points, steps, partial, limit", [(1, 3000, 0.5, True, 0.5e-3),
+                                                                  (1, 3000, 0.5, False, 0.3e-3),
+                                                                  (0, 8000, 1.0, True, 0.5e-3)])
+def test_human_registration_recovers_pose_and_offsets(human, seed, points, steps, partial, limit):
+    """Seed 0's one-sided scan fits a flipped hand almost as well after a short pose stage: it needs the full
+    pose stage from every start (and the default schedule) to find the right orientation."""
+    scan = synthetic_scan(human, seed=seed, n_points=points, partial=partial)
+    reg = register(human, scan.target, stages=with_stages(DEFAULT_STAGES, steps), device="cpu", hypotheses=5)
     assert surface_error(reg, scan) <= limit
     assert np.linalg.norm(reg.anchors() - scan.anchors, axis=1).mean() <= 2e-3
     assert reg.offsets is not None and np.abs(reg.offsets).max() > 5e-4  # the offsets moved
 
 
-@pytest.mark.xfail(strict=True, reason="open: partial robot scans converge to wrong poses (median joint error "
-                   "10-25 deg, with or without landmarks); see the README")
+@pytest.mark.xfail(strict=True, reason="open: partial robot scans end in a wrong basin (median joint error "
+                   "14-24 deg; the ICP starts are 28-40 deg off, the basin about 15 deg wide); see the README")
 def test_robot_registration_recovers_visible_joints():
     allegro = load_template("allegro_hand_right")
     scan = synthetic_scan(allegro, seed=2, n_points=4000, partial=True, flexion=0.6)

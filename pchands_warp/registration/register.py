@@ -42,7 +42,6 @@ from pchands_warp.registration.targets import Target, as_target
 from pchands_warp.registration.template import Template
 
 CM, MM = 0.01, 0.001
-PROBE_FRACTION = 3  # each start of a multi-start first stage runs a third of its steps; the best then runs it all
 NORMAL_AGREEMENT = 0.3  # cos of the largest angle between matched template and target normals
 NEO_HOOKEAN_LAMBDA = 10.0  # lambda / mu (Poisson ratio about 0.45, soft tissue); mu = 1 (the energy is per volume)
 
@@ -311,7 +310,7 @@ def register(template: Template, target, landmarks=None, *, stages=DEFAULT_STAGE
 
     ``init`` warm-starts from an earlier registration (a previous frame: its pose and offsets, and the
     ``temporal`` term against it); otherwise the template is rigidly pre-aligned and the first stage runs from
-    each of the ``hypotheses`` best alignments for a third of its steps, the one of lowest energy going on.
+    each of the ``hypotheses`` best alignments; the one of lowest energy runs every stage from there.
     ``stages`` run in order (module docstring). Returns a ``Registration`` (numpy).
     """
     start = time.perf_counter()
@@ -343,21 +342,21 @@ def register(template: Template, target, landmarks=None, *, stages=DEFAULT_STAGE
                         log_every=max(1, stage.steps // 50), lr_schedule=_cosine(stage.steps), progress=progress)
 
     history, best = [], None
-    probe = replace(stages[0], name=f"{stages[0].name} (probe)", steps=max(1, stages[0].steps // PROBE_FRACTION))
-    for position, rotation in starts if len(starts) > 1 else []:  # a short first stage from every start
+    for position, rotation in starts if len(starts) > 1 else []:  # the first stage from every start
         candidate = {"position": leaf(np.asarray(position) / CM), "rotation": leaf(rotation_to_6d(rotation)),
                      "q": leaf(q)}
-        result = run(probe, candidate)
+        result = run(stages[0], candidate)
         if best is None or float(result.total.sum()) < float(best[1].total.sum()):
             best = (candidate, result)
     if best is not None:
         params = best[0]
-        history.append({"stage": asdict(probe), "history": best[1].history, "hypotheses": len(starts)})
+        history.append({"stage": asdict(replace(stages[0], name=f"{stages[0].name} (best of starts)")),
+                        "history": best[1].history, "hypotheses": len(starts)})
     else:
         position, rotation = starts[0]
         params = {"position": leaf(np.asarray(position) / CM), "rotation": leaf(rotation_to_6d(rotation)),
                   "q": leaf(q)}
-    for stage in stages:
+    for stage in stages:  # the best start's pose stage runs again: Adam restarted from its end
         result = run(stage, params)
         history.append({"stage": asdict(stage), "history": result.history})
         if stage.offsets and template.deformable:

@@ -12,7 +12,7 @@ from pathlib import Path
 
 import numpy as np
 
-from pchands_warp.grasp.reach import fit
+from pchands_warp.grasp.reach import FIT_MARGIN, fit
 from pchands_warp.grasp.target import GraspObject
 from pchands_warp.io.files import save_png_atomically, save_text_atomically
 from pchands_warp.io.library import as_manipulator
@@ -64,7 +64,8 @@ def success_matrix(manipulators, objects, worlds: int = 8, seed: int = 0, solver
 
 def cell_label(cell: dict) -> str:
     if not cell["fits"]:
-        return f"no fit\n{1e3 * cell['narrowest_width_m']:.0f}>{1e3 * cell['opening_m']:.0f} mm"
+        return (f"no fit\n{1e3 * cell['narrowest_width_m']:.0f}>{1e3 * cell['opening_m']:.0f}"
+                f"\u2212{1e3 * FIT_MARGIN:.0f} mm")  # the width against the opening less its clearance
     if "error" in cell:
         return "error"
     return f"{cell['success_rate']:.2f}"
@@ -72,7 +73,7 @@ def cell_label(cell: dict) -> str:
 
 def matrix_figure(matrix: dict):
     """Heat map: rows manipulators, columns objects, the success rate in each cell; pairs that cannot fit are
-    grey with the width against the opening, failed runs marked."""
+    grey with the width against the opening less its clearance, failed runs marked."""
     from matplotlib.figure import Figure
 
     rows, cols = matrix["manipulators"], matrix["objects"]
@@ -95,7 +96,7 @@ def matrix_figure(matrix: dict):
     ax.set_xlabel("object")
     ax.set_ylabel("manipulator")
     ax.set_title(f"lift success rate, {matrix['worlds']} jittered worlds per pair ({matrix['grasp']} grasps); "
-                 "grey: object wider than the opening", fontsize=9)
+                 "grey: object wider than the opening less its clearance", fontsize=9)
     fig.colorbar(image, ax=ax, label="success rate (fraction of worlds)")
     fig.tight_layout()
     return fig
