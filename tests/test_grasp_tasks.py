@@ -65,3 +65,26 @@ def test_the_fit_check_refuses_objects_wider_than_the_stroke(tmp_path):
     rethink = fit(pw.load_manipulator("rethink_egripper"), GraspObject(stage))
     assert not rethink.fits and "stroke" in rethink.reason and rethink.width == pytest.approx(0.07)
     assert fit(pw.load_manipulator("allegro_hand_right"), GraspObject(stage)).fits
+
+
+def test_success_matrix_marks_pairs_that_do_not_fit_and_runs_that_fail(tmp_path, capsys, monkeypatch):
+    """`pchands task lift --matrix`: a pair wider than the stroke is marked with both widths and not run; a
+    pair whose run raises is recorded with the error and the batch goes on (no simulation here)."""
+    import pchands_warp.tasks.matrix as matrix_module
+
+    def failing_lift(*args, **kwargs):
+        raise ValueError("no grasp found")
+
+    monkeypatch.setattr(matrix_module, "lift", failing_lift)
+    out = tmp_path / "matrix"
+    assert main(["task", "lift", "--matrix", "--manipulators", "rethink_egripper", "robotiq_2f85", "--objects", "mug",
+                 "--worlds", "1", "--out", str(out)]) == 0
+    printed = capsys.readouterr().out
+    assert "narrowest width 79 mm > stroke 54 mm" in printed and "ValueError: no grasp found" in printed
+    data = json.loads((out / "matrix.json").read_text())
+    assert data["complete"] and data["manipulators"] == ["rethink_egripper", "robotiq_2f85"]
+    no_fit, failed = data["cells"]
+    assert not no_fit["fits"] and "success_rate" not in no_fit
+    assert no_fit["narrowest_width_m"] > no_fit["opening_m"] - 0.004
+    assert failed["fits"] and failed["error"] == "ValueError: no grasp found"
+    assert (out / "matrix.png").stat().st_size > 0

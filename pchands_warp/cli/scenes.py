@@ -81,8 +81,8 @@ def _grasp_choice(args):
         from pchands_warp.synergy.model import SynergyModel
 
         synergy = SynergyModel.load(args.synergy)
-    return GraspChoice(args.grasp or DEFAULT_GRASP[args.name], args.candidates, args.screen, synergy,
-                       synergies=args.synergies)
+    return GraspChoice(args.grasp or DEFAULT_GRASP[args.name], candidates=args.candidates, screen=args.screen,
+                       synergy=synergy, synergies=args.synergies)
 
 
 def cmd_task(args) -> int:
@@ -120,8 +120,9 @@ def _matrix(args) -> int:
         from pchands_warp.tasks.matrix import cell_label
 
         for cell in matrix["cells"]:
+            why = cell.get("reason") or cell.get("error", "")  # a pair that does not fit, or whose run failed
             print(f"{cell['manipulator']:>20} {cell['object']:>16}: {cell_label(cell).replace(chr(10), ' ')}"
-                  + (f"  ({cell['reason'] or cell.get('error', '')})" if not cell["fits"] or "error" in cell else ""))
+                  + (f"  ({why})" if why else ""))
         print(f"wrote {out / 'matrix.json'} and {out / 'matrix.png'}")
     return 0
 
