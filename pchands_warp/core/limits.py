@@ -13,6 +13,7 @@ ENV_MEMORY = "PCHANDS_MEMORY_LIMIT_GB"  # overrides the memory available to one 
 ENV_SIM_SECONDS = "PCHANDS_MAX_SIM_SECONDS"
 MAX_SIM_SECONDS = 600.0  # simulated seconds per run, unless raised by the environment
 MEMORY_FRACTION = 0.8  # of the free memory one request may plan to use
+GRASP_BYTES_PER_POINT = 256  # per grasp candidate and link-surface point: positions, queries, gradients, Adam state
 
 
 def _gb(n: float) -> str:
@@ -56,7 +57,6 @@ def check_images(count: int, width: int, height: int, what: str) -> None:
     check_memory(float(count) * width * height * 4 * 8, "cpu", f"{what} {count}")
 
 
-GRASP_BYTES_PER_POINT = 256
 MODEL_BYTES_PER_BODY = 16_384  # Newton model, states, control and contact buffers per body and world (measured order)
 
 

@@ -329,6 +329,9 @@ def register(template: Template, target, landmarks=None, *, stages=DEFAULT_STAGE
     def leaf(x):
         return torch.tensor(np.asarray(x, dtype=np.float32)[None], device=device).requires_grad_(True)
 
+    def pose_params(position, rotation) -> dict:
+        return {"position": leaf(np.asarray(position) / CM), "rotation": leaf(rotation_to_6d(rotation)), "q": leaf(q)}
+
     def run(stage: Stage, params: dict):
         deform = stage.offsets and template.deformable
         problem.fixed_offsets = None if not template.deformable else torch.as_tensor(
@@ -343,8 +346,7 @@ def register(template: Template, target, landmarks=None, *, stages=DEFAULT_STAGE
 
     history, best = [], None
     for position, rotation in starts if len(starts) > 1 else []:  # the first stage from every start
-        candidate = {"position": leaf(np.asarray(position) / CM), "rotation": leaf(rotation_to_6d(rotation)),
-                     "q": leaf(q)}
+        candidate = pose_params(position, rotation)
         result = run(stages[0], candidate)
         if best is None or float(result.total.sum()) < float(best[1].total.sum()):
             best = (candidate, result)
@@ -353,9 +355,7 @@ def register(template: Template, target, landmarks=None, *, stages=DEFAULT_STAGE
         history.append({"stage": asdict(replace(stages[0], name=f"{stages[0].name} (best of starts)")),
                         "history": best[1].history, "hypotheses": len(starts)})
     else:
-        position, rotation = starts[0]
-        params = {"position": leaf(np.asarray(position) / CM), "rotation": leaf(rotation_to_6d(rotation)),
-                  "q": leaf(q)}
+        params = pose_params(*starts[0])
     for stage in stages:  # the best start's pose stage runs again: Adam restarted from its end
         result = run(stage, params)
         history.append({"stage": asdict(stage), "history": result.history})
