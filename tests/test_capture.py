@@ -115,6 +115,46 @@ def test_cameras_and_backdrop():
     np.testing.assert_allclose(backdrop(other, toward), colors, atol=1e-6)
 
 
+def test_backdrop_texels_match_the_pixel_footprint():
+    from pchands_warp.capture.background import TEXEL_PIXELS, backdrop_size
+    from pchands_warp.render import Camera
+
+    camera = Camera.look_at([0.0, -1.0, 0.0], [0.0, 0.0, 0.0], 0.7, 64, 64)
+    f = camera.K[0, 0]
+    # along the axis the backdrop sphere (radius 1.5 around the target) is 2.5 away: footprint 2.5 / 1.5 / f
+    expected = int(np.ceil(2 * np.pi / (TEXEL_PIXELS * 2.5 / 1.5 / f)))
+    assert backdrop_size([camera], np.zeros(3), 1.5) == (expected + expected % 2, (expected + expected % 2) // 2)
+    at_infinity = int(np.ceil(2 * np.pi * f / TEXEL_PIXELS))
+    assert backdrop_size([camera], None, None)[0] == at_infinity + at_infinity % 2
+
+
+def test_held_out_backdrop_of_the_bundled_rig_is_seen_by_training_views():
+    """Mask-free capture learns the backdrop from the training views; a held-out view can only be predicted where
+    some training view saw the same backdrop point past the hand (the backdrop stands 1.5 camera distances from
+    the centre: at 4, a fifth of each held-out view's backdrop was unseen)."""
+    from pchands_warp.capture.rays import view_rays
+    from pchands_warp.profiling.capture import default_rig
+
+    rig = load_rig(default_rig())
+    c, radius = rig.background_center, rig.background_radius
+    for view in rig.split("test"):
+        o, d = (x.numpy().astype(np.float64) for x in view_rays([view.camera], "cpu"))
+        mask = rig.mask(view).reshape(-1)
+        oc = o - c
+        b = (oc * d).sum(1)
+        s = -b + np.sqrt(b * b - ((oc * oc).sum(1) - radius ** 2))
+        points = (o + s[:, None] * d)[~mask]
+        seen = np.zeros(len(points), bool)
+        for train in rig.split("train"):
+            pixel, z = train.camera.project(points)
+            ij = np.round(pixel).astype(int)
+            inside = (z > 0) & np.all((ij >= 0) & (ij < [train.camera.width, train.camera.height]), axis=1)
+            clear = np.zeros(len(points), bool)
+            clear[inside] = ~rig.mask(train)[ij[inside, 1], ij[inside, 0]]
+            seen |= clear
+        assert seen.mean() > 0.95, (view.name, seen.mean())
+
+
 def test_psnr_and_ssim_against_references():
     from skimage.metrics import structural_similarity
 
@@ -157,7 +197,8 @@ def test_select_views_spreads_them(sphere_rig):
         select_views(train, 0)
 
 
-@pytest.mark.xfail(strict=True, reason="the fit leaves fog, not a surface, in the CPU budget (README: Capture)")
+@pytest.mark.xfail(strict=True, reason="8 views see past the sphere only 15 % of the backdrop behind it, so the "
+                   "learned backdrop explains the sphere as well as the field does (README: Capture)")
 def test_sphere_from_8_views_recovers_its_radius(sphere_rig, tmp_path):
     config = FitConfig(stages=(Stage(24, 100), Stage(48, 150)), rays=1024, warmup=30, occupancy_every=25)
     result = reconstruct(sphere_rig, config, device="cpu")
@@ -170,3 +211,48 @@ def test_sphere_from_8_views_recovers_its_radius(sphere_rig, tmp_path):
     assert len(mesh.vertices) == len(result.mesh.vertices) and mesh.visual.vertex_colors.shape[1] == 4
     with pytest.raises(FileExistsError, match="pass --overwrite"):
         write_reconstruction(result, tmp_path / "out")
+
+
+def test_hidden_inside_of_a_hollow_ball_is_filled_before_meshing():
+    """A ball shell (radius 5 cm) with an empty core: every camera sees only its outside, so the core's nodes are
+    hidden and filled, and the iso-surface keeps the outer sphere alone (without the fill it has an inner one)."""
+    from pchands_warp.capture.background import Backdrop
+    from pchands_warp.capture.field import DensityField
+    from pchands_warp.capture.fit import Renderer
+    from pchands_warp.capture.reconstruct import hidden_nodes
+    from pchands_warp.render import Camera, extract_mesh
+
+    n, half, radius = 41, 0.08, 0.05
+    axis = np.linspace(-half, half, n)
+    r = np.linalg.norm(np.stack(np.meshgrid(axis, axis, axis, indexing="ij"), -1), axis=-1)
+    voxel = axis[1] - axis[0]
+    sigma_voxel = np.where((r < radius) & (r > 0.6 * radius), 20.0, 0.0)  # sigma x voxel: opaque shell
+    raw = np.log(np.expm1(np.maximum(sigma_voxel, 1e-6)))  # softplus^-1
+    field = DensityField(torch.tensor(raw[..., None], dtype=torch.float32), torch.zeros((n, n, n, 3)),
+                         [-half] * 3, [half] * 3, 1.0 / voxel)
+    renderer = Renderer(field, Backdrop(None, None, (8, 4), "cpu"), voxel / 2, "cpu")
+    cameras = [Camera.look_at(0.4 * d, [0.0, 0.0, 0.0], 0.7, 48, 48) for d in hemisphere_directions(12)]
+    cameras += [Camera.look_at([0.0, 0.0, -0.4], [0.0, 0.0, 0.0], 0.7, 48, 48, up=[0.0, 1.0, 0.0])]
+    hidden = hidden_nodes(renderer, cameras, 2 * voxel)
+    assert hidden[r < 0.5 * radius].all() and not hidden[r > radius + 2 * voxel].any()
+    density = field.node_density().numpy()
+    iso = 1.0 / voxel
+    plain = extract_mesh(density, iso, field.lower, field.upper, largest_component=False)
+    filled = extract_mesh(np.where(hidden, np.maximum(density, 2 * iso), density), iso, field.lower, field.upper,
+                          largest_component=False)
+    assert np.linalg.norm(plain.vertices, axis=1).min() < 0.7 * radius  # the inner wall of the shell
+    np.testing.assert_allclose(np.linalg.norm(filled.vertices, axis=1), radius, atol=1.5 * voxel)
+
+
+def test_template_source_renders_the_templates_own_posed_skin():
+    from pchands_warp.capture.synth import relaxed_pose, template_source
+    from pchands_warp.registration import load_template
+
+    template = load_template("human_hand_right")
+    q = relaxed_pose(template.manipulator)
+    (mesh,) = template_source(template)(q)
+    vertices, faces = template.surface(q)
+    np.testing.assert_allclose(mesh.vertices, vertices, atol=1e-9)
+    assert mesh.is_watertight and mesh.visual.vertex_colors.shape == (len(vertices), 4)
+    with pytest.raises(ValueError, match="joint values of 'human_hand_right'"):
+        template_source(template)(q[:3])

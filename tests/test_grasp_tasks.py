@@ -88,3 +88,17 @@ def test_success_matrix_marks_pairs_that_do_not_fit_and_runs_that_fail(tmp_path,
     assert no_fit["narrowest_width_m"] > no_fit["opening_m"] - 0.004
     assert failed["fits"] and failed["error"] == "ValueError: no grasp found"
     assert (out / "matrix.png").stat().st_size > 0
+
+
+def test_carry_moves_extend_a_copy_of_the_grasp_keyframes():
+    from pchands_warp.tasks.carry import _with_moves
+    from pchands_warp.tasks.keyframes import Keyframes
+
+    grasp = Keyframes([], [], [])
+    grasp.add(0.0, [0.0], [0.0, 0.0, 0.1, 0.0, 0.0, 0.0, 1.0])
+    grasp.add(1.0, [0.5], [0.0, 0.0, 0.05, 0.0, 0.0, 0.0, 1.0])
+    moved = _with_moves(grasp, [(1.0, [0.0, 0.0, 0.1]), (2.0, [0.0, 0.0, 0.1])])
+    assert len(grasp.times) == 2  # the caller's keyframes are unchanged (screening reuses them per grasp)
+    np.testing.assert_allclose(moved.times, [0.0, 1.0, 2.0, 4.0])
+    np.testing.assert_allclose(np.stack(moved.poses)[2:, 2], [0.15, 0.15])
+    np.testing.assert_allclose(np.stack(moved.q)[:, 0], [0.0, 0.5, 0.5, 0.5])

@@ -444,3 +444,44 @@ def test_per_ray_outputs_of_a_launch_split_over_cores():
     t = RNG.uniform(0.0, 2.0, offsets[-1])
     np.testing.assert_allclose(render.near_field_penalty(w, t, 0.6, offsets), ref_penalty(w, t, offsets, "near", 0.6),
                                atol=1e-5)
+
+
+def ref_distortion(w, t, delta, offsets):
+    """Mip-NeRF 360 eq. 15 by its double sum."""
+    out = []
+    for a, b in zip(offsets[:-1], offsets[1:]):
+        wi, ti = w[a:b], t[a:b]
+        out.append((wi[:, None] * wi[None] * np.abs(ti[:, None] - ti[None])).sum() + (wi ** 2 * delta[a:b]).sum() / 3)
+    return np.array(out)
+
+
+def test_distortion_matches_its_double_sum_with_empty_and_one_sample_rays_and_gradients():
+    offsets = np.array([0, 5, 5, 6, 11])  # an empty ray and a one-sample ray among them
+    w = RNG.random(11)
+    delta = RNG.uniform(0.05, 0.2, 11)
+    t = np.concatenate([np.cumsum(delta[a:b]) for a, b in zip(offsets[:-1], offsets[1:])])
+    layout = render.RayLayout.packed(offsets.astype(np.int32), 11, "cpu")
+
+    def distortion(a, b):
+        return render.distortion_penalty(a, b, torch.tensor(delta), layout)
+
+    np.testing.assert_allclose(distortion(torch.tensor(w), torch.tensor(t)).numpy(),
+                               ref_distortion(w, t, delta, offsets), rtol=1e-10, atol=1e-12)
+    assert distortion(torch.tensor(w), torch.tensor(t))[1] == 0.0  # the empty ray
+    expected = [central_difference(lambda: ref_distortion(w, t, delta, offsets).sum(), x) for x in (w, t)]
+    for x, e in zip(torch_grads(lambda a, b: distortion(a, b).sum(), [w, t]), expected):
+        np.testing.assert_allclose(x, e, atol=1e-6, rtol=1e-6)
+    # one short interval (a surface) costs less than the same weight spread along the ray (fog)
+    surface = np.array([0, 0, 0.9, 0, 0]) + 1e-9
+    fog = np.full(5, 0.18)
+    one = render.RayLayout.packed(np.array([0, 5], np.int32), 5, "cpu")
+    ts, ds = torch.tensor(t[:5]), torch.tensor(delta[:5])
+    assert render.distortion_penalty(torch.tensor(surface), ts, ds, one) < \
+        render.distortion_penalty(torch.tensor(fog), ts, ds, one)
+
+
+def test_opacity_entropy_is_zero_for_clear_and_opaque_rays():
+    values = render.opacity_entropy(torch.tensor([0.0, 0.5, 1.0, 0.2], dtype=torch.float64)).numpy()
+    np.testing.assert_allclose(values[[0, 2]], 0.0, atol=2e-3)
+    np.testing.assert_allclose(values[1], np.log(2.0))
+    np.testing.assert_allclose(values[3], -(0.2 * np.log(0.2) + 0.8 * np.log(0.8)))

@@ -1,5 +1,6 @@
 """The capture tables of the README: the near-field regulariser on and off, and 20 -> 10 -> 6 training views, on
-a synthetic rig of the human hand (4 held-out views), printed as markdown.
+a synthetic rig of the human hand (4 held-out views), printed as markdown; then a rig of the registration
+template's own skin, reconstructed and registered, the registered surface scored against the true one.
 
     # this project's CPU setting (the bundled 128-px rig)
     python tools/bench_capture.py --device cpu
@@ -14,14 +15,43 @@ import argparse
 import json
 from pathlib import Path
 
+import numpy as np
+import trimesh
+
+from pchands_warp.capture import metrics
 from pchands_warp.capture.fit import FitConfig, Stage
-from pchands_warp.capture.reconstruct import reconstruct, write_reconstruction
-from pchands_warp.capture.synth import manipulator_source, relaxed_pose, synthesize
+from pchands_warp.capture.reconstruct import reconstruct, registration_input, write_reconstruction
+from pchands_warp.capture.rig import load_rig
+from pchands_warp.capture.synth import manipulator_source, relaxed_pose, synthesize, template_source
 from pchands_warp.io.library import load_manipulator
 from pchands_warp.profiling.capture import default_rig
+from pchands_warp.registration import load_template, register
 
 ROWS = (("20 views, near-field on", 20, True), ("20 views, near-field off", 20, False),
         ("10 views, near-field on", 10, True), ("6 views, near-field on", 6, True))
+
+
+def _mm(value) -> str:
+    return "no surface" if value is None else f"{value:.2f}"
+
+
+def template_registration(config: FitConfig, size: int, out: Path, device) -> str:
+    """Capture the human template's skin at the relaxed pose (20 + 4 views), reconstruct it, register the template
+    to the mesh, and score the registered surface against the true one (seed 000 §6: capture, then registration)."""
+    template = load_template("human_hand_right")
+    q = relaxed_pose(template.manipulator)
+    rig = synthesize(template_source(template), q, out / "template_rig", views=20, held_out=4, size=size,
+                     overwrite=True, device=device, progress=True)
+    result = reconstruct(rig, config, device=device, progress=True)
+    reg = register(template, registration_input(result), device=device, progress=True)
+    registered = trimesh.Trimesh(reg.vertices, reg.faces, process=False)
+    surface = 1e3 * metrics.chamfer_distance(registered, load_rig(rig).true_surface())
+    joints = np.degrees(np.abs(reg.q - q))
+    m = result.metrics
+    return (f"template rig: reconstruction PSNR {m['psnr']:.2f} dB, SSIM {m['ssim']:.3f}, Chamfer "
+            f"{_mm(m['chamfer_mm'])} mm ({m['seconds']:.0f} s); registered: mesh -> template "
+            f"{reg.surface_error_mm:.2f} mm, registered <-> true surface Chamfer {surface:.2f} mm, joint error "
+            f"median {np.median(joints):.1f} deg, max {joints.max():.1f} deg ({reg.seconds:.0f} s)")
 
 
 def main() -> None:
@@ -54,7 +84,8 @@ def main() -> None:
           "Chamfer (mm) | seconds |\n|---|---|---|---|---|---|---|---|---|")
     for name, m in results:
         print(f"| {name} | {m['psnr']:.2f} | {m['ssim']:.3f} | {m['psnr_hand']:.2f} | {m['stray_opacity']:.3f} | "
-              f"{100 * m['floater_faces']:.1f} % | {m['components']} | {m['chamfer_mm']:.2f} | {m['seconds']:.0f} |")
+              f"{100 * m['floater_faces']:.1f} % | {m['components']} | {_mm(m['chamfer_mm'])} | {m['seconds']:.0f} |")
+    print(template_registration(FitConfig(stages=stages, rays=args.rays), args.size, out, args.device))
 
 
 if __name__ == "__main__":

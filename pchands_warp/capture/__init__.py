@@ -4,7 +4,7 @@
 from pchands_warp.capture.fit import FitConfig, Stage
 from pchands_warp.capture.reconstruct import Reconstruction, reconstruct, registration_input, write_reconstruction
 from pchands_warp.capture.rig import Rig, load_rig
-from pchands_warp.capture.synth import manipulator_source, relaxed_pose, synthesize
+from pchands_warp.capture.synth import manipulator_source, relaxed_pose, synthesize, template_source
 
 __all__ = ["FitConfig", "Reconstruction", "Rig", "Stage", "load_rig", "manipulator_source", "reconstruct",
-           "registration_input", "relaxed_pose", "synthesize", "write_reconstruction"]
+           "registration_input", "relaxed_pose", "synthesize", "template_source", "write_reconstruction"]

@@ -8,6 +8,26 @@ from __future__ import annotations
 
 import numpy as np
 
+TEXEL_PIXELS = 1.6  # backdrop texel / the footprint of a training pixel on it (finer overfits each view: README)
+
+
+def backdrop_size(cameras, center, radius: float | None, texel_pixels: float = TEXEL_PIXELS) -> tuple[int, int]:
+    """``(longitude, latitude)`` texels whose size is ``texel_pixels`` times the median footprint of a pixel on
+    the backdrop, as seen from its centre: a pixel's angle 1 / f times (the camera's distance to the backdrop
+    along its axis / the radius); at infinity (``radius`` None), the pixel angle itself."""
+    footprints = []
+    for camera in cameras:
+        pixel = 1.0 / float(np.asarray(camera.K)[0, 0])
+        if radius is not None:
+            o = np.asarray(camera.center, dtype=np.float64) - np.asarray(center, dtype=np.float64)
+            axis = np.asarray(camera.world_to_camera, dtype=np.float64)[2, :3]  # the camera's z axis in the world
+            b = float(o @ axis)
+            pixel *= (-b + np.sqrt(b * b - (o @ o - radius ** 2))) / radius
+        footprints.append(pixel)
+    longitude = int(np.ceil(2.0 * np.pi / (texel_pixels * float(np.median(footprints)))))
+    longitude += longitude % 2
+    return longitude, longitude // 2
+
 
 class Backdrop:
     """``texture [1, 3, H, W]`` raw colours (sigmoid applied) over longitude (width) and latitude (height) of

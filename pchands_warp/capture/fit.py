@@ -1,8 +1,14 @@
 """Fitting a density field to calibrated views, mask-free (seed 000 §6): photometric loss through the
 transmittance kernels (``render.volume_weights`` / ``render.composite``, seed 004 eq. 2.2-2.3), the seed's
-density regularisers (``render.near_field_penalty``, ``render.far_background_penalty``), Adam on the voxel grid
-and the backdrop texture, occupancy-based empty-space skipping, and coarse-to-fine stages whose boxes shrink to
-the occupied region (the tighter foreground box)."""
+density regularisers (``render.near_field_penalty``, ``render.far_background_penalty``), two priors for a surface
+over fog (``render.opacity_entropy``, ``render.distortion_penalty``), Adam on the voxel grids and the backdrop
+texture, occupancy-based empty-space skipping, and coarse-to-fine stages whose boxes shrink to the occupied region
+(the tighter foreground box).
+
+Every ray ends on the backdrop, C = sum_i w_i c_i + T_N c_bg, and the backdrop learns from every ray through its
+T_N (the capture box covers nearly every pixel of a rig's views, so rays that miss it are too few to learn from);
+it cannot take over the foreground where other views see the same backdrop point past the subject, which is why
+the synthetic rig's backdrop stands just behind the cameras (``capture.synth``)."""
 
 from __future__ import annotations
 
@@ -12,9 +18,9 @@ from dataclasses import dataclass, field
 import numpy as np
 
 from pchands_warp import render
-from pchands_warp.capture.background import Backdrop
+from pchands_warp.capture.background import Backdrop, backdrop_size
 from pchands_warp.capture.field import DensityField
-from pchands_warp.capture.rays import RaySampler, box_intervals, view_rays
+from pchands_warp.capture.rays import RaySampler, view_rays
 
 MIN_TRANSMITTANCE = 1e-3  # samples behind this much transmittance are dropped before the differentiable pass
 
@@ -31,18 +37,20 @@ class Stage:
 class FitConfig:
     """What a fit does; the defaults are the CPU setting (a few minutes on 2 cores)."""
 
-    stages: tuple[Stage, ...] = (Stage(48, 400), Stage(96, 500), Stage(160, 700))
+    stages: tuple[Stage, ...] = (Stage(48, 400), Stage(96, 1000))
     rays: int = 4096  # per iteration, drawn from all training pixels
-    lr: float = 0.1  # Adam, on raw grid values
+    lr: float = 0.5  # Adam, on raw grid values
     lr_decay: float = 0.1  # the learning rates' factor over each stage (exponential)
-    backdrop_lr: float = 0.05
-    backdrop_size: tuple[int, int] = (1024, 512)  # longitude x latitude texels
+    backdrop_lr: float = 0.5  # each texel is seen by few rays of a batch
+    backdrop_size: tuple[int, int] | None = None  # longitude x latitude texels (None: from the rig, background.py)
     samples_per_voxel: float = 2.0
     near_weight: float = 1e-3  # OMT-style near-field penalty (0: off)
     near_fraction: float = 0.7  # near = this x the nearest camera's distance to the capture centre
     far_weight: float = 1e-4  # far-background penalty (0: off)
     opacity_weight: float = 1e-2  # mean ray opacity: what the backdrop can explain stays empty (0: off)
     tv_weight: float = 0.0  # total variation of the raw density grid (squared neighbour differences)
+    entropy_weight: float = 1e-2  # mean binary entropy of the ray opacities: a ray is clear or opaque (0: off)
+    distortion_weight: float = 1e-2  # Mip-NeRF 360 distortion, t in capture-box diagonals (0: off)
     far_fraction: float = 1.3  # far = this x the farthest camera's distance
     far_scale: float = 0.05  # exponential scale, x the farthest camera's distance
     occupancy_alpha: float = 1e-4  # cells below this opacity per sample (a tenth of the start) are skipped
@@ -57,8 +65,13 @@ class FitConfig:
             raise ValueError("stages: expected at least one stage of >= 4 voxels and >= 1 iteration")
         if self.rays < 1 or self.samples_per_voxel <= 0 or self.lr <= 0:
             raise ValueError("rays, samples_per_voxel and lr must be positive")
-        if min(self.near_weight, self.far_weight, self.opacity_weight) < 0:
-            raise ValueError("near_weight, far_weight, opacity_weight: expected >= 0")
+        if self.backdrop_lr <= 0 or (self.backdrop_size is not None and min(self.backdrop_size) < 1):
+            raise ValueError("backdrop_lr: expected > 0, backdrop_size: expected None or two positive counts")
+        weights = (self.near_weight, self.far_weight, self.opacity_weight, self.tv_weight, self.entropy_weight,
+                   self.distortion_weight)
+        if min(weights) < 0:
+            raise ValueError("near_weight, far_weight, opacity_weight, tv_weight, entropy_weight, distortion_weight: "
+                             "expected >= 0")
 
 
 @dataclass
@@ -74,9 +87,8 @@ class Renderer:
     """Renders rays of the field and backdrop; ``occupancy`` (cells of the field) skips empty space."""
 
     def __init__(self, field: DensityField, backdrop: Backdrop, step: float, device: str,
-                 min_transmittance: float = MIN_TRANSMITTANCE, capture_box=None):
+                 min_transmittance: float = MIN_TRANSMITTANCE):
         self.field, self.backdrop, self.step, self.device = field, backdrop, step, device
-        self.capture_box = capture_box
         self.min_transmittance = min_transmittance
         self.sampler = RaySampler(field.lower, field.upper, device)
         self.occupancy = None
@@ -94,9 +106,6 @@ class Renderer:
             _, transmittance = render.volume_weights(self.field.sigma(samples.points), samples.delta, samples.layout)
         samples = self.sampler.subset(samples, transmittance > self.min_transmittance)
         backdrop = self.backdrop.color(backdrop_uv)
-        if self.capture_box is not None:  # the backdrop learns only from rays that miss the capture volume
-            t_in, t_out = box_intervals(origins, directions, *self.capture_box)
-            backdrop = torch.where((t_out > t_in)[:, None], backdrop.detach(), backdrop)
         if not samples.layout.n:  # every ray passes through empty space only
             return backdrop, torch.zeros_like(backdrop[:, 0]), samples, None
         sigma, rgb = self.field.sigma(samples.points), self.field.rgb(samples.points)
@@ -139,7 +148,9 @@ def fit_field(cameras, images, lower, upper, backdrop_center=None, backdrop_radi
     longest = float(np.max(np.asarray(upper) - np.asarray(lower)))
     final_voxel = longest / (config.stages[-1].voxels - 1)
     field = DensityField.empty(lower, upper, longest / (config.stages[0].voxels - 1), 1.0 / final_voxel, device)
-    backdrop = Backdrop(backdrop_center, backdrop_radius, config.backdrop_size, device)
+    size = config.backdrop_size or backdrop_size(cameras, backdrop_center, backdrop_radius)
+    backdrop = Backdrop(backdrop_center, backdrop_radius, size, device)
+    diagonal = float(np.linalg.norm(np.asarray(upper) - np.asarray(lower)))
     backdrop_uv = backdrop.coordinates(origins, directions)
     near, far, far_scale = penalty_distances(cameras, lower, upper, config)
     started, total_samples, history, iteration = time.perf_counter(), 0, [], 0
@@ -150,7 +161,7 @@ def fit_field(cameras, images, lower, upper, backdrop_center=None, backdrop_radi
             box = field.occupied_box(config.crop_alpha, config.crop_margin * field.voxel)
             lo, hi = box if box is not None else (field.lower, field.upper)
             field = field.resampled(lo, hi, voxel)
-        renderer = Renderer(field, backdrop, voxel / config.samples_per_voxel, device, capture_box=(lower, upper))
+        renderer = Renderer(field, backdrop, voxel / config.samples_per_voxel, device)
         optimizer = torch.optim.Adam([{"params": field.parameters, "lr": config.lr},
                                       {"params": [backdrop.texture], "lr": config.backdrop_lr}])
         decay = torch.optim.lr_scheduler.ExponentialLR(optimizer, config.lr_decay ** (1.0 / stage.iterations))
@@ -161,9 +172,13 @@ def fit_field(cameras, images, lower, upper, backdrop_center=None, backdrop_radi
             color, opacity, samples, weights = renderer(origins[batch], directions[batch], backdrop_uv[batch],
                                                         jitter=True)
             mse = torch.mean((color - target[batch]) ** 2)
-            loss = mse + config.opacity_weight * opacity.mean()
+            loss = mse + config.opacity_weight * opacity.mean() + config.entropy_weight * \
+                render.opacity_entropy(opacity).mean()
             if config.tv_weight:
                 loss = loss + config.tv_weight * total_variation(field.density)
+            if weights is not None and config.distortion_weight:
+                loss = loss + config.distortion_weight * render.distortion_penalty(
+                    weights, samples.t / diagonal, samples.delta / diagonal, samples.layout).mean()
             if weights is not None and config.near_weight:
                 loss = loss + config.near_weight * render.near_field_penalty(weights, samples.t, near,
                                                                              samples.layout).mean()

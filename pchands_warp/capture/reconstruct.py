@@ -19,6 +19,7 @@ from pchands_warp.capture.rig import Rig, RigView, load_rig, write_image
 from pchands_warp.model.sampling import farthest_point_indices
 
 ISO_OPTICAL_DEPTH = 1.0  # the surface: sigma x final voxel size = 1 (an opacity of 63 % per voxel)
+HIDDEN_MARGIN = 2.0  # final voxels behind every training view's rendered surface: the subject's unseen inside
 RENDER_CHUNK = 16384  # rays per chunk when rendering whole views
 
 
@@ -53,27 +54,72 @@ def select_views(views: list[RigView], count: int | None) -> list[RigView]:
     return [views[i] for i in sorted(farthest_point_indices(centers, count))]
 
 
+def _view_chunks(renderer: Renderer, camera):
+    """The renderer's outputs ``(rgb, opacity, samples, weights)`` for ``camera``'s rays, a chunk at a time (no
+    grad)."""
+    import torch
+
+    origins, directions = view_rays([camera], renderer.device)
+    with torch.no_grad():
+        for lo in range(0, origins.shape[0], RENDER_CHUNK):
+            o, d = origins[lo:lo + RENDER_CHUNK], directions[lo:lo + RENDER_CHUNK]
+            yield renderer(o, d, renderer.backdrop.coordinates(o, d))
+
+
 def render_view(renderer: Renderer, camera) -> tuple[np.ndarray, np.ndarray]:
     """``(rgb [H, W, 3], opacity [H, W])`` of the fitted field and backdrop seen by ``camera``."""
     import torch
 
-    origins, directions = view_rays([camera], renderer.device)
     colors, opacities = [], []
-    with torch.no_grad():
-        for lo in range(0, origins.shape[0], RENDER_CHUNK):
-            o, d = origins[lo:lo + RENDER_CHUNK], directions[lo:lo + RENDER_CHUNK]
-            color, opacity, _, _ = renderer(o, d, renderer.backdrop.coordinates(o, d))
-            colors.append(color.clamp(0.0, 1.0))
-            opacities.append(opacity)
+    for color, opacity, _, _ in _view_chunks(renderer, camera):
+        colors.append(color.clamp(0.0, 1.0))
+        opacities.append(opacity)
     shape = (camera.height, camera.width)
     return (torch.cat(colors).cpu().numpy().reshape(*shape, 3).astype(np.float64),
             torch.cat(opacities).cpu().numpy().reshape(shape).astype(np.float64))
 
 
-def extract_surface(fit: FitResult, iso: float, largest_component: bool = True):
-    """The iso-surface of the fitted density (``iso`` in 1/m) as a coloured ``trimesh.Trimesh``."""
+def view_depth(renderer: Renderer, camera) -> np.ndarray:
+    """``[H, W]``: where each of ``camera``'s rays ends in the field, the mean distance of its weight
+    (sum_i w_i t_i / sum_i w_i), inf where the ray stays more clear than opaque."""
+    import torch
+
+    depths = []
+    for _, opacity, samples, weights in _view_chunks(renderer, camera):
+        depth = torch.full_like(opacity, float("inf"))
+        if weights is not None:
+            depth = render.composite(weights, samples.t[:, None], samples.layout)[:, 0] / opacity.clamp(min=1e-6)
+        depths.append(torch.where(opacity > 0.5, depth, torch.full_like(depth, float("inf"))))
+    return torch.cat(depths).cpu().numpy().reshape(camera.height, camera.width)
+
+
+def hidden_nodes(renderer: Renderer, cameras, margin: float) -> np.ndarray:
+    """Nodes of the field ``[nx, ny, nz]`` (bool) that every training camera framing them sees only behind its
+    rendered surface, by more than ``margin`` metres: the inside of the subject, which no view observed (its density
+    is whatever the fit left, and its cavities would be iso-surfaces inside the hand)."""
+    field = renderer.field
+    points = field.node_points().cpu().numpy().astype(np.float64)
+    framed = np.zeros(len(points), dtype=np.int32)
+    behind = np.zeros(len(points), dtype=np.int32)
+    for camera in cameras:
+        depth = view_depth(renderer, camera)
+        pixel, z = camera.project(points)
+        ij = np.round(pixel).astype(np.int64)
+        inside = (z > 0) & np.all((ij >= 0) & (ij < [camera.width, camera.height]), axis=1)
+        distance = np.linalg.norm(points - camera.center, axis=1)
+        surface = np.full(len(points), np.inf)
+        surface[inside] = depth[ij[inside, 1], ij[inside, 0]]
+        framed += inside
+        behind += inside & (distance > surface + margin)
+    return ((framed > 0) & (behind == framed)).reshape(field.shape)
+
+
+def extract_surface(fit: FitResult, iso: float, largest_component: bool = True, density=None):
+    """The iso-surface of the fitted density (``iso`` in 1/m; ``density``: the node densities to use instead) as
+    a coloured ``trimesh.Trimesh``."""
     field = fit.field
-    return render.extract_mesh(field.node_density(), iso, field.lower, field.upper, colors=field.node_colors(),
+    density = field.node_density() if density is None else density
+    return render.extract_mesh(density, iso, field.lower, field.upper, colors=field.node_colors(),
                                largest_component=largest_component)
 
 
@@ -82,6 +128,8 @@ def reconstruct(rig: Rig | str | Path, config: FitConfig | None = None, views: i
                 progress: bool = False) -> Reconstruction:
     """Reconstruct the rig's subject from its training views (``views`` of them, spread over the rig, or all)
     and score it on the held-out ("test") views and, where the rig has one, the true surface."""
+    import torch
+
     from pchands_warp.core.device import resolve_device
 
     rig = rig if isinstance(rig, Rig) else load_rig(rig)
@@ -94,11 +142,15 @@ def reconstruct(rig: Rig | str | Path, config: FitConfig | None = None, views: i
     fit = fit_field([v.camera for v in train], [rig.image(v) for v in train], rig.lower, rig.upper,
                     rig.background_center, rig.background_radius, config, device, progress)
     iso = iso_optical_depth / fit.field.voxel
-    everything = extract_surface(fit, iso, largest_component=False)
-    mesh = extract_surface(fit, iso)
-    seconds = time.perf_counter() - started
     renderer = Renderer(fit.field, fit.backdrop, fit.field.voxel / config.samples_per_voxel, device)
     renderer.update_occupancy(config.occupancy_alpha)
+    density = fit.field.node_density()
+    hidden = torch.as_tensor(hidden_nodes(renderer, [v.camera for v in train], HIDDEN_MARGIN * fit.field.voxel),
+                             device=density.device)
+    density = torch.where(hidden, density.clamp(min=2.0 * iso), density)  # fill the unseen inside
+    everything = extract_surface(fit, iso, largest_component=False, density=density)
+    mesh = extract_surface(fit, iso, density=density)
+    seconds = time.perf_counter() - started
     renders = [ViewRender(v, *_render_pair(renderer, rig, v)) for v in rig.split("test")]
     faces = len(everything.faces)
     scores = {"views": len(train), "held_out": len(renders), "seconds": seconds, "fit_seconds": fit.seconds,

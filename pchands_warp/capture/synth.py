@@ -32,13 +32,31 @@ AMBIENT = 0.45
 ELEVATIONS = (np.radians(-25.0), np.radians(75.0))  # the camera band (a hemisphere tilted to see the palm)
 FOV = np.radians(40.0)
 CAPTURE_MARGIN = 1.25  # capture-volume half-size / the scene's bounding radius
-BACKDROP_RADIUS = 4.0  # backdrop sphere radius / camera distance
+BACKDROP_RADIUS = 1.5  # backdrop sphere radius / camera distance: a room just behind the cameras (README: Capture)
 
 
 def relaxed_pose(manipulator) -> np.ndarray:
     """A mid-flexion pose: 30 % of the way from the clipped zero pose to each joint's upper limit."""
     zero = manipulator.clipped_zero
     return zero + 0.3 * (manipulator.upper - zero)
+
+
+def template_source(template) -> HandSource:
+    """``q [dof] -> [mesh]``: a registration template's skinned surface (``registration.Template.surface``) posed
+    at ``q``, each vertex coloured by its first bone's link (``LINK_PALETTE``): a capture whose true surface is
+    the template's own, so that registering the reconstruction can be scored against it."""
+    palette = LINK_PALETTE[template.bone_body[: template.n_surface, 0] % len(LINK_PALETTE)]
+
+    def source(q) -> list:
+        q = np.asarray(q, dtype=np.float64)
+        if q.shape != (template.manipulator.dof,):
+            raise ValueError(f"q: expected [{template.manipulator.dof}] joint values of '{template.name}', got shape "
+                             f"{list(q.shape)}")
+        vertices, faces = template.surface(q)
+        return [trimesh.Trimesh(np.asarray(vertices, dtype=np.float64), faces, vertex_colors=_rgba(palette),
+                                process=False)]
+
+    return source
 
 
 def manipulator_source(manipulator, object_name: str | None = None) -> HandSource:

@@ -33,8 +33,8 @@ def add_fit_options(p) -> None:
     """The fit's options, shared by `capture reconstruct` and `profile capture`."""
     p.add_argument("--views", type=positive_int, help="use this many training views, spread over the rig")
     p.add_argument("--voxels", type=positive_int, nargs="+", help="nodes along the capture box per stage "
-                   "(default 48 96 160)")
-    p.add_argument("--iterations", type=positive_int, nargs="+", help="iterations per stage (default 400 500 700)")
+                   "(default 48 96)")
+    p.add_argument("--iterations", type=positive_int, nargs="+", help="iterations per stage (default 400 1000)")
     p.add_argument("--rays", type=positive_int, default=FIT_RAYS, help=f"rays per iteration (default {FIT_RAYS})")
     p.add_argument("--no-near-field", action="store_true", help="switch the near-field regulariser off")
     p.add_argument("--seed", type=int, default=0, help="ray-batch seed")

@@ -141,11 +141,12 @@ def _synthesised(m: Manipulator, obj, choice: GraspChoice, device):
 
 
 def _with_moves(k: Keyframes, moves) -> Keyframes:
-    """The grasp keyframes followed by moves of the grasp pose by each ``(seconds, offset)`` (the last one held)."""
-    grasp = k.poses[-1]
+    """New keyframes: ``k``'s followed by moves of its last (grasp) pose by each ``(seconds, offset)`` (the last
+    one held); ``k`` is left as it is."""
+    out = Keyframes(list(k.times), list(k.q), list(k.poses))
     for seconds, offset in moves:
-        k.add(seconds, k.q[-1], shifted(grasp, offset))
-    return k
+        out.add(seconds, k.q[-1], shifted(k.poses[-1], offset))
+    return out
 
 
 def _screen(m: Manipulator, obj, grasps, moves, count: int, solver, device) -> int:
