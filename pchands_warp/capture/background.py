@@ -8,7 +8,7 @@ from __future__ import annotations
 
 import numpy as np
 
-TEXEL_PIXELS = 1.6  # backdrop texel / the footprint of a training pixel on it (finer overfits each view: README)
+TEXEL_PIXELS = 2.0  # backdrop texel / the footprint of a training pixel on it (finer overfits each view: README)
 
 
 def backdrop_size(cameras, center, radius: float | None, texel_pixels: float = TEXEL_PIXELS) -> tuple[int, int]:
