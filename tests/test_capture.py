@@ -132,18 +132,15 @@ def test_held_out_backdrop_of_the_bundled_rig_is_seen_by_training_views():
     """Mask-free capture learns the backdrop from the training views; a held-out view can only be predicted where
     some training view saw the same backdrop point past the hand (the backdrop stands 1.5 camera distances from
     the centre: at 4, a fifth of each held-out view's backdrop was unseen)."""
+    from pchands_warp.capture.background import sphere_exit
     from pchands_warp.capture.rays import view_rays
     from pchands_warp.profiling.capture import default_rig
 
     rig = load_rig(default_rig())
-    c, radius = rig.background_center, rig.background_radius
     for view in rig.split("test"):
         o, d = (x.numpy().astype(np.float64) for x in view_rays([view.camera], "cpu"))
         mask = rig.mask(view).reshape(-1)
-        oc = o - c
-        b = (oc * d).sum(1)
-        s = -b + np.sqrt(b * b - ((oc * oc).sum(1) - radius ** 2))
-        points = (o + s[:, None] * d)[~mask]
+        points = (o + sphere_exit(o, d, rig.background_center, rig.background_radius)[:, None] * d)[~mask]
         seen = np.zeros(len(points), bool)
         for train in rig.split("train"):
             pixel, z = train.camera.project(points)
@@ -219,7 +216,7 @@ def test_hidden_inside_of_a_hollow_ball_is_filled_before_meshing():
     from pchands_warp.capture.background import Backdrop
     from pchands_warp.capture.field import DensityField
     from pchands_warp.capture.fit import Renderer
-    from pchands_warp.capture.reconstruct import hidden_nodes
+    from pchands_warp.capture.reconstruct import fill_hidden, hidden_nodes
     from pchands_warp.render import Camera, extract_mesh
 
     n, half, radius = 41, 0.08, 0.05
@@ -238,8 +235,7 @@ def test_hidden_inside_of_a_hollow_ball_is_filled_before_meshing():
     density = field.node_density().numpy()
     iso = 1.0 / voxel
     plain = extract_mesh(density, iso, field.lower, field.upper, largest_component=False)
-    filled = extract_mesh(np.where(hidden, np.maximum(density, 2 * iso), density), iso, field.lower, field.upper,
-                          largest_component=False)
+    filled = extract_mesh(fill_hidden(density, hidden, iso), iso, field.lower, field.upper, largest_component=False)
     assert np.linalg.norm(plain.vertices, axis=1).min() < 0.7 * radius  # the inner wall of the shell
     np.testing.assert_allclose(np.linalg.norm(filled.vertices, axis=1), radius, atol=1.5 * voxel)
 
@@ -256,3 +252,4 @@ def test_template_source_renders_the_templates_own_posed_skin():
     assert mesh.is_watertight and mesh.visual.vertex_colors.shape == (len(vertices), 4)
     with pytest.raises(ValueError, match="joint values of 'human_hand_right'"):
         template_source(template)(q[:3])
+

@@ -11,6 +11,15 @@ import numpy as np
 TEXEL_PIXELS = 2.0  # backdrop texel / the footprint of a training pixel on it (finer overfits each view: README)
 
 
+def sphere_exit(origins, directions, center, radius: float) -> np.ndarray:
+    """Distances ``[N]`` along unit ``directions [N, 3]`` from ``origins [N, 3]`` inside the sphere of ``radius``
+    around ``center`` to where each ray leaves it (numpy; ``Backdrop.coordinates`` is the torch twin)."""
+    o = np.asarray(origins, dtype=np.float64) - np.asarray(center, dtype=np.float64)
+    d = np.asarray(directions, dtype=np.float64)
+    b = np.einsum("ij,ij->i", o, d)
+    return -b + np.sqrt(b * b - (np.einsum("ij,ij->i", o, o) - radius ** 2))
+
+
 def backdrop_size(cameras, center, radius: float | None, texel_pixels: float = TEXEL_PIXELS) -> tuple[int, int]:
     """``(longitude, latitude)`` texels whose size is ``texel_pixels`` times the median footprint of a pixel on
     the backdrop, as seen from its centre: a pixel's angle 1 / f times (the camera's distance to the backdrop
@@ -19,10 +28,8 @@ def backdrop_size(cameras, center, radius: float | None, texel_pixels: float = T
     for camera in cameras:
         pixel = 1.0 / float(np.asarray(camera.K)[0, 0])
         if radius is not None:
-            o = np.asarray(camera.center, dtype=np.float64) - np.asarray(center, dtype=np.float64)
-            axis = np.asarray(camera.world_to_camera, dtype=np.float64)[2, :3]  # the camera's z axis in the world
-            b = float(o @ axis)
-            pixel *= (-b + np.sqrt(b * b - (o @ o - radius ** 2))) / radius
+            axis = np.asarray(camera.world_to_camera, dtype=np.float64)[2:3, :3]  # the camera's z axis in the world
+            pixel *= float(sphere_exit(np.asarray(camera.center)[None], axis, center, radius)[0]) / radius
         footprints.append(pixel)
     longitude = int(np.ceil(2.0 * np.pi / (texel_pixels * float(np.median(footprints)))))
     longitude += longitude % 2

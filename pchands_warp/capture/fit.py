@@ -172,8 +172,9 @@ def fit_field(cameras, images, lower, upper, backdrop_center=None, backdrop_radi
             color, opacity, samples, weights = renderer(origins[batch], directions[batch], backdrop_uv[batch],
                                                         jitter=True)
             mse = torch.mean((color - target[batch]) ** 2)
-            loss = mse + config.opacity_weight * opacity.mean() + config.entropy_weight * \
-                render.opacity_entropy(opacity).mean()
+            loss = mse + config.opacity_weight * opacity.mean()
+            if config.entropy_weight:
+                loss = loss + config.entropy_weight * render.opacity_entropy(opacity).mean()
             if config.tv_weight:
                 loss = loss + config.tv_weight * total_variation(field.density)
             if weights is not None and config.distortion_weight:

@@ -86,10 +86,12 @@ def view_depth(renderer: Renderer, camera) -> np.ndarray:
 
     depths = []
     for _, opacity, samples, weights in _view_chunks(renderer, camera):
-        depth = torch.full_like(opacity, float("inf"))
-        if weights is not None:
-            depth = render.composite(weights, samples.t[:, None], samples.layout)[:, 0] / opacity.clamp(min=1e-6)
-        depths.append(torch.where(opacity > 0.5, depth, torch.full_like(depth, float("inf"))))
+        clear = torch.full_like(opacity, float("inf"))
+        if weights is None:  # every ray of the chunk passes through empty space only
+            depths.append(clear)
+            continue
+        depth = render.composite(weights, samples.t[:, None], samples.layout)[:, 0] / opacity.clamp(min=1e-6)
+        depths.append(torch.where(opacity > 0.5, depth, clear))
     return torch.cat(depths).cpu().numpy().reshape(camera.height, camera.width)
 
 
@@ -114,6 +116,16 @@ def hidden_nodes(renderer: Renderer, cameras, margin: float) -> np.ndarray:
     return ((framed > 0) & (behind == framed)).reshape(field.shape)
 
 
+def fill_hidden(density, hidden, iso: float):
+    """``density`` (node densities, torch or numpy) raised to twice ``iso`` at the ``hidden`` nodes
+    (``hidden_nodes``), so the unseen inside is solid and only the observed surface crosses the iso-level."""
+    import torch
+
+    density = torch.as_tensor(density)
+    hidden = torch.as_tensor(hidden, device=density.device)
+    return torch.where(hidden, density.clamp(min=2.0 * iso), density)
+
+
 def extract_surface(fit: FitResult, iso: float, largest_component: bool = True, density=None):
     """The iso-surface of the fitted density (``iso`` in 1/m; ``density``: the node densities to use instead) as
     a coloured ``trimesh.Trimesh``."""
@@ -128,8 +140,6 @@ def reconstruct(rig: Rig | str | Path, config: FitConfig | None = None, views: i
                 progress: bool = False) -> Reconstruction:
     """Reconstruct the rig's subject from its training views (``views`` of them, spread over the rig, or all)
     and score it on the held-out ("test") views and, where the rig has one, the true surface."""
-    import torch
-
     from pchands_warp.core.device import resolve_device
 
     rig = rig if isinstance(rig, Rig) else load_rig(rig)
@@ -144,10 +154,8 @@ def reconstruct(rig: Rig | str | Path, config: FitConfig | None = None, views: i
     iso = iso_optical_depth / fit.field.voxel
     renderer = Renderer(fit.field, fit.backdrop, fit.field.voxel / config.samples_per_voxel, device)
     renderer.update_occupancy(config.occupancy_alpha)
-    density = fit.field.node_density()
-    hidden = torch.as_tensor(hidden_nodes(renderer, [v.camera for v in train], HIDDEN_MARGIN * fit.field.voxel),
-                             device=density.device)
-    density = torch.where(hidden, density.clamp(min=2.0 * iso), density)  # fill the unseen inside
+    hidden = hidden_nodes(renderer, [v.camera for v in train], HIDDEN_MARGIN * fit.field.voxel)
+    density = fill_hidden(fit.field.node_density(), hidden, iso)
     everything = extract_surface(fit, iso, largest_component=False, density=density)
     mesh = extract_surface(fit, iso, density=density)
     seconds = time.perf_counter() - started

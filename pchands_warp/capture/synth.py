@@ -15,6 +15,7 @@ from pathlib import Path
 import numpy as np
 import trimesh
 
+from pchands_warp.capture.background import sphere_exit
 from pchands_warp.capture.rig import CAMERAS_FILE, RigView, rig_json, write_image
 from pchands_warp.core.limits import check_images
 from pchands_warp.core.transforms import quat_rotate
@@ -130,10 +131,8 @@ class ClutterBackdrop:
 
     def points(self, origins: np.ndarray, directions: np.ndarray) -> np.ndarray:
         """Unit vectors from the centre to where each ray meets the sphere."""
-        o = origins - self.center
-        b = np.einsum("ij,ij->i", o, directions)
-        s = -b + np.sqrt(b * b - (np.einsum("ij,ij->i", o, o) - self.radius ** 2))
-        return (o + s[:, None] * directions) / self.radius
+        s = sphere_exit(origins, directions, self.center, self.radius)
+        return (origins - self.center + s[:, None] * directions) / self.radius
 
     def color_at(self, p: np.ndarray) -> np.ndarray:
         """Backdrop colour ``[N, 3]`` at unit vectors ``p [N, 3]``."""
