@@ -253,3 +253,8 @@ def test_template_source_renders_the_templates_own_posed_skin():
     with pytest.raises(ValueError, match="joint values of 'human_hand_right'"):
         template_source(template)(q[:3])
 
+
+def test_a_ray_batch_too_large_for_memory_is_refused_before_the_fit(sphere_rig):
+    config = FitConfig(stages=(Stage(8, 1),), rays=10 ** 11)
+    with pytest.raises(ValueError, match=r"rays 100000000000: needs about .* GiB on cpu"):
+        reconstruct(sphere_rig, config, device="cpu")

@@ -21,6 +21,7 @@ from pchands_warp import render
 from pchands_warp.capture.background import Backdrop, backdrop_size
 from pchands_warp.capture.field import DensityField
 from pchands_warp.capture.rays import RaySampler, view_rays
+from pchands_warp.core.limits import check_fit_rays
 
 MIN_TRANSMITTANCE = 1e-3  # samples behind this much transmittance are dropped before the differentiable pass
 
@@ -161,7 +162,9 @@ def fit_field(cameras, images, lower, upper, backdrop_center=None, backdrop_radi
             box = field.occupied_box(config.crop_alpha, config.crop_margin * field.voxel)
             lo, hi = box if box is not None else (field.lower, field.upper)
             field = field.resampled(lo, hi, voxel)
-        renderer = Renderer(field, backdrop, voxel / config.samples_per_voxel, device)
+        step = voxel / config.samples_per_voxel
+        check_fit_rays(config.rays, int(np.ceil(np.linalg.norm(field.upper - field.lower) / step)), device, "rays")
+        renderer = Renderer(field, backdrop, step, device)
         optimizer = torch.optim.Adam([{"params": field.parameters, "lr": config.lr},
                                       {"params": [backdrop.texture], "lr": config.backdrop_lr}])
         decay = torch.optim.lr_scheduler.ExponentialLR(optimizer, config.lr_decay ** (1.0 / stage.iterations))

@@ -14,6 +14,8 @@ ENV_SIM_SECONDS = "PCHANDS_MAX_SIM_SECONDS"
 MAX_SIM_SECONDS = 600.0  # simulated seconds per run, unless raised by the environment
 MEMORY_FRACTION = 0.8  # of the free memory one request may plan to use
 GRASP_BYTES_PER_POINT = 256  # per grasp candidate and link-surface point: positions, queries, gradients, Adam state
+FIT_BYTES_PER_SAMPLE = 128  # per ray sample of a field-fit step: point, t, delta, ray, sigma, colour, weights, grads
+FIT_BYTES_PER_RAY = 64  # per ray of a field-fit step: its index, origin, direction, backdrop lookup, colour, loss
 
 
 def _gb(n: float) -> str:
@@ -50,6 +52,12 @@ def check_grasp_candidates(candidates: int, hull_points: int, device: str, what:
     """Grasp optimisation of ``candidates`` at once: per candidate its link-surface points' world positions,
     distances, closest points and normals, their gradients and the optimiser's state (order of magnitude)."""
     check_memory(float(candidates) * hull_points * GRASP_BYTES_PER_POINT, device, f"{what} {candidates}")
+
+
+def check_fit_rays(rays: int, samples_per_ray: int, device: str, what: str) -> None:
+    """One field-fit step of ``rays`` rays with at most ``samples_per_ray`` samples each (the capture box's
+    diagonal over the step: empty-space skipping only lowers it)."""
+    check_memory(float(rays) * (samples_per_ray * FIT_BYTES_PER_SAMPLE + FIT_BYTES_PER_RAY), device, f"{what} {rays}")
 
 
 def check_images(count: int, width: int, height: int, what: str) -> None:
