@@ -123,6 +123,18 @@ def _capture_too_many_views(tmp):
             "PCHANDS_MEMORY_LIMIT_GB")
 
 
+def _capture_clean_plate_missing(tmp):
+    from pchands_warp.capture.synth import manipulator_source, relaxed_pose, synthesize
+    from pchands_warp.io.library import load_manipulator
+
+    m = load_manipulator("robotiq_2f85")
+    rig = synthesize(manipulator_source(m), relaxed_pose(m), tmp / "rig", views=3, held_out=1, size=16,
+                     supersample=1)
+    (rig / "clean_plates" / "cam_01.png").unlink()
+    argv = ["capture", "reconstruct", rig, "--out", tmp / "recon", "--voxels", 8, "--iterations", 2]
+    return argv, [rig / "cameras.json"], "camera 'cam_01' clean_plate is missing"
+
+
 def _fk_q_not_npy(tmp):
     q = tmp / "x.npz"
     np.savez(q, q=np.zeros((2, 7)))
@@ -192,6 +204,7 @@ CLI_CASES = {
     "sim --worlds 1e9": _sim_too_many_worlds,
     "grasp --candidates 1e9": _grasp_too_many_candidates,
     "capture synth --views 1e9": _capture_too_many_views,
+    "capture reconstruct with a clean plate missing": _capture_clean_plate_missing,
     "scene new --base-pos nan": _scene_new_nan_base,
     "scene new --base-quat 0,0,0,0": _scene_new_zero_quat,
     "scene new onto an existing scene": _scene_new_existing,

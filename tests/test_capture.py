@@ -7,6 +7,7 @@ import numpy as np
 import pytest
 import torch
 import trimesh
+from scipy import ndimage
 
 from pchands_warp.capture import metrics
 from pchands_warp.capture.fit import FitConfig, Stage
@@ -73,6 +74,7 @@ def test_rig_json_errors_name_the_field(sphere_rig, tmp_path):
     broken(lambda d: d["bounds"].update(upper=d["bounds"]["lower"]), "bounds: upper .* must exceed")
     broken(lambda d: d["background"].update(radius=0.01), "background.radius 0.01 m must enclose every camera")
     broken(lambda d: d["cameras"][2].update(world_to_camera=np.diag([1, 1, -1, 1]).tolist()), "not a rotation")
+    broken(lambda d: d["cameras"][3].update(clean_plate=3), r"cameras\[3\].clean_plate: expected a path")
     with pytest.raises(FileNotFoundError, match="no camera file"):
         load_rig(tmp_path / "nowhere")
     small = sphere_rig.views[0]
@@ -84,6 +86,52 @@ def test_rig_json_errors_name_the_field(sphere_rig, tmp_path):
     with pytest.raises(ValueError, match="is 48 x 48 pixels, the calibration says 47 x 48"):
         rig = load_rig(tmp_path)
         rig.image(rig.views[0])
+
+
+def test_clean_plates_show_the_backdrop_alone(sphere_rig):
+    """Each camera's clean plate is its image without the subject: equal where no sub-pixel ray hits the sphere."""
+    for view in sphere_rig.views:
+        image, plate, mask = sphere_rig.image(view), sphere_rig.clean_plate(view), sphere_rig.mask(view)
+        assert plate.shape == image.shape
+        clear = ~ndimage.binary_dilation(mask, iterations=2)
+        assert np.abs(image - plate)[clear].max() <= 1.0 / 255 + 1e-6
+        assert np.abs(image - plate)[mask].mean() > 0.05  # the sphere is not in the plate
+
+
+def test_a_rig_with_clean_plates_for_some_views_only_is_refused(sphere_rig, tmp_path):
+    from pchands_warp.capture.reconstruct import uses_clean_plates
+
+    train = sphere_rig.split("train")
+    assert uses_clean_plates(sphere_rig, train, True) and not uses_clean_plates(sphere_rig, train, False)
+    data = json.loads((sphere_rig.folder / "cameras.json").read_text())
+    del data["cameras"][2]["clean_plate"]
+    (tmp_path / "cameras.json").write_text(json.dumps(data))
+    partial = load_rig(tmp_path)
+    with pytest.raises(ValueError, match="cameras cam_02 have no clean_plate while others do"):
+        uses_clean_plates(partial, partial.split("train"), True)
+    for camera in data["cameras"]:
+        camera.pop("clean_plate", None)
+    (tmp_path / "cameras.json").write_text(json.dumps(data))
+    without = load_rig(tmp_path)
+    assert not uses_clean_plates(without, without.split("train"), True)  # none: the backdrop is learned
+
+
+@pytest.mark.parametrize("clean_plates", [True, False])
+def test_reconstruction_outputs(sphere_rig, tmp_path, clean_plates):
+    config = FitConfig(stages=(Stage(12, 40), Stage(16, 20)), rays=256, warmup=5, occupancy_every=5)
+    result = reconstruct(sphere_rig, config, device="cpu", clean_plates=clean_plates)
+    assert result.metrics["backdrop"] == ("clean plates" if clean_plates else "learned")
+    assert (result.fit.backdrop is None) == clean_plates
+    assert np.isfinite(result.metrics["psnr"]) and result.metrics["held_out"] == 1
+    written = write_reconstruction(result, tmp_path / "out")
+    assert {p.name for p in written} >= {"mesh.ply", "field.npz", "metrics.json", "views.png", "cam_08.png"}
+    assert ("backdrop" in np.load(tmp_path / "out" / "field.npz")) != clean_plates
+    assert json.loads((tmp_path / "out" / "metrics.json").read_text())["backdrop"] == result.metrics["backdrop"]
+    if clean_plates:  # a learned backdrop needs a longer fit than this for any surface
+        mesh = trimesh.load(tmp_path / "out" / "mesh.ply", process=False, force="mesh")
+        assert len(mesh.vertices) == len(result.mesh.vertices) > 0 and mesh.visual.vertex_colors.shape[1] == 4
+    with pytest.raises(FileExistsError, match="pass --overwrite"):
+        write_reconstruction(result, tmp_path / "out")
 
 
 def test_manipulator_source_poses_link_meshes_and_an_object():
@@ -194,26 +242,20 @@ def test_select_views_spreads_them(sphere_rig):
         select_views(train, 0)
 
 
-@pytest.mark.xfail(strict=True, reason="8 views see past the sphere only 15 % of the backdrop behind it, so the "
-                   "learned backdrop explains the sphere as well as the field does (README: Capture)")
-def test_sphere_from_8_views_recovers_its_radius(sphere_rig, tmp_path):
-    config = FitConfig(stages=(Stage(24, 100), Stage(48, 150)), rays=1024, warmup=30, occupancy_every=25)
+def test_sphere_from_8_views_recovers_its_radius(sphere_rig):
+    """With the rig's clean plates, carved from a denser starting fog (what no view sees empty stays filled, so the
+    mesh has no inner walls) and without the opacity penalty (the plates explain the background): README, Capture."""
+    config = FitConfig(stages=(Stage(24, 150), Stage(48, 250)), rays=1024, warmup=30, occupancy_every=25,
+                       opacity_weight=0.0, initial_raw_density=-3.0)
     result = reconstruct(sphere_rig, config, device="cpu")
     radii = np.linalg.norm(registration_input(result).vertices, axis=1)
     assert abs(np.median(radii) / RADIUS - 1) < 0.02
     assert result.metrics["chamfer_mm"] < 2.0
-    written = write_reconstruction(result, tmp_path / "out")
-    assert {p.name for p in written} >= {"mesh.ply", "field.npz", "metrics.json", "views.png"}
-    mesh = trimesh.load(tmp_path / "out" / "mesh.ply", process=False)
-    assert len(mesh.vertices) == len(result.mesh.vertices) and mesh.visual.vertex_colors.shape[1] == 4
-    with pytest.raises(FileExistsError, match="pass --overwrite"):
-        write_reconstruction(result, tmp_path / "out")
 
 
 def test_hidden_inside_of_a_hollow_ball_is_filled_before_meshing():
     """A ball shell (radius 5 cm) with an empty core: every camera sees only its outside, so the core's nodes are
     hidden and filled, and the iso-surface keeps the outer sphere alone (without the fill it has an inner one)."""
-    from pchands_warp.capture.background import Backdrop
     from pchands_warp.capture.field import DensityField
     from pchands_warp.capture.fit import Renderer
     from pchands_warp.capture.reconstruct import fill_hidden, hidden_nodes
@@ -227,7 +269,7 @@ def test_hidden_inside_of_a_hollow_ball_is_filled_before_meshing():
     raw = np.log(np.expm1(np.maximum(sigma_voxel, 1e-6)))  # softplus^-1
     field = DensityField(torch.tensor(raw[..., None], dtype=torch.float32), torch.zeros((n, n, n, 3)),
                          [-half] * 3, [half] * 3, 1.0 / voxel)
-    renderer = Renderer(field, Backdrop(None, None, (8, 4), "cpu"), voxel / 2, "cpu")
+    renderer = Renderer(field, voxel / 2, "cpu")
     cameras = [Camera.look_at(0.4 * d, [0.0, 0.0, 0.0], 0.7, 48, 48) for d in hemisphere_directions(12)]
     cameras += [Camera.look_at([0.0, 0.0, -0.4], [0.0, 0.0, 0.0], 0.7, 48, 48, up=[0.0, 1.0, 0.0])]
     hidden = hidden_nodes(renderer, cameras, 2 * voxel)

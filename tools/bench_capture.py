@@ -1,6 +1,7 @@
-"""The capture tables of the README: the near-field regulariser on and off, and 20 -> 10 -> 6 training views, on
-a synthetic rig of the human hand (4 held-out views), printed as markdown; then a rig of the registration
-template's own skin, reconstructed and registered, the registered surface scored against the true one.
+"""The capture tables of the README: the near-field regulariser on and off, and 20 -> 10 -> 6 training views, with
+the rig's clean plates and with a learned backdrop, on a synthetic rig of the human hand (4 held-out views),
+printed as markdown; then a rig of the registration template's own skin, reconstructed and registered, the
+registered surface scored against the true one.
 
     # this project's CPU setting (the bundled 128-px rig)
     python tools/bench_capture.py --device cpu
@@ -27,8 +28,12 @@ from pchands_warp.io.library import load_manipulator
 from pchands_warp.profiling.capture import default_rig
 from pchands_warp.registration import load_template, register
 
-ROWS = (("20 views, near-field on", 20, True), ("20 views, near-field off", 20, False),
-        ("10 views, near-field on", 10, True), ("6 views, near-field on", 6, True))
+ROWS = (("20 views, clean plates", 20, True, True),  # (name, training views, near-field on, clean plates)
+        ("20 views, clean plates, near-field off", 20, False, True),
+        ("10 views, clean plates", 10, True, True), ("6 views, clean plates", 6, True, True),
+        ("20 views, learned backdrop", 20, True, False),
+        ("20 views, learned backdrop, near-field off", 20, False, False),
+        ("10 views, learned backdrop", 10, True, False), ("6 views, learned backdrop", 6, True, False))
 
 
 def _mm(value) -> str:
@@ -74,9 +79,9 @@ def main() -> None:
         rig = synthesize(manipulator_source(m), relaxed_pose(m), out / "rig", views=20, held_out=4, size=args.size,
                          overwrite=True, device=args.device, progress=True)
     results = []
-    for name, views, near in ROWS:
+    for name, views, near, plates in ROWS:
         config = FitConfig(stages=stages, rays=args.rays, near_weight=defaults.near_weight if near else 0.0)
-        result = reconstruct(rig, config, views=views, device=args.device, progress=True)
+        result = reconstruct(rig, config, views=views, device=args.device, progress=True, clean_plates=plates)
         write_reconstruction(result, out / name.replace(" ", "_").replace(",", ""), overwrite=True)
         results.append((name, result.metrics))
         print(name, json.dumps(result.metrics))

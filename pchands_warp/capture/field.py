@@ -13,7 +13,7 @@ import numpy as np
 from pchands_warp.render import sample_grid
 from pchands_warp.render.grid import box_spacing
 
-INITIAL_RAW_DENSITY = -7.0  # softplus(-7) ~ 1e-3: a faint, almost transparent start
+INITIAL_RAW_DENSITY = -7.0  # softplus(-7) ~ 1e-3 per density unit: a faint, almost transparent start
 
 
 class DensityField:
@@ -26,12 +26,13 @@ class DensityField:
         self.density_unit = float(density_unit)
 
     @classmethod
-    def empty(cls, lower, upper, voxel: float, density_unit: float, device: str) -> DensityField:
-        """A faint grey field with nodes about ``voxel`` metres apart over the box."""
+    def empty(cls, lower, upper, voxel: float, density_unit: float, device: str,
+              raw_density: float = INITIAL_RAW_DENSITY) -> DensityField:
+        """A uniform grey fog of ``raw_density`` with nodes about ``voxel`` metres apart over the box."""
         import torch
 
         shape = grid_shape(np.asarray(lower, dtype=np.float64), np.asarray(upper, dtype=np.float64), voxel)
-        density = torch.full((*shape, 1), INITIAL_RAW_DENSITY, dtype=torch.float32, device=device)
+        density = torch.full((*shape, 1), float(raw_density), dtype=torch.float32, device=device)
         color = torch.zeros((*shape, 3), dtype=torch.float32, device=device)
         return cls(density.requires_grad_(True), color.requires_grad_(True), lower, upper, density_unit)
 

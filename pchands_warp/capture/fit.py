@@ -5,10 +5,12 @@ over fog (``render.opacity_entropy``, ``render.distortion_penalty``), Adam on th
 texture, occupancy-based empty-space skipping, and coarse-to-fine stages whose boxes shrink to the occupied region
 (the tighter foreground box).
 
-Every ray ends on the backdrop, C = sum_i w_i c_i + T_N c_bg, and the backdrop learns from every ray through its
-T_N (the capture box covers nearly every pixel of a rig's views, so rays that miss it are too few to learn from);
-it cannot take over the foreground where other views see the same backdrop point past the subject, which is why
-the synthetic rig's backdrop stands just behind the cameras (``capture.synth``)."""
+Every ray ends on the backdrop, C = sum_i w_i c_i + T_N c_bg. Where the rig has clean plates (each camera's image
+of the empty rig), c_bg is the ray's pixel in its view's plate. Otherwise the backdrop is learned, from every ray
+through its T_N (the capture box covers nearly every pixel of a rig's views, so rays that miss it are too few to
+learn from); it cannot take over the foreground where other views see the same backdrop point past the subject,
+which is why the synthetic rig's backdrop stands just behind the cameras (``capture.synth``) and why few views need
+the plates (README: Capture)."""
 
 from __future__ import annotations
 
@@ -19,7 +21,7 @@ import numpy as np
 
 from pchands_warp import render
 from pchands_warp.capture.background import Backdrop, backdrop_size
-from pchands_warp.capture.field import DensityField
+from pchands_warp.capture.field import INITIAL_RAW_DENSITY, DensityField
 from pchands_warp.capture.rays import RaySampler, view_rays
 from pchands_warp.core.limits import check_fit_rays
 
@@ -45,6 +47,7 @@ class FitConfig:
     backdrop_lr: float = 0.5  # each texel is seen by few rays of a batch
     backdrop_size: tuple[int, int] | None = None  # longitude x latitude texels (None: from the rig, background.py)
     samples_per_voxel: float = 2.0
+    initial_raw_density: float = INITIAL_RAW_DENSITY  # the starting fog (softplus(-3) ~ 0.05 per voxel carves more)
     near_weight: float = 1e-3  # OMT-style near-field penalty (0: off)
     near_fraction: float = 0.7  # near = this x the nearest camera's distance to the capture centre
     far_weight: float = 1e-4  # far-background penalty (0: off)
@@ -78,18 +81,18 @@ class FitConfig:
 @dataclass
 class FitResult:
     field: DensityField
-    backdrop: Backdrop
+    backdrop: Backdrop | None  # the learned backdrop; None where the fit was given clean plates
     seconds: float
     samples: int  # samples through the transmittance kernels, all iterations
     history: list = field(default_factory=list)  # (iteration, loss, batch PSNR)
 
 
 class Renderer:
-    """Renders rays of the field and backdrop; ``occupancy`` (cells of the field) skips empty space."""
+    """Renders rays of the field in front of given background colours; ``occupancy`` (cells of the field) skips
+    empty space."""
 
-    def __init__(self, field: DensityField, backdrop: Backdrop, step: float, device: str,
-                 min_transmittance: float = MIN_TRANSMITTANCE):
-        self.field, self.backdrop, self.step, self.device = field, backdrop, step, device
+    def __init__(self, field: DensityField, step: float, device: str, min_transmittance: float = MIN_TRANSMITTANCE):
+        self.field, self.step, self.device = field, step, device
         self.min_transmittance = min_transmittance
         self.sampler = RaySampler(field.lower, field.upper, device)
         self.occupancy = None
@@ -97,25 +100,37 @@ class Renderer:
     def update_occupancy(self, alpha: float) -> None:
         self.occupancy = self.field.occupancy(self.step, alpha)
 
-    def __call__(self, origins, directions, backdrop_uv, jitter: bool = False):
-        """``(rgb [R, 3], opacity [R], samples, weights [N])`` of the rays (weights None without samples)."""
+    def __call__(self, origins, directions, background=None, jitter: bool = False):
+        """``(rgb [R, 3], opacity [R], samples, weights [N])`` of the rays in front of ``background [R, 3]``
+        (black where None); weights None without samples."""
         import torch
+
+        if background is None:
+            background = torch.zeros_like(origins)
 
         samples = self.sampler.sample(origins, directions, self.step, self.occupancy, self.field.lower,
                                       self.field.spacing, jitter)
         with torch.no_grad():  # early termination: drop the samples behind opaque surfaces
             _, transmittance = render.volume_weights(self.field.sigma(samples.points), samples.delta, samples.layout)
         samples = self.sampler.subset(samples, transmittance > self.min_transmittance)
-        backdrop = self.backdrop.color(backdrop_uv)
         if not samples.layout.n:  # every ray passes through empty space only
-            return backdrop, torch.zeros_like(backdrop[:, 0]), samples, None
+            return background, torch.zeros_like(background[:, 0]), samples, None
         sigma, rgb = self.field.sigma(samples.points), self.field.rgb(samples.points)
         weights, _ = render.volume_weights(sigma, samples.delta, samples.layout)
         values = torch.cat([rgb, torch.ones_like(sigma)[:, None]], dim=1)
         out = render.composite(weights, values, samples.layout)
         opacity = out[:, 3]
-        color = out[:, :3] + (1.0 - opacity)[:, None] * backdrop
+        color = out[:, :3] + (1.0 - opacity)[:, None] * background
         return color, opacity, samples, weights
+
+
+def pixel_colors(images, device: str):
+    """The pixels of ``images`` (each ``[H, W, 3]``) as one ``[sum H W, 3]`` float32 tensor, in ``view_rays``'
+    order."""
+    import torch
+
+    return torch.tensor(np.concatenate([np.asarray(i, dtype=np.float32).reshape(-1, 3) for i in images]),
+                        device=device)
 
 
 def total_variation(grid):
@@ -132,9 +147,12 @@ def penalty_distances(cameras, lower, upper, config: FitConfig) -> tuple[float, 
 
 
 def fit_field(cameras, images, lower, upper, backdrop_center=None, backdrop_radius=None,
-              config: FitConfig | None = None, device: str = "cpu", progress: bool = False) -> FitResult:
+              config: FitConfig | None = None, device: str = "cpu", progress: bool = False,
+              clean_plates=None) -> FitResult:
     """Fit a field to ``images [H, W, 3]`` (linear RGB in [0, 1]) seen by ``cameras`` inside the capture box
-    ``lower``–``upper``; ``device`` is a torch/Warp device ("cpu", "cuda:0")."""
+    ``lower``–``upper``, in front of ``clean_plates`` (one ``[H, W, 3]`` per camera) or, where None, a learned
+    backdrop on the sphere ``backdrop_center``/``backdrop_radius`` (at infinity where None); ``device`` is a
+    torch/Warp device ("cpu", "cuda:0")."""
     import torch
     from tqdm import tqdm
 
@@ -144,15 +162,21 @@ def fit_field(cameras, images, lower, upper, backdrop_center=None, backdrop_radi
     generator = torch.Generator(device=device).manual_seed(config.seed)
     torch.manual_seed(config.seed)
     origins, directions = view_rays(cameras, device)
-    target = torch.tensor(np.concatenate([np.asarray(i, dtype=np.float32).reshape(-1, 3) for i in images]),
-                          device=device)
+    target = pixel_colors(images, device)
     longest = float(np.max(np.asarray(upper) - np.asarray(lower)))
     final_voxel = longest / (config.stages[-1].voxels - 1)
-    field = DensityField.empty(lower, upper, longest / (config.stages[0].voxels - 1), 1.0 / final_voxel, device)
-    size = config.backdrop_size or backdrop_size(cameras, backdrop_center, backdrop_radius)
-    backdrop = Backdrop(backdrop_center, backdrop_radius, size, device)
+    field = DensityField.empty(lower, upper, longest / (config.stages[0].voxels - 1), 1.0 / final_voxel, device,
+                               config.initial_raw_density)
+    backdrop = plates = None
+    if clean_plates is not None:
+        if len(clean_plates) != len(cameras):
+            raise ValueError(f"clean_plates: expected one per camera ({len(cameras)}), got {len(clean_plates)}")
+        plates = pixel_colors(clean_plates, device)
+    else:
+        size = config.backdrop_size or backdrop_size(cameras, backdrop_center, backdrop_radius)
+        backdrop = Backdrop(backdrop_center, backdrop_radius, size, device)
+        backdrop_uv = backdrop.coordinates(origins, directions)
     diagonal = float(np.linalg.norm(np.asarray(upper) - np.asarray(lower)))
-    backdrop_uv = backdrop.coordinates(origins, directions)
     near, far, far_scale = penalty_distances(cameras, lower, upper, config)
     started, total_samples, history, iteration = time.perf_counter(), 0, [], 0
     bar = tqdm(total=sum(s.iterations for s in config.stages), desc="fit field", disable=not progress)
@@ -164,16 +188,18 @@ def fit_field(cameras, images, lower, upper, backdrop_center=None, backdrop_radi
             field = field.resampled(lo, hi, voxel)
         step = voxel / config.samples_per_voxel
         check_fit_rays(config.rays, int(np.ceil(np.linalg.norm(field.upper - field.lower) / step)), device, "rays")
-        renderer = Renderer(field, backdrop, step, device)
-        optimizer = torch.optim.Adam([{"params": field.parameters, "lr": config.lr},
-                                      {"params": [backdrop.texture], "lr": config.backdrop_lr}])
+        renderer = Renderer(field, step, device)
+        groups = [{"params": field.parameters, "lr": config.lr}]
+        if backdrop is not None:
+            groups.append({"params": [backdrop.texture], "lr": config.backdrop_lr})
+        optimizer = torch.optim.Adam(groups)
         decay = torch.optim.lr_scheduler.ExponentialLR(optimizer, config.lr_decay ** (1.0 / stage.iterations))
         for k in range(stage.iterations):
             if (number or k >= config.warmup) and k % config.occupancy_every == 0:
                 renderer.update_occupancy(config.occupancy_alpha)
             batch = torch.randint(0, origins.shape[0], (config.rays,), device=device, generator=generator)
-            color, opacity, samples, weights = renderer(origins[batch], directions[batch], backdrop_uv[batch],
-                                                        jitter=True)
+            background = plates[batch] if backdrop is None else backdrop.color(backdrop_uv[batch])
+            color, opacity, samples, weights = renderer(origins[batch], directions[batch], background, jitter=True)
             mse = torch.mean((color - target[batch]) ** 2)
             loss = mse + config.opacity_weight * opacity.mean()
             if config.entropy_weight:

@@ -13,7 +13,7 @@ import numpy as np
 
 from pchands_warp import render
 from pchands_warp.capture import metrics
-from pchands_warp.capture.fit import FitConfig, FitResult, Renderer, fit_field
+from pchands_warp.capture.fit import FitConfig, FitResult, Renderer, fit_field, pixel_colors
 from pchands_warp.capture.rays import view_rays
 from pchands_warp.capture.rig import Rig, RigView, load_rig, write_image
 from pchands_warp.model.sampling import farthest_point_indices
@@ -54,24 +54,40 @@ def select_views(views: list[RigView], count: int | None) -> list[RigView]:
     return [views[i] for i in sorted(farthest_point_indices(centers, count))]
 
 
-def _view_chunks(renderer: Renderer, camera):
-    """The renderer's outputs ``(rgb, opacity, samples, weights)`` for ``camera``'s rays, a chunk at a time (no
-    grad)."""
+def _view_chunks(renderer: Renderer, camera, background=None):
+    """The renderer's outputs ``(rgb, opacity, samples, weights)`` for ``camera``'s rays in front of
+    ``background [H W, 3]`` (black where None), a chunk at a time (no grad)."""
     import torch
 
     origins, directions = view_rays([camera], renderer.device)
     with torch.no_grad():
         for lo in range(0, origins.shape[0], RENDER_CHUNK):
-            o, d = origins[lo:lo + RENDER_CHUNK], directions[lo:lo + RENDER_CHUNK]
-            yield renderer(o, d, renderer.backdrop.coordinates(o, d))
+            chunk = slice(lo, lo + RENDER_CHUNK)
+            yield renderer(origins[chunk], directions[chunk], None if background is None else background[chunk])
 
 
-def render_view(renderer: Renderer, camera) -> tuple[np.ndarray, np.ndarray]:
-    """``(rgb [H, W, 3], opacity [H, W])`` of the fitted field and backdrop seen by ``camera``."""
+def view_background(fit: FitResult, rig: Rig, view: RigView):
+    """``[H W, 3]`` (torch): what ``view``'s rays show behind the field, its clean plate where the fit used
+    plates, else the learned backdrop."""
+    import torch
+
+    if fit.backdrop is None:
+        plate = rig.clean_plate(view)
+        if plate is None:
+            raise ValueError(f"{rig.folder}: camera '{view.name}' has no clean_plate, and the fit used clean plates")
+        return pixel_colors([plate], fit.field.density.device)
+    origins, directions = view_rays([view.camera], fit.field.density.device)
+    with torch.no_grad():
+        return fit.backdrop.color(fit.backdrop.coordinates(origins, directions))
+
+
+def render_view(renderer: Renderer, camera, background=None) -> tuple[np.ndarray, np.ndarray]:
+    """``(rgb [H, W, 3], opacity [H, W])`` of the fitted field seen by ``camera`` in front of ``background
+    [H W, 3]`` (``view_background``; black where None)."""
     import torch
 
     colors, opacities = [], []
-    for color, opacity, _, _ in _view_chunks(renderer, camera):
+    for color, opacity, _, _ in _view_chunks(renderer, camera, background):
         colors.append(color.clamp(0.0, 1.0))
         opacities.append(opacity)
     shape = (camera.height, camera.width)
@@ -135,11 +151,26 @@ def extract_surface(fit: FitResult, iso: float, largest_component: bool = True, 
                                largest_component=largest_component)
 
 
+def uses_clean_plates(rig: Rig, train: list[RigView], clean_plates: bool) -> bool:
+    """Whether a fit on ``train`` uses the rig's clean plates: asked for, and every view (training and held-out)
+    has one; a rig with plates for some views only is refused."""
+    if not clean_plates:
+        return False
+    missing = [v.name for v in [*train, *rig.split("test")] if v.clean_plate is None]
+    if len(missing) == len(train) + len(rig.split("test")):
+        return False
+    if missing:
+        raise ValueError(f"{rig.folder}: cameras {', '.join(missing)} have no clean_plate while others do (give "
+                         f"every camera one, or learn the backdrop)")
+    return True
+
+
 def reconstruct(rig: Rig | str | Path, config: FitConfig | None = None, views: int | None = None,
                 iso_optical_depth: float = ISO_OPTICAL_DEPTH, device: str | None = None,
-                progress: bool = False) -> Reconstruction:
+                progress: bool = False, clean_plates: bool = True) -> Reconstruction:
     """Reconstruct the rig's subject from its training views (``views`` of them, spread over the rig, or all)
-    and score it on the held-out ("test") views and, where the rig has one, the true surface."""
+    and score it on the held-out ("test") views and, where the rig has one, the true surface. The backdrop comes
+    from the rig's clean plates where it has them (and ``clean_plates``), else it is learned."""
     from pchands_warp.core.device import resolve_device
 
     rig = rig if isinstance(rig, Rig) else load_rig(rig)
@@ -148,20 +179,22 @@ def reconstruct(rig: Rig | str | Path, config: FitConfig | None = None, views: i
     train = select_views(rig.split("train"), views)
     if not train:
         raise ValueError(f"{rig.folder}: the rig has no training views")
+    plates = [rig.clean_plate(v) for v in train] if uses_clean_plates(rig, train, clean_plates) else None
     started = time.perf_counter()
     fit = fit_field([v.camera for v in train], [rig.image(v) for v in train], rig.lower, rig.upper,
-                    rig.background_center, rig.background_radius, config, device, progress)
+                    rig.background_center, rig.background_radius, config, device, progress, plates)
     iso = iso_optical_depth / fit.field.voxel
-    renderer = Renderer(fit.field, fit.backdrop, fit.field.voxel / config.samples_per_voxel, device)
+    renderer = Renderer(fit.field, fit.field.voxel / config.samples_per_voxel, device)
     renderer.update_occupancy(config.occupancy_alpha)
     hidden = hidden_nodes(renderer, [v.camera for v in train], HIDDEN_MARGIN * fit.field.voxel)
     density = fill_hidden(fit.field.node_density(), hidden, iso)
     everything = extract_surface(fit, iso, largest_component=False, density=density)
     mesh = extract_surface(fit, iso, density=density)
     seconds = time.perf_counter() - started
-    renders = [ViewRender(v, *_render_pair(renderer, rig, v)) for v in rig.split("test")]
+    renders = [ViewRender(v, *_render_pair(renderer, fit, rig, v)) for v in rig.split("test")]
     faces = len(everything.faces)
-    scores = {"views": len(train), "held_out": len(renders), "seconds": seconds, "fit_seconds": fit.seconds,
+    scores = {"views": len(train), "held_out": len(renders), "backdrop": "learned" if fit.backdrop else "clean plates",
+              "seconds": seconds, "fit_seconds": fit.seconds,
               "samples": fit.samples, "samples_per_second": fit.samples / fit.seconds, "device": device,
               "faces": len(mesh.faces), "floater_faces": (faces - len(mesh.faces)) / faces if faces else 0.0,
               "components": len(everything.split(only_watertight=False)) if faces else 0}
@@ -178,8 +211,8 @@ def reconstruct(rig: Rig | str | Path, config: FitConfig | None = None, views: i
     return Reconstruction(mesh, fit, renders, scores, iso)
 
 
-def _render_pair(renderer: Renderer, rig: Rig, view: RigView):
-    image, opacity = render_view(renderer, view.camera)
+def _render_pair(renderer: Renderer, fit: FitResult, rig: Rig, view: RigView):
+    image, opacity = render_view(renderer, view.camera, view_background(fit, rig, view))
     return image, rig.image(view), opacity
 
 
@@ -197,13 +230,14 @@ def write_reconstruction(result: Reconstruction, out: Path, overwrite: bool = Fa
     from pchands_warp.io.files import check_output_dir, save_all, write_npz
 
     out = check_output_dir(out, inputs=inputs, overwrite=overwrite)
-    field = result.fit.field
+    field, backdrop = result.fit.field, result.fit.backdrop
+    arrays = {"density": field.node_density().cpu().numpy(), "colors": field.node_colors().cpu().numpy(),
+              "lower": field.lower, "upper": field.upper, "iso": result.iso}
+    if backdrop is not None:  # the learned texture (longitude x latitude, RGB)
+        arrays["backdrop"] = backdrop.texture.detach().sigmoid()[0].permute(1, 2, 0).cpu().numpy()
     writers = {
         out / "mesh.ply": lambda tmp: result.mesh.export(tmp, file_type="ply"),
-        out / "field.npz": lambda tmp: write_npz(tmp, {
-            "density": field.node_density().cpu().numpy(), "colors": field.node_colors().cpu().numpy(),
-            "lower": field.lower, "upper": field.upper, "iso": result.iso,
-            "backdrop": result.fit.backdrop.texture.detach().sigmoid()[0].permute(1, 2, 0).cpu().numpy()}),
+        out / "field.npz": lambda tmp: write_npz(tmp, arrays),
         out / "metrics.json": lambda tmp: Path(tmp).write_text(json.dumps(result.metrics, indent=1) + "\n"),
     }
     for r in result.renders:

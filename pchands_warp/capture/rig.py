@@ -5,6 +5,7 @@ Layout of a rig folder::
     cameras.json        the calibration (below)
     images/<name>.png   one 8-bit RGB image per camera, read as linear RGB in [0, 1]
     masks/<name>.png    optional foreground masks, for evaluation only (reconstruction never reads them)
+    clean_plates/<name>.png  optional clean plates: each camera's image of the empty rig (the backdrop alone)
     true_mesh.ply       optional ground-truth surface (synthetic rigs), for the Chamfer distance
 
 ``cameras.json``::
@@ -46,6 +47,7 @@ class RigView:
     image: str
     split: str = "train"
     mask: str | None = None
+    clean_plate: str | None = None
 
 
 @dataclass(frozen=True, eq=False)
@@ -75,6 +77,12 @@ class Rig:
         if view.mask is None:
             return None
         return read_image(self.folder / view.mask, view.camera, f"camera '{view.name}' mask")[..., 0] > 0.5
+
+    def clean_plate(self, view: RigView) -> np.ndarray | None:
+        """The view's clean plate ``[H, W, 3]`` in [0, 1] (the empty rig from the same camera), or None."""
+        if view.clean_plate is None:
+            return None
+        return read_image(self.folder / view.clean_plate, view.camera, f"camera '{view.name}' clean_plate")
 
     def true_surface(self):
         """The ground-truth mesh (``trimesh.Trimesh``) or None."""
@@ -126,6 +134,9 @@ def _view(path: Path, k: int, entry) -> RigView:
     missing = [key for key in ("name", "image", "width", "height", "K", "world_to_camera") if key not in entry]
     if missing:
         raise ValueError(f"{where}: missing {', '.join(missing)}")
+    for key in ("mask", "clean_plate"):
+        if entry.get(key) is not None and not isinstance(entry[key], str):
+            raise ValueError(f"{where}.{key}: expected a path relative to the rig folder, got {entry[key]!r}")
     split = entry.get("split", "train")
     if split not in SPLITS:
         raise ValueError(f"{where}.split: expected one of {SPLITS}, got {split!r}")
@@ -135,7 +146,7 @@ def _view(path: Path, k: int, entry) -> RigView:
                         int(entry["width"]), int(entry["height"]))
     except (TypeError, ValueError) as err:
         raise ValueError(f"{where}: {err}") from None
-    return RigView(str(entry["name"]), camera, str(entry["image"]), split, entry.get("mask"))
+    return RigView(str(entry["name"]), camera, str(entry["image"]), split, entry.get("mask"), entry.get("clean_plate"))
 
 
 def load_rig(folder) -> Rig:
@@ -186,7 +197,8 @@ def rig_json(views: list[RigView], lower, upper, background_center=None, backgro
         data["background"] = {"center": np.asarray(background_center).tolist(), "radius": float(background_radius)}
     if true_mesh is not None:
         data["true_mesh"] = true_mesh
-    data["cameras"] = [{"name": v.name, "image": v.image, **({"mask": v.mask} if v.mask else {}), "split": v.split,
+    data["cameras"] = [{"name": v.name, "image": v.image, **({"mask": v.mask} if v.mask else {}),
+                        **({"clean_plate": v.clean_plate} if v.clean_plate else {}), "split": v.split,
                         "width": v.camera.width, "height": v.camera.height, "K": v.camera.K.tolist(),
                         "world_to_camera": v.camera.world_to_camera.tolist()} for v in views]
     return json.dumps(data, indent=1)

@@ -148,6 +148,12 @@ class ClutterBackdrop:
     def __call__(self, origins: np.ndarray, directions: np.ndarray) -> np.ndarray:
         return self.color_at(self.points(origins, directions))
 
+    def plate(self, camera: Camera, supersample: int = 1) -> np.ndarray:
+        """The clean plate ``[H, W, 3]``: the backdrop alone seen by ``camera``, ``supersample`` x ``supersample``
+        rays averaged per pixel as in ``MeshScene.render``."""
+        colors = self(*camera.rays(supersample))
+        return colors.reshape(camera.height, camera.width, supersample * supersample, 3).mean(axis=2)
+
 
 def synthesize(source: HandSource, q, out, views: int = 20, held_out: int = 4, size: int = 128,
                supersample: int = 3, seed: int = 0, overwrite: bool = False, device: str | None = None,
@@ -177,9 +183,11 @@ def synthesize(source: HandSource, q, out, views: int = 20, held_out: int = 4, s
     for k, camera in enumerate(tqdm(cameras, desc="render views", disable=not progress)):
         name = f"cam_{k:02d}"
         rgb, _, mask = scene.render(camera, backdrop, light=LIGHT, ambient=AMBIENT, supersample=supersample)
+        plate = backdrop.plate(camera, supersample)
         rig_views.append(RigView(name, camera, f"images/{name}.png", "train" if k < views else "test",
-                                 f"masks/{name}.png"))
+                                 f"masks/{name}.png", f"clean_plates/{name}.png"))
         writers[out / "images" / f"{name}.png"] = lambda tmp, rgb=rgb: write_image(tmp, rgb)
+        writers[out / "clean_plates" / f"{name}.png"] = lambda tmp, plate=plate: write_image(tmp, plate)
         writers[out / "masks" / f"{name}.png"] = lambda tmp, mask=mask: write_image(tmp, mask.astype(np.float64))
     text = rig_json(rig_views, center - half, center + half, center, backdrop.radius, "true_mesh.ply")
     writers[out / CAMERAS_FILE] = lambda tmp: Path(tmp).write_text(text)

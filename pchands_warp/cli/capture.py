@@ -37,6 +37,8 @@ def add_fit_options(p) -> None:
     p.add_argument("--iterations", type=positive_int, nargs="+", help="iterations per stage (default 400 1000)")
     p.add_argument("--rays", type=positive_int, default=FIT_RAYS, help=f"rays per iteration (default {FIT_RAYS})")
     p.add_argument("--no-near-field", action="store_true", help="switch the near-field regulariser off")
+    p.add_argument("--learn-backdrop", action="store_true", help="learn the backdrop even where the rig has clean "
+                   "plates")
     p.add_argument("--seed", type=int, default=0, help="ray-batch seed")
 
 
@@ -61,7 +63,8 @@ def cmd_reconstruct(args) -> int:
     rig = load_rig(args.rig)
     inputs = [rig.folder / CAMERAS_FILE]
     check_output_dir(args.out, inputs=inputs, overwrite=args.overwrite)
-    result = reconstruct(rig, fit_config(args), views=args.views, device=args.device, progress=True)
+    result = reconstruct(rig, fit_config(args), views=args.views, device=args.device, progress=True,
+                         clean_plates=not args.learn_backdrop)
     write_reconstruction(result, args.out, overwrite=args.overwrite, inputs=inputs)
     print(json.dumps(result.metrics, indent=1))
     return 0

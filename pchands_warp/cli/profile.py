@@ -69,7 +69,8 @@ def _capture(args, device) -> str:
     from pchands_warp.profiling.capture import format_capture_rows, profile_capture
 
     return format_capture_rows(profile_capture(args.rig, fit_config(args), views=args.views, device=device,
-                                               repeats=args.repeats, baselines=not args.no_baselines))
+                                               repeats=args.repeats, baselines=not args.no_baselines,
+                                               clean_plates=not args.learn_backdrop))
 
 
 def _grasp(args, device) -> str:

@@ -50,9 +50,10 @@ def torch_composite(sigma, delta, values, ray, offsets, rays: int):
 
 
 def profile_capture(rig=None, config=None, views: int | None = None, device: str | None = None,
-                    repeats: int = 10, baselines: bool = True, progress: bool = True) -> list[dict]:
-    """Reconstruct ``rig`` once (seconds per frame, samples/s) and time one training step of its final
-    stage against the torch baselines."""
+                    repeats: int = 10, baselines: bool = True, progress: bool = True,
+                    clean_plates: bool = True) -> list[dict]:
+    """Reconstruct ``rig`` once (seconds per frame, samples/s; ``clean_plates`` as in ``reconstruct``) and time
+    one training step of its final stage against the torch baselines."""
     import torch
     import warp as wp
 
@@ -67,7 +68,8 @@ def profile_capture(rig=None, config=None, views: int | None = None, device: str
     config = config or FitConfig()
     rig = load_rig(rig or default_rig())
     started = time.perf_counter()
-    result = reconstruct(rig, config, views=views, device=device, progress=progress)
+    result = reconstruct(rig, config, views=views, device=device, progress=progress,
+                         clean_plates=clean_plates)
     frame = time.perf_counter() - started
     m = result.metrics
     rows = [{"row": "reconstruct one frame", "device": device, "seconds": m["seconds"], "frame_seconds": frame,
@@ -76,7 +78,7 @@ def profile_capture(rig=None, config=None, views: int | None = None, device: str
     field = result.fit.field
     for p in field.parameters:
         p.requires_grad_(True)
-    renderer = Renderer(field, result.fit.backdrop, field.voxel / config.samples_per_voxel, device)
+    renderer = Renderer(field, field.voxel / config.samples_per_voxel, device)
     renderer.update_occupancy(config.occupancy_alpha)
     origins, directions = view_rays([v.camera for v in rig.split("train")], device)
     batch = torch.randint(0, origins.shape[0], (config.rays,), device=device,
