@@ -243,8 +243,9 @@ def test_select_views_spreads_them(sphere_rig):
 
 
 def test_sphere_from_8_views_recovers_its_radius(sphere_rig):
-    """With the rig's clean plates, carved from a denser starting fog (what no view sees empty stays filled, so the
-    mesh has no inner walls) and without the opacity penalty (the plates explain the background): README, Capture."""
+    """With the rig's clean plates, carved from a denser starting fog (space that no view shows empty stays filled,
+    so the mesh has no inner walls) and without the opacity penalty (the plates explain the background): README,
+    Capture."""
     config = FitConfig(stages=(Stage(24, 150), Stage(48, 250)), rays=1024, warmup=30, occupancy_every=25,
                        opacity_weight=0.0, initial_raw_density=-3.0)
     result = reconstruct(sphere_rig, config, device="cpu")
