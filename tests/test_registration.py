@@ -18,8 +18,9 @@ from pchands_warp.physics.collision import CollisionMesh
 from pchands_warp.physics.nearest import NearestPoints
 from pchands_warp.registration import build
 from pchands_warp.registration.register import DEFAULT_STAGES, Problem, Stage, Weights, register, with_stages
+from pchands_warp.registration.search import START_CLOSURES, dof_chains, restart_chains, start_configurations
 from pchands_warp.registration.stage import read_template, write_template
-from pchands_warp.registration.synthetic import synthetic_scan
+from pchands_warp.registration.synthetic import synthetic_scan, visible_joints
 from pchands_warp.registration.targets import as_target, frame_paths, load_target
 from pchands_warp.registration.template import load_template
 
@@ -244,18 +245,60 @@ def test_human_registration_recovers_pose_and_offsets(human, seed, points, steps
     assert reg.offsets is not None and np.abs(reg.offsets).max() > 5e-4  # the offsets moved
 
 
-@pytest.mark.xfail(strict=True, reason="open: partial robot scans end in a wrong basin (median joint error "
-                   "14-24 deg; the ICP starts are 28-40 deg off, the basin about 15 deg wide); see the README")
-def test_robot_registration_recovers_visible_joints():
+# -- where a registration starts ---------------------------------------------------------------------------------
+def test_dof_chains_are_the_fingers():
+    allegro = load_template("allegro_hand_right").manipulator
+    chains = dof_chains(allegro)
+    assert sorted(len(c) for c in chains) == [4, 4, 4, 4]
+    assert sorted(np.concatenate(chains).tolist()) == list(range(allegro.dof))
+    for chain in chains:  # a chain's joints share their finger's name prefix ("r_04index1" ... "r_07index4")
+        assert len({allegro.joint_names[j][5:-1] for j in chain}) == 1
+    shadow = load_template("shadow_hand_right").manipulator
+    fingers = [c for c in dof_chains(shadow) if len(c) > 2]
+    assert len(fingers) == 5 and sum(len(c) for c in dof_chains(shadow)) == shadow.dof
+
+
+def test_start_configurations_close_from_rest_within_the_limits():
     allegro = load_template("allegro_hand_right")
-    scan = synthetic_scan(allegro, seed=2, n_points=4000, partial=True, flexion=0.6)
-    reg = register(allegro, scan.target, stages=with_stages(DEFAULT_STAGES, 0.5), device="cpu")
     m = allegro.manipulator
-    index, _ = NearestPoints(scan.clean, 1e-3).query(scan.vertices)
-    seen = set(allegro.bone_body[index >= 0, 0].tolist())  # bodies with scanned surface
-    visible = [j for j, f in enumerate(m.dof_frame) if any(m.body_frame[b] == f for b in seen)]
+    qs = start_configurations(allegro)
+    np.testing.assert_allclose(qs[0], allegro.rest_q)
+    assert qs.shape == (len(START_CLOSURES), m.dof) and (qs >= m.lower - 1e-9).all() and (qs <= m.upper + 1e-9).all()
+    assert (np.diff(qs, axis=0) >= -1e-12).all() and (qs[-1] > qs[0]).any()  # each closes further
+
+
+def test_restart_chains_keeps_each_finger_restart_that_lowers_the_energy():
+    """With a fit that does nothing and the energy |q - goal|^2, every finger must end at the start
+    configuration closest to its part of the goal, the others untouched."""
+    allegro = load_template("allegro_hand_right")
+    qs, chains = start_configurations(allegro), dof_chains(allegro.manipulator)
+    goal = qs[0].copy()
+    picks = [1, 3, 0, 2]
+    for chain, k in zip(chains, picks):
+        goal[chain] = qs[k][chain] + 0.01
+    params = {"q": torch.tensor(qs[0][None] + 0.3, requires_grad=True),
+              "position": torch.zeros((1, 3), requires_grad=True)}
+    fitted = []
+
+    def energy(p):
+        return float(((p["q"].detach()[0].numpy() - goal) ** 2).sum())
+
+    out = restart_chains(allegro, params, fitted.append, energy)
+    assert len(fitted) == len(chains) * len(qs)
+    expected = np.concatenate([qs[k][chain] for chain, k in zip(chains, picks)])
+    np.testing.assert_allclose(out["q"].detach()[0].numpy()[np.concatenate(chains)], expected, atol=1e-6)
+    assert out["q"].requires_grad and out["q"].is_leaf and params["q"].detach()[0, 0] == qs[0][0] + 0.3
+
+
+@pytest.mark.parametrize("name, seed", [("allegro_hand_right", 2), ("shadow_hand_right", 0)])
+def test_robot_registration_recovers_visible_joints(name, seed):
+    """A partial scan of a robot hand closed over up to 60 % of each joint's range."""
+    template = load_template(name)
+    scan = synthetic_scan(template, seed=seed, n_points=4000, partial=True, flexion=0.6)
+    reg = register(template, scan.target, stages=with_stages(DEFAULT_STAGES, 0.5), device="cpu")
+    visible = visible_joints(template, scan)
     errors = np.degrees(np.abs(reg.q - scan.q))[visible]
-    assert len(visible) >= m.dof // 2 and np.median(errors) <= 2.0, errors
+    assert len(visible) >= template.manipulator.dof // 2 and np.median(errors) <= 2.0, errors
 
 
 def test_registration_outputs_and_cli(tmp_path, capsys):

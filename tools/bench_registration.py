@@ -2,11 +2,14 @@
 
     python tools/bench_registration.py accuracy --seeds 0 1 2 3 [--full] [--points 8000]
     python tools/bench_registration.py ablation --seed 1 [--points 8000]
+    python tools/bench_registration.py robot --template allegro_hand_right --seeds 0 1 2 3 [--points 4000]
 
 accuracy: per seed, the mean distance of the noise-free scan samples to the result (seen surface), the mean
 distance of the result's vertices to the true surface (all of it, seen or not), and the anchor error.
 ablation: the same with each regulariser's weight set to 0, plus mesh quality of the offset volume: the
 smallest tet volume ratio (deformed / rest), the share of inverted tets and the RMS edge-length strain.
+robot: partial scans of a robot hand closed over up to 60 % of each joint's range (the tests' setting, half the
+steps): the median and largest error of the joints whose links the scan sees, and the base rotation error.
 """
 
 import argparse
@@ -17,8 +20,8 @@ import numpy as np
 import torch
 
 from pchands_warp.physics.collision import CollisionMesh
-from pchands_warp.registration.register import Weights, register
-from pchands_warp.registration.synthetic import synthetic_scan
+from pchands_warp.registration.register import DEFAULT_STAGES, Weights, register, with_stages
+from pchands_warp.registration.synthetic import synthetic_scan, visible_joints
 from pchands_warp.registration.template import load_template
 
 REGULARISERS = ("arap_volume", "neo_hookean", "arap_surface", "laplacian", "offset_norm", "self_penetration",
@@ -49,17 +52,36 @@ def evaluate(template, scan, weights=None) -> dict:
             "target_mm": reg.surface_error_mm, "seconds": reg.seconds, **quality(template, reg.offsets)}
 
 
+def robot_row(template, scan) -> dict:
+    reg = register(template, scan.target, stages=with_stages(DEFAULT_STAGES, 0.5), device="cpu")
+    visible = visible_joints(template, scan)
+    errors = np.degrees(np.abs(reg.q - scan.q))[visible]
+    cos = (np.trace(reg.rotation.T @ scan.rotation) - 1) / 2
+    return {"visible": len(visible), "median_deg": float(np.median(errors)), "max_deg": float(errors.max()),
+            "rotation_deg": float(np.degrees(np.arccos(np.clip(cos, -1, 1)))), "target_mm": reg.surface_error_mm,
+            "seconds": reg.seconds}
+
+
 def main() -> int:
     parser = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
-    parser.add_argument("mode", choices=("accuracy", "ablation"))
+    parser.add_argument("mode", choices=("accuracy", "ablation", "robot"))
+    parser.add_argument("--template", default="allegro_hand_right", help="robot mode: the manipulator")
     parser.add_argument("--seeds", type=int, nargs="+", default=[0, 1, 2, 3])
     parser.add_argument("--seed", type=int, default=1)
     parser.add_argument("--full", action="store_true", help="full scans (default: one side)")
-    parser.add_argument("--points", type=int, default=8000, help="surface samples before the view cut")
+    parser.add_argument("--points", type=int, help="surface samples before the view cut (8000; robot: 4000)")
     parser.add_argument("--only", nargs="+", choices=REGULARISERS, help="ablate only these")
     args = parser.parse_args()
     torch.set_num_threads(1)
+    if args.mode == "robot":
+        template = load_template(args.template)
+        for seed in args.seeds:
+            scan = synthetic_scan(template, seed=seed, n_points=args.points or 4000, partial=True, flexion=0.6)
+            print(f"{args.template} seed {seed}: " + " ".join(f"{k} {v:.3f}" for k, v in
+                                                              robot_row(template, scan).items()), flush=True)
+        return 0
     template = load_template("human_hand_right")
+    args.points = args.points or 8000
     if args.mode == "accuracy":
         for seed in args.seeds:
             scan = synthetic_scan(template, seed=seed, n_points=args.points, partial=not args.full)

@@ -37,7 +37,7 @@ from pchands_warp.physics.elastic import TetModel
 from pchands_warp.physics.nearest import NearestPoints
 from pchands_warp.physics.self_collision import SelfCollision
 from pchands_warp.physics.surface import SurfaceModel
-from pchands_warp.registration.align import rigid_alignment
+from pchands_warp.registration.search import initial_poses, restart_chains
 from pchands_warp.registration.targets import Target, as_target
 from pchands_warp.registration.template import Template
 
@@ -90,6 +90,12 @@ def default_weights(template: Template) -> Weights:
     """``Weights()``, without self-penetration for rigid templates: a robot's scan is of links that do not
     interpenetrate, and its many hull pairs would cost more than every other term together."""
     return Weights() if template.deformable else Weights(self_penetration=0.0)
+
+
+def default_hypotheses(template: Template) -> int:
+    """How many pre-alignments the first stage runs from: 5 for deformable templates, 10 for rigid ones, whose
+    pose stage is cheaper (no tets) and whose closed, partial scans rank a flipped alignment first more often."""
+    return 5 if template.deformable else 10
 
 
 @dataclass
@@ -295,22 +301,15 @@ def _cosine(steps: int):
     return lambda step: 0.1 + 0.45 * (1.0 + math.cos(math.pi * step / max(steps - 1, 1)))
 
 
-def initial_poses(template: Template, target: Target) -> list[tuple[np.ndarray, np.ndarray]]:
-    """Candidate base poses ``(position, rotation)`` of the rest template, best first (``align``)."""
-    rest_anchors = template.anchors(template.rest_q)[0] if template.manipulator.has_anchors else None
-    found = rigid_alignment(template.surface_nodes, template.faces, target.points, target.normals, rest_anchors,
-                            target.landmarks)
-    return [(matrix[:3, 3].copy(), matrix[:3, :3].copy()) for matrix, _ in found]
-
-
 def register(template: Template, target, landmarks=None, *, stages=DEFAULT_STAGES, weights: Weights | None = None,
-             init: Registration | None = None, hypotheses: int = 5, device: str | None = None,
+             init: Registration | None = None, hypotheses: int | None = None, device: str | None = None,
              progress: bool = False) -> Registration:
     """Register ``template`` to ``target`` (a ``Target``, trimesh mesh or point cloud, array or file path).
 
     ``init`` warm-starts from an earlier registration (a previous frame: its pose and offsets, and the
-    ``temporal`` term against it); otherwise the template is rigidly pre-aligned and the first stage runs from
-    each of the ``hypotheses`` best alignments; the one of lowest energy runs every stage from there.
+    ``temporal`` term against it); otherwise the template is rigidly pre-aligned (``search.initial_poses``), the
+    first stage runs from each of the ``hypotheses`` best alignments (``default_hypotheses``), each finger of
+    the one of lowest energy is restarted (``search.restart_chains``), and every stage runs from there.
     ``stages`` run in order (module docstring). Returns a ``Registration`` (numpy).
     """
     start = time.perf_counter()
@@ -319,17 +318,16 @@ def register(template: Template, target, landmarks=None, *, stages=DEFAULT_STAGE
     weights = weights or default_weights(template)
     problem = Problem(template, target, weights, device, previous=init)
     if init is not None:
-        starts = [(init.position, init.rotation)]
-        q = init.q
+        starts = [(init.position, init.rotation, init.q)]
         offset_values = np.zeros((template.n_nodes, 3)) if init.offsets is None else np.asarray(init.offsets)
     else:
-        starts = initial_poses(template, target)[:hypotheses]
-        q, offset_values = template.rest_q, np.zeros((template.n_nodes, 3))
+        starts = initial_poses(template, target)[:hypotheses or default_hypotheses(template)]
+        offset_values = np.zeros((template.n_nodes, 3))
 
     def leaf(x):
         return torch.tensor(np.asarray(x, dtype=np.float32)[None], device=device).requires_grad_(True)
 
-    def pose_params(position, rotation) -> dict:
+    def pose_params(position, rotation, q) -> dict:
         return {"position": leaf(np.asarray(position) / CM), "rotation": leaf(rotation_to_6d(rotation)), "q": leaf(q)}
 
     def run(stage: Stage, params: dict):
@@ -345,8 +343,8 @@ def register(template: Template, target, landmarks=None, *, stages=DEFAULT_STAGE
                         log_every=max(1, stage.steps // 50), lr_schedule=_cosine(stage.steps), progress=progress)
 
     history, best = [], None
-    for position, rotation in starts if len(starts) > 1 else []:  # the first stage from every start
-        candidate = pose_params(position, rotation)
+    for initial in starts if len(starts) > 1 else []:  # the first stage from every start
+        candidate = pose_params(*initial)
         result = run(stages[0], candidate)
         if best is None or float(result.total.sum()) < float(best[1].total.sum()):
             best = (candidate, result)
@@ -356,6 +354,16 @@ def register(template: Template, target, landmarks=None, *, stages=DEFAULT_STAGE
                         "history": best[1].history, "hypotheses": len(starts)})
     else:
         params = pose_params(*starts[0])
+    if init is None:
+        restart = replace(stages[0], steps=max(1, stages[0].steps // 3))
+        problem.begin(restart)
+        objective = problem.objective(restart)
+
+        def energy(p: dict) -> float:
+            with torch.no_grad():
+                return float(objective.evaluate(p)[0].sum())
+
+        params = restart_chains(template, params, lambda p: run(restart, p), energy)
     for stage in stages:  # the best start's pose stage runs again: Adam restarted from its end
         result = run(stage, params)
         history.append({"stage": asdict(stage), "history": result.history})

@@ -62,6 +62,17 @@ def visible(vertices: np.ndarray, faces: np.ndarray, points: np.ndarray, normals
     return out
 
 
+def visible_joints(template: Template, scan: SyntheticScan, within: float = 1e-3) -> np.ndarray:
+    """Indices of the joints whose moving link the scan sees (a true surface vertex within ``within`` m of a
+    noise-free sample), for rigid templates (each vertex skinned to one link)."""
+    from pchands_warp.physics.nearest import NearestPoints
+
+    m = template.manipulator
+    index, _ = NearestPoints(scan.clean, within).query(scan.vertices)
+    seen_frames = set(m.body_frame[np.unique(template.bone_body[index >= 0, 0])].tolist())
+    return np.array([j for j, f in enumerate(m.dof_frame) if int(f) in seen_frames], dtype=int)
+
+
 def synthetic_scan(template: Template, seed: int = 0, n_points: int = 5000, noise: float = 0.0003,
                    partial: bool = True, amplitude: float = 0.003, flexion: float = 0.5,
                    max_rotation: float = np.pi, frame: int = 0, motion: float = 0.0) -> SyntheticScan:
