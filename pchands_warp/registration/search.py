@@ -54,7 +54,6 @@ def initial_poses(template: Template, target: Target) -> list[tuple[np.ndarray, 
     return [start[1:] for start in sorted(found, key=lambda start: start[0])]
 
 
-
 def restart_chains(template: Template, params: dict, fit: Callable[[dict], object],
                    energy: Callable[[dict], float]) -> dict:
     """Each finger (``dof_chains``) in turn restarted from every one of ``start_configurations`` with the other
