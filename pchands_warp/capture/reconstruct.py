@@ -156,8 +156,9 @@ def uses_clean_plates(rig: Rig, train: list[RigView], clean_plates: bool) -> boo
     has one; a rig with plates for some views only is refused."""
     if not clean_plates:
         return False
-    missing = [v.name for v in [*train, *rig.split("test")] if v.clean_plate is None]
-    if len(missing) == len(train) + len(rig.split("test")):
+    views = [*train, *rig.split("test")]
+    missing = [v.name for v in views if v.clean_plate is None]
+    if len(missing) == len(views):
         return False
     if missing:
         raise ValueError(f"{rig.folder}: cameras {', '.join(missing)} have no clean_plate while others do (give "

@@ -45,11 +45,12 @@ def _residual(tree, sample_normals: np.ndarray, points: np.ndarray, normals: np.
 def rigid_alignment(template_points: np.ndarray, template_faces: np.ndarray, target_points: np.ndarray,
                     target_normals: np.ndarray | None = None, template_landmarks: np.ndarray | None = None,
                     landmarks: np.ndarray | None = None, seed: int = 0) -> list[tuple[np.ndarray, float]]:
-    """Candidate ``(matrix [4, 4], score m)`` pairs, best first: rigid transforms taking the template (its rest
-    surface, root frame) onto the target, scored by the mean distance to the template's surface (with a normal
-    term where the target has normals). Landmarks give one candidate; ICP (against the template's vertices,
-    a k-d tree) gives one per start, since a partial scan of an articulated hand can fit a flipped rest
-    template about as well as the right one (the caller tells them apart after fitting the joints)."""
+    """Candidate ``(matrix [4, 4], score m)`` pairs, best first: rigid transforms taking the template (the surface
+    ``template_points``/``template_faces`` in its root frame) onto the target, scored by the mean distance to the
+    template's surface (with a normal term where the target has normals). Landmarks give one candidate; ICP
+    (against ``TEMPLATE_SAMPLES`` points sampled over the surface, a k-d tree) gives one per start, since a
+    partial scan of an articulated hand can fit a flipped template about as well as the right one (the caller
+    tells them apart after fitting the joints)."""
     import trimesh
     from scipy.spatial import cKDTree
 

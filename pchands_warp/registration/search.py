@@ -60,9 +60,9 @@ def restart_chains(template: Template, params: dict, fit: Callable[[dict], objec
     joints and the base pose unchanged, refitted by ``fit(candidate)`` (in place) and kept where ``energy`` ends
     lower than the current fit's: a finger can settle onto its neighbour's points, a basin the whole-hand
     starts do not leave. ``params`` holds leaf tensors ``q [1, dof]``, base position and rotation."""
-    current = energy(params)
+    current, starts = energy(params), start_configurations(template)
     for chain in dof_chains(template.manipulator):
-        for q_start in start_configurations(template):
+        for q_start in starts:
             candidate = {name: value.detach().clone().requires_grad_(True) for name, value in params.items()}
             with torch.no_grad():
                 candidate["q"][0, chain] = torch.as_tensor(q_start[chain], dtype=candidate["q"].dtype,
