@@ -123,6 +123,21 @@ def _capture_too_many_views(tmp):
             "PCHANDS_MEMORY_LIMIT_GB")
 
 
+def _register_huge_steps_scale(tmp):
+    scan = tmp / "scan.npy"
+    np.save(scan, np.random.default_rng(0).normal(scale=0.02, size=(50, 3)))
+    return ["register", scan, "--template", "allegro_hand_right", "--out", tmp / "reg", "--steps-scale", 1e9,
+            "--device", "cpu"], [scan], "steps_scale: expected a number in (0, 100], got 1000000000.0"
+
+
+def _register_frames_huge_steps_scale(tmp):
+    frames = tmp / "frames"
+    frames.mkdir()
+    np.save(frames / "f0.npy", np.random.default_rng(0).normal(scale=0.02, size=(50, 3)))
+    return ["register", frames, "--template", "allegro_hand_right", "--out", tmp / "reg", "--steps-scale", 1e9,
+            "--device", "cpu"], [frames / "f0.npy"], "steps_scale: expected a number in (0, 100]"
+
+
 def _capture_clean_plate_missing(tmp):
     from pchands_warp.capture.synth import manipulator_source, relaxed_pose, synthesize
     from pchands_warp.io.library import load_manipulator
@@ -205,6 +220,8 @@ CLI_CASES = {
     "grasp --candidates 1e9": _grasp_too_many_candidates,
     "capture synth --views 1e9": _capture_too_many_views,
     "capture reconstruct with a clean plate missing": _capture_clean_plate_missing,
+    "register --steps-scale 1e9": _register_huge_steps_scale,
+    "register FRAMES --steps-scale 1e9": _register_frames_huge_steps_scale,
     "scene new --base-pos nan": _scene_new_nan_base,
     "scene new --base-quat 0,0,0,0": _scene_new_zero_quat,
     "scene new onto an existing scene": _scene_new_existing,

@@ -1,5 +1,6 @@
 """Resource estimates checked before large work starts: memory against what the device has free, simulated
-time against a documented ceiling. Both limits can be raised by the environment (named in every message)."""
+time against a documented ceiling (both can be raised by the environment, named in every message), and a
+registration's step scale against a fixed one."""
 
 from __future__ import annotations
 
@@ -76,6 +77,14 @@ def check_worlds(worlds: int, bodies: int, device: str, what: str) -> None:
 def check_records(worlds: int, ticks: int, floats_per_tick: int, device: str, what: str) -> None:
     """The simulation's per-tick records (and their targets) of every world, kept on ``device``."""
     check_memory(4.0 * worlds * (ticks + 1) * floats_per_tick, device, what)
+
+
+MAX_STEPS_SCALE = 100.0  # times a registration's default Adam steps: about 1.5 h a human frame on 2 CPU cores
+
+
+def check_steps_scale(scale: float, what: str) -> None:
+    if not 0.0 < scale <= MAX_STEPS_SCALE:
+        raise ValueError(f"{what}: expected a number in (0, {MAX_STEPS_SCALE:g}], got {scale}")
 
 
 def check_sim_time(duration: float, what: str) -> None:

@@ -85,14 +85,16 @@ def register_frames(source, template_ref: str, out, *, sequence: bool = False, r
                     use_ray: bool = False, retries: int = 2, steps_scale: float = 1.0, device: str | None = None,
                     num_cpus: int | None = None, gpus_per_task: float = 0.0) -> BatchReport:
     """Register every frame of ``source`` (a folder or a sequence file) into ``out`` (module docstring)."""
+    from pchands_warp.core.limits import check_steps_scale
     from pchands_warp.io.files import check_output_dir
 
     start = time.perf_counter()
+    if retries < 0:
+        raise ValueError(f"retries: must be >= 0, got {retries}")
+    check_steps_scale(steps_scale, "steps_scale")
     frames = frame_paths(source)
     out = check_output_dir(out, frames, overwrite=True)
     out.mkdir(parents=True, exist_ok=True)
-    if retries < 0:
-        raise ValueError(f"retries: must be >= 0, got {retries}")
     report = BatchReport()
     todo = []
     for frame in frames:

@@ -31,6 +31,7 @@ import numpy as np
 import torch
 
 from pchands_warp.core.device import resolve_device
+from pchands_warp.core.limits import check_steps_scale
 from pchands_warp.optim import Objective, joint_limits, minimize, rotation_from_6d, rotation_to_6d
 from pchands_warp.physics.collision import CollisionMesh
 from pchands_warp.physics.elastic import TetModel
@@ -383,4 +384,5 @@ def register(template: Template, target, landmarks=None, *, stages=DEFAULT_STAGE
 
 def with_stages(stages, steps_scale: float) -> tuple[Stage, ...]:
     """The same stages with their step counts scaled (at least one step each)."""
+    check_steps_scale(steps_scale, "steps_scale")
     return tuple(replace(s, steps=max(1, round(s.steps * steps_scale))) for s in stages)
