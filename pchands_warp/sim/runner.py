@@ -105,6 +105,8 @@ def build_model(scene, worlds: int = 1, seed: int = 0, jitter: Jitter | None = N
     links = np.array([i for i, lab in enumerate(labels) if lab.startswith(scene.manipulator_path + "/")],
                      dtype=np.int64)
     objects = np.array([labels.index(p) for p in scene.object_paths], dtype=np.int64)
+    for c in fingers:  # the fingers start where their drives hold them (the scene's q0), not at zero
+        template.joint_q[c] = template.joint_target_q[c]
 
     builder = newton.ModelBuilder()
     newton.solvers.SolverMuJoCo.register_custom_attributes(builder)
