@@ -55,6 +55,8 @@ def test_grasp_command_writes_grasps_stage_and_picture(capsule_stage, tmp_path, 
         assert data["poses"].shape == (8, 7) and data["q"].shape == (8, 1)
         assert list(data["rank"]) == list(range(8)) and np.all(np.diff(data["total"][data["approach_clear"]]) >= 0)
         assert {f"energy_{t}" for t in data["terms"]} <= set(data.files)
+        np.testing.assert_allclose(data["q_squeeze"], pw.load_manipulator("robotiq_2f85").upper[None].repeat(8, 0),
+                                   atol=1e-6)  # a gripper's jaws are driven fully closed (the 2F-85 closes upwards)
     assert (out / "grasps.usda").stat().st_size > 0 and (out / "grasps.png").stat().st_size > 0
     assert main(["grasp", "robotiq_2f85", str(capsule_stage), "--out", str(out), "--steps", "1"]) == 2  # exists
 

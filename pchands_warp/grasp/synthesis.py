@@ -12,7 +12,10 @@ clear first, then by total energy. For each it also plans the execution the task
   opening); a hand opens as little as it can, so that its fingers and thumb, which travel different distances,
   reach the object together rather than the first finger pushing it away from the thumb,
 - a squeeze configuration: past the optimised one by ``SQUEEZE`` of the open-to-closed range, so the fingers
-  press on the object when the position drives close towards it.
+  press on the object when the position drives close towards it. A gripper's jaws are driven fully closed (its
+  grip is then its drive's gain times the jaw travel left, about twice that of half the range: a heavy bottle no
+  longer slides out of the Franka gripper); a hand's fingers go half the range past, which presses every phalanx
+  without folding the fingertips round.
 
 ``GraspSet.save`` writes ``grasps.npz`` (fields in ``GraspSet``'s docstring).
 """
@@ -38,7 +41,7 @@ STEPS, LEARNING_RATE = 200, 0.02
 # fractions of the way from the optimised towards the open hand, in order of preference (module docstring)
 PREGRASP_OPENINGS = {"gripper": (1.0, 0.75, 0.5, 0.3), "hand": (0.3, 0.5, 0.75, 1.0)}
 APPROACH_DISTANCE = 0.08  # m: the hand moves onto the grasp along its approach direction over this distance
-SQUEEZE = 0.5  # fraction of the open-to-closed joint range past the optimised configuration
+SQUEEZE = {"gripper": 1.0, "hand": 0.5}  # fraction of the open-to-closed range past the optimised configuration
 CLEAR_TOLERANCE = 1e-6  # m^2: summed squared penetration below which a pose counts as clear
 
 
@@ -159,9 +162,9 @@ def rank(problem: GraspProblem, params: dict, history: dict, seconds: float) -> 
     total = sum(problem.weights.as_dict()[t] * exact[t] for t in TERMS)
     approach_local, _, _, q_open, q_closed = problem.approach_frame()
     approach = _rotation_matrices(params) @ approach_local
-    openings = PREGRASP_OPENINGS["hand" if grasps_as_hand(m) else "gripper"]
-    q_pre, clear = _pregrasp(problem.in_joint_space(), poses, q, q_open, approach, openings)
-    q_squeeze = np.clip(q + SQUEEZE * (q_closed - q_open), m.lower, m.upper)
+    kind = "hand" if grasps_as_hand(m) else "gripper"
+    q_pre, clear = _pregrasp(problem.in_joint_space(), poses, q, q_open, approach, PREGRASP_OPENINGS[kind])
+    q_squeeze = np.clip(q + SQUEEZE[kind] * (q_closed - q_open), m.lower, m.upper)
     order = np.lexsort((total, ~clear))
     return GraspSet(m.name, problem.target.name, problem.space.name, poses[order], q[order], q_pre[order],
                     q_squeeze[order], approach[order], clear[order], total[order],
