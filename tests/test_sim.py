@@ -62,13 +62,13 @@ def test_worlds_get_seeded_object_jitter(drop_scene):
 def test_fingers_start_at_the_scenes_initial_configuration():
     """Scene.q0 is where the fingers are at t = 0 (not only where their drives pull them): a gripper that starts
     closed and opens near an object sweeps it."""
-    m_open = Scene("google_gripper").manipulator
-    q0 = np.clip(0.7 * m_open.upper + 0.3 * m_open.lower, m_open.lower, m_open.upper)
-    scene = open_scene(Scene(m_open, base_pos=(0.3, 0.3, 0.4), q0=q0))
+    gripper = Scene("google_gripper").manipulator
+    q0 = np.clip(0.7 * gripper.upper + 0.3 * gripper.lower, gripper.lower, gripper.upper)
+    scene = open_scene(Scene(gripper, base_pos=(0.3, 0.3, 0.4), q0=q0))
     sim = build_model(scene, worlds=2)
     q = sim.model.joint_q.numpy().reshape(2, sim.coords_per_world)[:, sim.finger_coords]
     np.testing.assert_allclose(q, np.stack([q0, q0]), atol=1e-6)
-    record = simulate(scene, hold(m_open, scene.base0, q0, 0.1), worlds=2, sim=sim).arrays()
+    record = simulate(scene, hold(gripper, scene.base0, q0, 0.1), worlds=2, sim=sim).arrays()
     np.testing.assert_allclose(record["joint_q"][0], np.stack([q0, q0]), atol=1e-3)
 
 
