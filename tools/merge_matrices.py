@@ -14,8 +14,8 @@ import json
 import sys
 from pathlib import Path
 
-from pchands_warp.io.files import check_output_dir, save_all
-from pchands_warp.tasks.matrix import FORMAT, matrix_figure
+from pchands_warp.io.files import check_output_dir
+from pchands_warp.tasks.matrix import FORMAT, save_matrix
 
 SHARED = ("task", "worlds", "seed", "solver", "grasp")
 
@@ -63,8 +63,7 @@ def main(argv: list[str]) -> int:
         print(f"error: {err}", file=sys.stderr)
         return 2
     out.mkdir(parents=True, exist_ok=True)
-    save_all({out / "matrix.json": lambda tmp: Path(tmp).write_text(json.dumps(merged, indent=1) + "\n"),
-              out / "matrix.png": lambda tmp: matrix_figure(merged).savefig(tmp, dpi=110, format="png")})
+    save_matrix(merged, out)
     print(f"{out / 'matrix.json'}: {len(merged['cells'])} pairs")
     return 0
 

@@ -5,6 +5,7 @@ from __future__ import annotations
 import numpy as np
 
 from pchands_warp.capture import metrics as image_metrics
+from pchands_warp.io.files import write_png
 
 
 def save_view_grid(renders, scores: dict, file: str) -> None:
@@ -31,4 +32,4 @@ def save_view_grid(renders, scores: dict, file: str) -> None:
     summary = ", ".join(f"{k} {scores[k]:.3g}" for k in ("psnr", "ssim", "chamfer_mm", "seconds")
                         if scores.get(k) is not None)
     fig.suptitle(f"Held-out views: captured | rendered | error ({summary})", fontsize=10)
-    fig.savefig(file, dpi=90, format="png")
+    write_png(fig, file, dpi=90)

@@ -34,7 +34,7 @@ def cmd_grasp(args) -> int:
     from pchands_warp.core.device import resolve_device
     from pchands_warp.grasp.report import grasp_figure, grasp_stage
     from pchands_warp.grasp.synthesis import synthesize
-    from pchands_warp.io.files import check_output_dir, save_all, write_stage
+    from pchands_warp.io.files import check_output_dir, save_all, write_png, write_stage
     from pchands_warp.io.library import as_manipulator
     from pchands_warp.io.objects import object_stage_path
 
@@ -47,7 +47,7 @@ def cmd_grasp(args) -> int:
     stage = grasp_stage(m, args.object, grasps, args.show)
     fig = grasp_figure(grasps, m)
     written = save_all({out / "grasps.npz": grasps.save, out / "grasps.usda": lambda tmp: write_stage(stage, tmp),
-                        out / "grasps.png": lambda tmp: fig.savefig(tmp, dpi=110, format="png")})
+                        out / "grasps.png": lambda tmp: write_png(fig, tmp)})
     print(grasp_table(grasps))
     print(f"{len(grasps)} candidates of {m.name} on {grasps.object} ({grasps.space} space, {device}) in "
           f"{grasps.seconds:.1f} s -> {', '.join(map(str, written))}")

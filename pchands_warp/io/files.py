@@ -21,7 +21,7 @@ import numpy as np
 from pchands_warp.core.errors import OutputError
 
 __all__ = ["OutputError", "atomic_path", "atomic_paths", "check_output", "check_output_dir", "save_all",
-           "save_npz_atomically", "write_npz"]
+           "save_npz_atomically", "write_npz", "write_png"]
 
 
 def _same_file(a: Path, b: Path) -> bool:
@@ -131,11 +131,16 @@ def save_text_atomically(path, text: str) -> Path:
     return path
 
 
+def write_png(fig, file: str, dpi: int = 110) -> None:
+    """Save a matplotlib figure as PNG to exactly ``file`` (whatever its suffix)."""
+    fig.savefig(file, dpi=dpi, format="png")
+
+
 def save_png_atomically(fig, path, dpi: int = 110) -> Path:
     """Save a matplotlib figure as PNG whole or not at all."""
     path = Path(path)
     with atomic_path(path) as tmp:
-        fig.savefig(tmp, dpi=dpi, format="png")
+        write_png(fig, tmp, dpi)
     return path
 
 

@@ -107,7 +107,7 @@ def save_registration(reg: Registration, out_dir, overwrite: bool = False, input
     """Write the four outputs into ``out_dir`` together (all renamed into place once every one is written)."""
     import trimesh
 
-    from pchands_warp.io.files import check_output, check_output_dir, save_all, write_npz, write_stage
+    from pchands_warp.io.files import check_output, check_output_dir, save_all, write_npz, write_png, write_stage
 
     out_dir = check_output_dir(out_dir, inputs, overwrite)
     paths = {name: check_output(out_dir / name, Path(name).suffix, inputs, overwrite) for name in OUTPUT_NAMES}
@@ -120,7 +120,7 @@ def save_registration(reg: Registration, out_dir, overwrite: bool = False, input
         paths["registered.ply"]: lambda tmp: mesh.export(tmp, file_type="ply"),
         paths["registered.usda"]: lambda tmp: write_stage(stage, tmp),
         paths["params.npz"]: lambda tmp: write_npz(tmp, params_arrays(reg)),
-        paths["energies.png"]: lambda tmp: fig.savefig(tmp, dpi=110, format="png"),
+        paths["energies.png"]: lambda tmp: write_png(fig, tmp),
     })
 
 

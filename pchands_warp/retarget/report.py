@@ -11,7 +11,7 @@ import numpy as np
 from matplotlib.figure import Figure
 from pxr import Sdf, Usd, UsdGeom, Vt
 
-from pchands_warp.io.files import check_output, check_output_dir, save_all, write_stage
+from pchands_warp.io.files import check_output, check_output_dir, save_all, write_png, write_stage
 from pchands_warp.io.objects import object_stage_path
 from pchands_warp.io.stage import (
     add_posed_manipulator,
@@ -105,7 +105,7 @@ def write_outputs(result: RetargetRun, out, overwrite: bool = False, inputs=()) 
         out / "q.npy": _npy(r.q),
         out / "base_pose.npy": _npy(r.base_pose),
         out / "retarget.usda": lambda tmp: write_stage(stage, tmp),
-        out / "errors.png": lambda tmp: fig.savefig(tmp, dpi=110, format="png"),
+        out / "errors.png": lambda tmp: write_png(fig, tmp),
         out / "metrics.json": lambda tmp: Path(tmp).write_text(text),
     })
 

@@ -14,7 +14,7 @@ import numpy as np
 
 from pchands_warp.grasp.reach import FIT_MARGIN, fit
 from pchands_warp.grasp.target import GraspObject
-from pchands_warp.io.files import save_png_atomically, save_text_atomically
+from pchands_warp.io.files import save_all, save_text_atomically, write_png
 from pchands_warp.io.library import as_manipulator
 from pchands_warp.sim.runner import SimulationDiverged
 from pchands_warp.tasks.carry import GraspChoice, lift
@@ -54,12 +54,22 @@ def success_matrix(manipulators, objects, worlds: int = 8, seed: int = 0, solver
     for manipulator, obj in tqdm(pairs, desc="success matrix", unit="pair", disable=None if progress else True):
         matrix["cells"].append(run_pair(manipulator, obj, worlds, seed, solver, device, grasp or GraspChoice()))
         if out is not None:
-            save_text_atomically(Path(out) / "matrix.json", json.dumps(matrix, indent=1) + "\n")
+            save_text_atomically(Path(out) / "matrix.json", matrix_json(matrix))
     matrix["complete"] = True
     if out is not None:
-        save_text_atomically(Path(out) / "matrix.json", json.dumps(matrix, indent=1) + "\n")
-        save_png_atomically(matrix_figure(matrix), Path(out) / "matrix.png")
+        save_matrix(matrix, out)
     return matrix
+
+
+def matrix_json(matrix: dict) -> str:
+    return json.dumps(matrix, indent=1) + "\n"
+
+
+def save_matrix(matrix: dict, out) -> list[Path]:
+    """``matrix.json`` and ``matrix.png`` in the folder ``out``, written together or not at all."""
+    out = Path(out)
+    return save_all({out / "matrix.json": lambda tmp: Path(tmp).write_text(matrix_json(matrix)),
+                     out / "matrix.png": lambda tmp: write_png(matrix_figure(matrix), tmp)})
 
 
 def cell_label(cell: dict) -> str:
