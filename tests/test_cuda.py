@@ -234,7 +234,9 @@ def test_retarget_and_refinement_cpu_and_cuda_agree():
     maps = finger_maps("allegro_hand_right", samples=512)
     cpu = retarget(motion, "allegro_hand_right", "points", maps=maps, device="cpu")
     gpu = retarget(motion, "allegro_hand_right", "points", maps=maps, device="cuda:0")
-    np.testing.assert_allclose(gpu.q, cpu.q, atol=2e-3)
+    # per frame and finger the errors agree; q is not compared: a finger whose three flexion joints reach an
+    # in-plane target has a null space, along which the two devices' rounding drifts apart (0.3 rad on an H100)
+    np.testing.assert_allclose(gpu.error, cpu.error, atol=1e-5)
     objects = {d: ObjectGeometry.load(motion.object, motion.object_pose, d) for d in ("cpu", "cuda:0")}
     points = hull_points_world(cpu, 0.01)
     terms = {d: [t.cpu().numpy() for t in o.penalties(o.to_local(torch.tensor(points, dtype=torch.float32,
