@@ -85,6 +85,7 @@ def test_success_matrix_marks_pairs_that_do_not_fit_and_runs_that_fail(tmp_path,
     assert "narrowest width 79 mm > stroke 54 mm" in printed and "ValueError: no grasp found" in printed
     data = json.loads((out / "matrix.json").read_text())
     assert data["complete"] and data["manipulators"] == ["rethink_egripper", "robotiq_2f85"]
+    assert data["screen"] == {"grasps": 6, "worlds": 3}  # the defaults, recorded so merged parts must agree
     no_fit, failed = data["cells"]
     assert not no_fit["fits"] and "success_rate" not in no_fit
     assert no_fit["narrowest_width_m"] > no_fit["opening_m"] - 0.004
@@ -104,3 +105,27 @@ def test_carry_moves_extend_a_copy_of_the_grasp_keyframes():
     np.testing.assert_allclose(moved.times, [0.0, 1.0, 2.0, 4.0])
     np.testing.assert_allclose(np.stack(moved.poses)[2:, 2], [0.15, 0.15])
     np.testing.assert_allclose(np.stack(moved.q)[:, 0], [0.0, 0.5, 0.5, 0.5])
+
+
+def test_screening_keeps_the_grasp_that_succeeds_in_the_most_worlds():
+    """Lift rises [grasps, worlds] in metres (8 cm or more succeeds); relocate's scores are minus the distance."""
+    from pchands_warp.tasks.carry import lift_outcome, relocate_outcome, screened_best
+
+    rise = np.array([[0.125, 0.0, 0.124],   # the highest single world, succeeds in 2
+                     [0.081, 0.082, 0.080],  # succeeds in all 3, the lowest mean of those
+                     [0.099, 0.098, 0.097],  # succeeds in all 3, the highest mean: kept
+                     [0.0, 0.0, 0.0]])
+    assert screened_best(rise >= 0.08, rise) == 2
+    assert screened_best(rise[[0, 3]] >= 0.08, rise[[0, 3]]) == 0
+    close = np.array([[0.0901, 0.1], [0.0904, 0.1]])
+    assert screened_best(close >= 0.08, close) == 0  # equal to the mm: the better ranked
+    assert screened_best(np.zeros((3, 2), bool), np.zeros((3, 2))) == 0  # none succeeds: the best ranked
+
+    com = np.zeros((2, 3, 3))  # [frames, worlds, xyz]: world 0 is carried to the target, 1 lifted 7 cm, 2 left
+    com[1, 0] = [0.15, 0.0, 0.10]
+    com[1, 1] = [0.0, 0.0, 0.07]
+    success, rise = lift_outcome(com)
+    assert success.tolist() == [True, False, False] and rise == pytest.approx([0.10, 0.07, 0.0])
+    success, minus_distance = relocate_outcome(com)
+    assert success.tolist() == [True, False, False]
+    assert minus_distance == pytest.approx([0.0, -np.hypot(0.15, 0.03), -np.hypot(0.15, 0.10)])

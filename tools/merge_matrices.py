@@ -2,8 +2,8 @@
 
     python tools/merge_matrices.py OUT_DIR part1/matrix.json part2/matrix.json ... [--overwrite]
 
-The parts must share the task, worlds, seed, solver and grasp method, and no pair may be in two of them; rows
-follow the parts' order, columns the union of their objects in first-seen order. OUT_DIR must be new or empty
+The parts must share the task, worlds, seed, solver, grasp method and screening, and no pair may be in two of
+them; rows follow the parts' order, columns the union of their objects in first-seen order. OUT_DIR must be new or empty
 (``--overwrite`` replaces its matrix); both files are written together or not at all.
 """
 
@@ -17,7 +17,7 @@ from pathlib import Path
 from pchands_warp.io.files import check_output_dir
 from pchands_warp.tasks.matrix import FORMAT, save_matrix
 
-SHARED = ("task", "worlds", "seed", "solver", "grasp")
+SHARED = ("task", "worlds", "seed", "solver", "grasp", "screen")
 
 
 def read_part(path: Path) -> dict:
@@ -27,6 +27,9 @@ def read_part(path: Path) -> dict:
         raise ValueError(f"{path}: not a readable matrix.json ({err})") from None
     if not isinstance(part, dict) or part.get("format") != FORMAT or not part.get("complete"):
         raise ValueError(f"{path}: expected a complete {FORMAT} matrix")
+    missing = [k for k in SHARED if k not in part]
+    if missing:
+        raise ValueError(f"{path}: matrix.json lacks {', '.join(missing)}")
     return part
 
 

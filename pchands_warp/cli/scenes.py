@@ -74,15 +74,15 @@ def cmd_sim(args) -> int:
 
 
 def _grasp_choice(args):
-    from pchands_warp.tasks.carry import DEFAULT_GRASP, GraspChoice
+    from pchands_warp.tasks.carry import GraspChoice
 
     synergy = None
     if args.synergy:
         from pchands_warp.synergy.model import SynergyModel
 
         synergy = SynergyModel.load(args.synergy)
-    return GraspChoice(args.grasp or DEFAULT_GRASP[args.name], candidates=args.candidates, screen=args.screen,
-                       synergy=synergy, synergies=args.synergies)
+    return GraspChoice(args.grasp, candidates=args.candidates, screen=args.screen,
+                       screen_worlds=args.screen_worlds, synergy=synergy, synergies=args.synergies)
 
 
 def cmd_task(args) -> int:
@@ -181,12 +181,14 @@ def add_commands(sub) -> None:
     add_overwrite(p)
     p.add_argument("--json", action="store_true", help="print one JSON object")
     g = p.add_argument_group("grasps (lift, relocate)")
-    g.add_argument("--grasp", choices=GRASP_METHODS, help="synthesised (optimised for the pair; lift's default) or "
-                   "scripted (per-style plan; relocate's default)")
+    g.add_argument("--grasp", choices=GRASP_METHODS, default=GRASP_METHODS[0],
+                   help="synthesised (optimised for the pair; the default) or scripted (per-style plan)")
     g.add_argument("--candidates", type=positive_int, default=64, help="grasps optimised (default 64)")
-    g.add_argument("--screen", type=non_negative_int, default=4,
-                   help="simulate the N best-ranked grasps first, one per world, and keep the best (default 4; "
-                        "0 or 1: take the best-ranked)")
+    g.add_argument("--screen", type=non_negative_int, default=6,
+                   help="simulate the N best-ranked grasps first and keep the one that passes the task in the most "
+                        "worlds (default 6; 0 or 1: take the best-ranked)")
+    g.add_argument("--screen-worlds", type=positive_int, default=3,
+                   help="--screen: jittered worlds per grasp (default 3)")
     g.add_argument("--synergy", help="a synergy model (.pt): optimise grasps in its latent space")
     g.add_argument("--synergies", type=positive_int, default=3, help="--synergy: how many synergies (default 3)")
     g = p.add_argument_group("success matrix (lift)")

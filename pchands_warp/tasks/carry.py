@@ -85,21 +85,21 @@ def grasp_scene(manipulator: str, obj: str, style: str | None = None,
 
 
 GRASP_METHODS = ("synthesised", "scripted")
-# relocate's carry keeps synthesised Allegro grasps of the bottle in 4 of 8 worlds (README: Tasks); the scripted holds
-DEFAULT_GRASP = {"lift": "synthesised", "relocate": "scripted"}
 
 
 @dataclass
 class GraspChoice:
-    """How a carry task grasps: ``method`` "synthesised" (optimised by ``grasp.synthesis``, lift's default) or
+    """How a carry task grasps: ``method`` "synthesised" (optimised by ``grasp.synthesis``, the default) or
     "scripted" (``grasp_scene``'s per-style plan); ``candidates`` optimised, of which the ``screen`` best ranked are
-    tried in simulation first (one per world, no jitter) and the one that lifts the object highest kept (0: the
-    best ranked is taken as it is; default 4); ``synergy`` (a ``SynergyModel``) optimises its first ``synergies`` latent
-    coordinates instead of the joints; or ``grasps``, a ``GraspSet`` already synthesised."""
+    tried in simulation first, each in ``screen_worlds`` jittered worlds, and the one that passes the task's own
+    test in the most of them kept (``screened_best``; 0 or 1: the best ranked is taken as it is); ``synergy`` (a
+    ``SynergyModel``) optimises its first ``synergies`` latent coordinates instead of the joints; or ``grasps``, a
+    ``GraspSet`` already synthesised."""
 
-    method: str = DEFAULT_GRASP["lift"]
+    method: str = GRASP_METHODS[0]
     candidates: int = 64
-    screen: int = 4
+    screen: int = 6
+    screen_worlds: int = 3
     synergy: object = None
     grasps: object = None
     seed: int = 0
@@ -149,27 +149,49 @@ def _with_moves(k: Keyframes, moves) -> Keyframes:
     return out
 
 
-def _screen(m: Manipulator, obj, grasps, moves, count: int, solver, device) -> int:
-    """Simulate the ``count`` best-ranked grasps, one per world without jitter; the index of the one whose
-    object ends highest (ties: the better ranked)."""
-    from pchands_warp.sim.runner import Jitter
+SCREEN_SEED_OFFSET = 1000  # the screen's worlds are jittered with the task's seed plus this: not the scored worlds
 
-    count = min(count, len(grasps))
+
+def lift_outcome(com: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """Per world of a lift's object centre of mass ``[frames, worlds, 3]``: (success, the final rise in m)."""
+    rise = com[-1, :, 2] - com[0, :, 2]
+    return rise >= LIFT_SUCCESS, rise
+
+
+def relocate_outcome(com: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """Per world of a relocate's object centre of mass: (success, minus the final distance to the target in m)."""
+    target = com[0] + RELOCATE_OFFSET  # per world: the jittered start of the centre of mass plus the carry offset
+    distance = np.linalg.norm(com[-1] - target, axis=-1)
+    return distance <= RELOCATE_RADIUS, -distance
+
+
+def screened_best(success: np.ndarray, score: np.ndarray) -> int:
+    """The grasp to keep from screening results ``[grasps, worlds]`` (best-ranked grasp first): the most successful
+    worlds, then the highest mean score (m, to the mm: the lift's rise, minus the relocate's distance), then the
+    better ranked."""
+    return int(np.lexsort((np.arange(len(score)), -np.round(score.mean(axis=1), 3), -success.sum(axis=1)))[0])
+
+
+def _screen(m: Manipulator, obj, grasps, moves, outcome, choice: GraspChoice, seed: int, solver,
+            device) -> tuple[int, list]:
+    """Simulate the ``choice.screen`` best-ranked grasps, each in ``choice.screen_worlds`` worlds jittered as the
+    task's are (seed ``seed + SCREEN_SEED_OFFSET``) and judged by the task's ``outcome``; the index
+    ``screened_best`` keeps and the scores ``[grasps, worlds]``."""
+    count, per_grasp = min(choice.screen, len(grasps)), max(choice.screen_worlds, 1)
     plans = [synthesised_plan(m, obj, grasps, i) for i in range(count)]
     stage = open_scene(plans[0][0])
-    trajectories = [_with_moves(k, moves).trajectory(stage.manipulator) for _, k in plans]
-    record = simulate(stage, trajectories, solver=solver, worlds=count, device=device, jitter=Jitter(0.0, 0.0),
-                      start_at_trajectory=True)
-    com = record.arrays()["object_com"][:, :, 0]
-    rise = com[-1, :, 2] - com[0, :, 2]
-    return int(np.argmax(np.round(rise, 3)))
+    trajectories = [_with_moves(k, moves).trajectory(stage.manipulator) for _, k in plans for _ in range(per_grasp)]
+    record = simulate(stage, trajectories, solver=solver, worlds=len(trajectories), seed=seed + SCREEN_SEED_OFFSET,
+                      device=device, start_at_trajectory=True)
+    success, score = (x.reshape(count, per_grasp) for x in outcome(record.arrays()["object_com"][:, :, 0]))
+    return screened_best(success, score), np.round(score, 4).tolist()
 
 
-def _carry(manipulator, obj, moves, worlds, seed, solver, device, progress, out, closing=None,
+def _carry(manipulator, obj, moves, outcome, worlds, seed, solver, device, progress, out, closing=None,
            overwrite: bool = False, grasp: GraspChoice | None = None) -> tuple[np.ndarray, dict]:
     """Grasp ``obj``, then move the grasp pose by each ``(seconds, offset)`` of ``moves`` (the last one held);
     returns the object's centre of mass ``[frames, worlds, 3]`` and what was grasped, and writes the record to
-    ``out`` if given."""
+    ``out`` if given. ``outcome`` (``lift_outcome``, ``relocate_outcome``) judges the screened grasps."""
     choice = grasp or GraspChoice()
     if choice.method not in GRASP_METHODS:
         raise ValueError(f"grasp: expected one of {GRASP_METHODS}, got '{choice.method}'")
@@ -179,10 +201,12 @@ def _carry(manipulator, obj, moves, worlds, seed, solver, device, progress, out,
         about = {"grasp": "scripted"}
     else:
         grasps = _synthesised(m, obj, choice, device)
-        index = _screen(m, obj, grasps, moves, choice.screen, solver, device) if choice.screen > 1 else 0
+        index, screened = (_screen(m, obj, grasps, moves, outcome, choice, seed, solver, device)
+                           if choice.screen > 1 else (0, []))
         scene, k = synthesised_plan(m, obj, grasps, index)
         about = {"grasp": f"synthesised ({grasps.space} space)", "grasp_rank": index,
-                 "grasp_energy": float(grasps.total[index]), "grasp_seconds": float(grasps.seconds)}
+                 "grasp_energy": float(grasps.total[index]), "grasp_seconds": float(grasps.seconds),
+                 "screen_score_m": screened}
     k = _with_moves(k, moves)
     record = simulate(scene, k.trajectory(open_scene(scene).manipulator), solver=solver, worlds=worlds, seed=seed,
                       device=device, progress=progress)
@@ -205,10 +229,10 @@ def lift(manipulator=None, obj=None, worlds: int = 16, seed: int = 0, solver: st
     """
     manipulator, obj = manipulator or DEFAULTS["lift"][0], obj or DEFAULTS["lift"][1]
     up = [0.0, 0.0, LIFT_HEIGHT]
-    com, about = _carry(manipulator, obj, [(1.0, up), (2.0, up)], worlds, seed, solver, device, progress, out,
-                        closing, overwrite, grasp)
-    rise = com[-1, :, 2] - com[0, :, 2]
-    return summary("lift", worlds, rise >= LIFT_SUCCESS, manipulator=_name(manipulator), object=str(obj),
+    com, about = _carry(manipulator, obj, [(1.0, up), (2.0, up)], lift_outcome, worlds, seed, solver, device,
+                        progress, out, closing, overwrite, grasp)
+    success, rise = lift_outcome(com)
+    return summary("lift", worlds, success, manipulator=_name(manipulator), object=str(obj),
                    lift_height_m=LIFT_HEIGHT, mean_final_rise_m=float(rise.mean()), min_final_rise_m=float(rise.min()),
                    **about)
 
@@ -216,13 +240,13 @@ def lift(manipulator=None, obj=None, worlds: int = 16, seed: int = 0, solver: st
 def relocate(manipulator=None, obj=None, worlds: int = 16, seed: int = 0, solver: str = "mujoco", device=None,
              progress: bool = False, out=None, overwrite: bool = False, grasp: GraspChoice | None = None) -> dict:
     """Grasp, lift and carry the object to a target; success if its centre of mass ends within 8 cm of it.
-    ``grasp``: the scripted side grasp by default (``DEFAULT_GRASP``), or a ``GraspChoice``."""
+    ``grasp`` chooses the grasp (``GraspChoice``: synthesised by default)."""
     manipulator, obj = manipulator or DEFAULTS["relocate"][0], obj or DEFAULTS["relocate"][1]
     moves = [(1.0, [0.0, 0.0, LIFT_HEIGHT]), (1.5, RELOCATE_OFFSET), (1.0, RELOCATE_OFFSET)]
-    com, about = _carry(manipulator, obj, moves, worlds, seed, solver, device, progress, out, overwrite=overwrite,
-                        grasp=grasp or GraspChoice(DEFAULT_GRASP["relocate"]))
-    target = com[0] + RELOCATE_OFFSET  # per world: the jittered start of the centre of mass plus the carry offset
-    dist = np.linalg.norm(com[-1] - target, axis=-1)
-    return summary("relocate", worlds, dist <= RELOCATE_RADIUS, manipulator=_name(manipulator), object=str(obj),
+    com, about = _carry(manipulator, obj, moves, relocate_outcome, worlds, seed, solver, device, progress, out,
+                        overwrite=overwrite, grasp=grasp)
+    success, minus_distance = relocate_outcome(com)
+    dist = -minus_distance
+    return summary("relocate", worlds, success, manipulator=_name(manipulator), object=str(obj),
                    target_offset_m=RELOCATE_OFFSET.tolist(), success_radius_m=RELOCATE_RADIUS,
                    mean_distance_m=float(dist.mean()), max_distance_m=float(dist.max()), **about)

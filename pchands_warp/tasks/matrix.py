@@ -47,12 +47,13 @@ def success_matrix(manipulators, objects, worlds: int = 8, seed: int = 0, solver
 
     names = [as_manipulator(m).name for m in manipulators]
     objects = [str(o) for o in objects]
+    grasp = grasp or GraspChoice()
     matrix = {"format": FORMAT, "task": "lift", "worlds": worlds, "seed": seed, "solver": solver,
-              "grasp": (grasp or GraspChoice()).method, "manipulators": names, "objects": objects, "cells": [],
-              "complete": False}
+              "grasp": grasp.method, "screen": {"grasps": grasp.screen, "worlds": grasp.screen_worlds},
+              "manipulators": names, "objects": objects, "cells": [], "complete": False}
     pairs = [(m, o) for m in manipulators for o in objects]
     for manipulator, obj in tqdm(pairs, desc="success matrix", unit="pair", disable=None if progress else True):
-        matrix["cells"].append(run_pair(manipulator, obj, worlds, seed, solver, device, grasp or GraspChoice()))
+        matrix["cells"].append(run_pair(manipulator, obj, worlds, seed, solver, device, grasp))
         if out is not None:
             save_text_atomically(Path(out) / "matrix.json", matrix_json(matrix))
     matrix["complete"] = True
