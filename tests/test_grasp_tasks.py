@@ -13,7 +13,7 @@ from pchands_warp.cli.main import main
 from pchands_warp.grasp.reach import fit
 from pchands_warp.grasp.target import GraspObject
 from pchands_warp.io.objects import write_object_stage
-from pchands_warp.tasks.carry import GraspChoice, lift
+from pchands_warp.tasks.carry import GraspChoice, lift, relocate
 
 
 @pytest.fixture(scope="module")
@@ -32,16 +32,24 @@ def capsule_stage(tmp_path_factory):
 def test_a_gripper_lifts_a_box(tmp_path):
     box = trimesh.creation.box(extents=[0.05, 0.06, 0.09])
     stage = write_object_stage(tmp_path / "box.usda", "box", box, [box], mass=0.25)
-    result = lift("franka_gripper", str(stage), worlds=1, grasp=GraspChoice(candidates=16))
+    result = lift("franka_gripper", str(stage), worlds=1, grasp=GraspChoice(candidates=16, screen=3, screen_worlds=2))
     assert result["grasp"] == "synthesised (joint space)"
+    assert np.shape(result["screen_score_m"]) == (3, 2)  # 3 grasps screened in 2 jittered worlds each
     assert result["success_rate"] == 1.0, result
+
+
+def test_relocate_carries_with_a_synthesised_grasp_by_default():
+    result = relocate("robotiq_2f85", "tomato_soup_can", worlds=1, grasp=GraspChoice(candidates=16, screen=3,
+                                                                                     screen_worlds=2))
+    assert result["grasp"] == "synthesised (joint space)"
+    assert result["success_rate"] == 1.0 and result["max_distance_m"] <= 0.08, result
 
 
 @pytest.mark.parametrize("manipulator", ["robotiq_2f85", "allegro_hand_right"])
 def test_an_unseen_object_is_lifted_by_a_gripper_and_a_hand(manipulator, capsule_stage, capsys):
     capsys.readouterr()
     assert main(["task", "lift", "--manipulator", manipulator, "--object", str(capsule_stage), "--worlds", "1",
-                 "--candidates", "24", "--json"]) == 0
+                 "--candidates", "24", "--screen", "3", "--screen-worlds", "2", "--json"]) == 0
     result = json.loads(capsys.readouterr().out.strip().splitlines()[-1])
     assert result["success_rate"] == 1.0, result
 
@@ -129,3 +137,8 @@ def test_screening_keeps_the_grasp_that_succeeds_in_the_most_worlds():
     success, minus_distance = relocate_outcome(com)
     assert success.tolist() == [True, False, False]
     assert minus_distance == pytest.approx([0.0, -np.hypot(0.15, 0.03), -np.hypot(0.15, 0.10)])
+
+
+def test_a_screen_without_worlds_is_refused_before_any_work():
+    with pytest.raises(ValueError, match="screen_worlds: expected >= 1"):
+        lift(worlds=1, grasp=GraspChoice(screen_worlds=0))

@@ -177,7 +177,7 @@ def _screen(m: Manipulator, obj, grasps, moves, outcome, choice: GraspChoice, se
     """Simulate the ``choice.screen`` best-ranked grasps, each in ``choice.screen_worlds`` worlds jittered as the
     task's are (seed ``seed + SCREEN_SEED_OFFSET``) and judged by the task's ``outcome``; the index
     ``screened_best`` keeps and the scores ``[grasps, worlds]``."""
-    count, per_grasp = min(choice.screen, len(grasps)), max(choice.screen_worlds, 1)
+    count, per_grasp = min(choice.screen, len(grasps)), choice.screen_worlds
     plans = [synthesised_plan(m, obj, grasps, i) for i in range(count)]
     stage = open_scene(plans[0][0])
     trajectories = [_with_moves(k, moves).trajectory(stage.manipulator) for _, k in plans for _ in range(per_grasp)]
@@ -195,6 +195,8 @@ def _carry(manipulator, obj, moves, outcome, worlds, seed, solver, device, progr
     choice = grasp or GraspChoice()
     if choice.method not in GRASP_METHODS:
         raise ValueError(f"grasp: expected one of {GRASP_METHODS}, got '{choice.method}'")
+    if choice.screen_worlds < 1:
+        raise ValueError(f"grasp.screen_worlds: expected >= 1 world per screened grasp, got {choice.screen_worlds}")
     m = as_manipulator(manipulator)
     if closing is not None or choice.method == "scripted":
         scene, k, _ = grasp_scene(m, obj, closing=closing)
