@@ -142,3 +142,5 @@ def test_screening_keeps_the_grasp_that_succeeds_in_the_most_worlds():
 def test_a_screen_without_worlds_is_refused_before_any_work():
     with pytest.raises(ValueError, match="screen_worlds: expected >= 1"):
         lift(worlds=1, grasp=GraspChoice(screen_worlds=0))
+    with pytest.raises(ValueError, match=r"--screen-worlds\) 6000000000: needs about"):
+        lift(worlds=1, grasp=GraspChoice(screen_worlds=10 ** 9))

@@ -3,8 +3,8 @@
     python tools/merge_matrices.py OUT_DIR part1/matrix.json part2/matrix.json ... [--overwrite]
 
 The parts must share the task, worlds, seed, solver, grasp method and screening, and no pair may be in two of
-them; rows follow the parts' order, columns the union of their objects in first-seen order. OUT_DIR must be new or empty
-(``--overwrite`` replaces its matrix); both files are written together or not at all.
+them; rows follow the parts' order, columns the union of their objects in first-seen order. OUT_DIR must be new
+or empty (``--overwrite`` replaces its matrix); both files are written together or not at all.
 """
 
 from __future__ import annotations

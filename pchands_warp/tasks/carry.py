@@ -12,6 +12,7 @@ from dataclasses import dataclass, replace
 
 import numpy as np
 
+from pchands_warp.core.limits import check_worlds
 from pchands_warp.grasp.scripted import GraspFrame, base_pose_for, grasp_frame, grasps_as_hand, palm_frame
 from pchands_warp.io.library import as_manipulator
 from pchands_warp.io.objects import object_info
@@ -198,6 +199,11 @@ def _carry(manipulator, obj, moves, outcome, worlds, seed, solver, device, progr
     if choice.screen_worlds < 1:
         raise ValueError(f"grasp.screen_worlds: expected >= 1 world per screened grasp, got {choice.screen_worlds}")
     m = as_manipulator(manipulator)
+    if choice.method == "synthesised" and choice.screen > 1:  # refused before the grasps are optimised
+        from pchands_warp.core.device import resolve_device
+
+        check_worlds(min(choice.screen, choice.candidates) * choice.screen_worlds, m.n_bodies + 1,
+                     resolve_device(device), "grasp screen (--screen x --screen-worlds)")
     if closing is not None or choice.method == "scripted":
         scene, k, _ = grasp_scene(m, obj, closing=closing)
         about = {"grasp": "scripted"}
