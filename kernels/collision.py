@@ -220,6 +220,7 @@ def link_pair_penetration(
     n_groups: int,
     margin: float,
     max_distance: float,
+    sign_method: int,
     # Data in:
     frame_pos: wp.array2d(dtype=wp.vec3),
     frame_quat: wp.array2d(dtype=wp.quat),
@@ -229,14 +230,18 @@ def link_pair_penetration(
 ):
     """loss[row] += [margin - d]_+^2 with d the signed distance of A's vertex to B's hull and
     row = b * n_groups + item_group[k]; grad[row] += its derivative w.r.t. q, through both links' motion:
-    dd/dq = n_w . (J_A(x) - J_B(x)). Vertices farther than ``max_distance`` from B's surface are skipped."""
+    dd/dq = n_w . (J_A(x) - J_B(x)). Vertices farther than ``max_distance`` from B's surface are skipped. The sign
+    comes from ray parity (closed hulls) or the winding number (``sign_method``)."""
     b, k = wp.tid()
     fa = item_frame_a[k]
     fb = item_frame_b[k]
     x = frame_pos[b, fa] + wp.quat_rotate(frame_quat[b, fa], item_point[k])
     q_b = frame_quat[b, fb]
     local = wp.quat_rotate_inv(q_b, x - frame_pos[b, fb])
-    query = wp.mesh_query_point_sign_winding_number(item_mesh_b[k], local, max_distance, 2.0, 0.5)
+    if sign_method == SIGN_PARITY:
+        query = wp.mesh_query_point(item_mesh_b[k], local, max_distance)
+    else:
+        query = wp.mesh_query_point_sign_winding_number(item_mesh_b[k], local, max_distance, 2.0, 0.5)
     if not query.result:
         return
     c = wp.mesh_eval_position(item_mesh_b[k], query.face, query.u, query.v)

@@ -218,6 +218,20 @@ def test_grasp_energies_and_gradients_cpu_and_cuda_agree():
         np.testing.assert_allclose(gpu_grads[name], cpu_grads[name], rtol=1e-2, atol=1e-3 * scale)
 
 
+def test_grasp_synthesis_replayed_as_a_cuda_graph_matches_eager_steps():
+    torch = pytest.importorskip("torch")
+    if not torch.cuda.is_available():
+        pytest.skip("torch has no CUDA")
+    from pchands_warp.grasp.synthesis import synthesize
+
+    runs = [synthesize("allegro_hand_right", "tomato_soup_can", candidates=16, steps=12, device="cuda:0",
+                       cuda_graph=graph) for graph in (False, True)]
+    eager, graphed = ({t: e[np.argsort(g.candidate)] for t, e in g.energies.items()} for g in runs)
+    for term in eager:  # the same steps: only the order of atomic sums differs
+        np.testing.assert_allclose(graphed[term], eager[term], rtol=1e-2, atol=1e-6, err_msg=term)
+    np.testing.assert_allclose(runs[1].history["total"], runs[0].history["total"], rtol=1e-3)
+
+
 def test_retarget_and_refinement_cpu_and_cuda_agree():
     torch = pytest.importorskip("torch")
     if not torch.cuda.is_available():

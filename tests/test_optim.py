@@ -42,6 +42,10 @@ def test_objective_sums_weighted_terms_and_minimize_logs_each():
         optim.minimize(objective, {"x": x * 2})
     with pytest.raises(ValueError, match="method"):
         optim.minimize(objective, {"x": x}, method="sgd")
+    with pytest.raises(ValueError, match="cuda_graph: only Adam without a callback"):
+        optim.minimize(objective, {"x": x}, cuda_graph=True, callback=lambda step, p: None)
+    with pytest.raises(ValueError, match="cuda_graph: every parameter must be a CUDA tensor"):
+        optim.minimize(objective, {"x": x}, cuda_graph=True)
 
 
 def test_joint_limit_hinge_is_zero_inside_and_quadratic_outside():
@@ -50,6 +54,8 @@ def test_joint_limit_hinge_is_zero_inside_and_quadratic_outside():
     assert optim.joint_limits(m, inside).abs().max() == 0
     outside = torch.tensor(m.upper[None] + 0.1, dtype=torch.float64)
     np.testing.assert_allclose(optim.joint_limits(m, outside).numpy(), [0.01 * m.dof])
+    bounds = [torch.tensor(b, dtype=torch.float64) for b in (m.lower, m.upper)]
+    np.testing.assert_allclose(optim.limit_hinge(outside, *bounds).numpy(), [0.01 * m.dof])
 
 
 @pytest.fixture(scope="module")

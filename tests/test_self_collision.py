@@ -1,11 +1,14 @@
 """Self-collision penalty against a trimesh reference in world space, and its joint gradient."""
 
+import dataclasses
+
 import numpy as np
 import pytest
 import trimesh
 
 import pchands_warp as pw
 from pchands_warp.core.transforms import quat_rotate
+from pchands_warp.kernels import collision as kernels
 from pchands_warp.physics.self_collision import SelfCollision, shape_mesh
 
 
@@ -78,3 +81,18 @@ def test_batch_and_bad_input(allegro):
     assert sc.penetration(np.zeros((0, m.dof)))[0].shape == (0,)
     with pytest.raises(ValueError, match=r"q: expected shape \[B, 16\]"):
         sc.penetration(np.zeros((1, 3)))
+
+
+def test_open_hulls_take_the_winding_number_sign_and_agree(allegro):
+    m, sc = allegro
+    def pinholed(shape):  # the mesh without its smallest face
+        v, f = np.asarray(shape.vertices), np.asarray(shape.faces)
+        area = np.linalg.norm(np.cross(v[f[:, 1]] - v[f[:, 0]], v[f[:, 2]] - v[f[:, 0]]), axis=1)
+        return dataclasses.replace(shape, faces=np.delete(f, int(np.argmin(area)), axis=0))
+
+    open_hand = dataclasses.replace(m, collision_shapes=[pinholed(s) if s.kind == "mesh" else s
+                                                         for s in m.collision_shapes])
+    sc_open = SelfCollision(open_hand)
+    assert (sc.sign_method, sc_open.sign_method) == (kernels.SIGN_PARITY, kernels.SIGN_WINDING)
+    q = colliding_configuration(m, sc)
+    np.testing.assert_allclose(sc_open.penetration(q[None])[0], sc.penetration(q[None])[0], rtol=1e-2)

@@ -14,7 +14,7 @@ the same gradients inside or outside a ``with wp.Tape()`` block.
 from __future__ import annotations
 
 from collections.abc import Callable, Sequence
-from contextlib import nullcontext
+from contextlib import contextmanager, nullcontext
 
 import warp as wp
 
@@ -55,12 +55,37 @@ Op = Callable[..., Sequence[wp.array]]
 
 def torch_stream(device: str):
     """Launch Warp work on torch's current stream of a CUDA device (ordered with torch's own kernels, and
-    captured with them into CUDA graphs); nothing to do on the CPU."""
+    captured with them into CUDA graphs); nothing to do on the CPU. While that stream is capturing, it is not
+    made to wait on Warp's stream (a capture may not wait on work outside it)."""
     if not device.startswith("cuda"):
         return nullcontext()
     import torch
 
-    return wp.ScopedStream(wp.stream_from_torch(torch.cuda.current_stream(torch.device(device))))
+    stream = torch.cuda.current_stream(torch.device(device))
+    return wp.ScopedStream(wp.stream_from_torch(stream), sync_enter=not torch.cuda.is_current_stream_capturing())
+
+
+@contextmanager
+def torch_allocations(device: str):
+    """Inside the block Warp allocates on ``device`` (CUDA) from torch's caching allocator on torch's current
+    stream, so arrays made while torch captures a CUDA graph come from the graph's private pool (replays reuse
+    them); after it Warp's built-in allocator is back (an array keeps the allocator that made it, so one made
+    inside is freed correctly later)."""
+    import torch
+
+    class TorchAllocator:
+        def allocate(self, size_in_bytes: int) -> int:
+            return torch.cuda.caching_allocator_alloc(size_in_bytes, torch.device(device),
+                                                      torch.cuda.current_stream(torch.device(device)))
+
+        def deallocate(self, ptr: int, size_in_bytes: int) -> None:
+            torch.cuda.caching_allocator_delete(ptr)
+
+    wp.set_device_allocator(device, TorchAllocator())
+    try:
+        yield
+    finally:
+        wp.set_device_allocator(device, None)
 
 
 def _torch_function():

@@ -18,7 +18,6 @@
 
 from __future__ import annotations
 
-import numpy as np
 import torch
 
 from pchands_warp.physics.collision import DEFAULT_STEEPNESS
@@ -28,16 +27,17 @@ PENETRATION_MODES = ("hinge", "sigmoid")
 
 
 def contact_distance(d: torch.Tensor, weights) -> torch.Tensor:
-    """sum_i w_i (sqrt(d_i^2 + eps^2) - eps) over signed distances ``d [B, C]`` of the contact anchors."""
-    w = torch.as_tensor(np.asarray(weights), dtype=d.dtype, device=d.device)
+    """sum_i w_i (sqrt(d_i^2 + eps^2) - eps) over signed distances ``d [B, C]`` of the contact anchors (weights
+    ``[C]``, numpy or a tensor on ``d``'s device: the latter copies nothing, as a CUDA graph needs)."""
+    w = torch.as_tensor(weights, dtype=d.dtype, device=d.device)
     return ((torch.sqrt(d * d + CONTACT_EPS ** 2) - CONTACT_EPS) * w).sum(dim=-1)
 
 
 def force_closure(points: torch.Tensor, normals: torch.Tensor, weights, origin, length: float) -> torch.Tensor:
     """||sum_i w_i n_i||^2 + ||sum_i w_i ((x_i - o) / L) x n_i||^2 for contacts ``points [B, C, 3]`` with inward
     unit normals ``normals [B, C, 3]``, force weights ``[C]``, origin ``o [3]`` and length ``L`` (m)."""
-    w = torch.as_tensor(np.asarray(weights), dtype=points.dtype, device=points.device)[None, :, None]
-    o = torch.as_tensor(np.asarray(origin), dtype=points.dtype, device=points.device)
+    w = torch.as_tensor(weights, dtype=points.dtype, device=points.device)[None, :, None]
+    o = torch.as_tensor(origin, dtype=points.dtype, device=points.device)
     force = (w * normals).sum(dim=1)
     torque = (w * torch.cross((points - o) / length, normals, dim=-1)).sum(dim=1)
     return (force * force).sum(dim=-1) + (torque * torque).sum(dim=-1)

@@ -26,7 +26,7 @@ from pchands_warp.model.anchors import FINGER_BASES, FINGERTIPS, INDEX_TIP, PALM
 from pchands_warp.model.geometry import surface_samples
 from pchands_warp.model.manipulator import Manipulator
 from pchands_warp.model.sampling import farthest_point_indices
-from pchands_warp.optim import Objective, PosedManipulator, below_plane, joint_limits, rotation_from_6d, rotation_to_6d
+from pchands_warp.optim import Objective, PosedManipulator, below_plane, limit_hinge, rotation_from_6d, rotation_to_6d
 from pchands_warp.optim.pose import quat_from_rotation
 from pchands_warp.physics.collision import FAR
 from pchands_warp.physics.self_collision import SelfCollision
@@ -107,9 +107,6 @@ class JointSpace:
     def configuration(self, params: dict) -> torch.Tensor:
         return self.lower + self.span * params[self.key]
 
-    def refresh(self, params: dict) -> None:
-        """Nothing to do between steps (the synergy space re-linearises its IK here)."""
-
 
 @dataclass
 class State:
@@ -156,6 +153,11 @@ class GraspProblem:
         # hands slide their contacts round the object to oppose (grasp.energy.sliding_normals); a gripper's jaws
         # oppose by construction, and on them sliding normals lost lifts (README: Grasp synthesis)
         self.curvature_radius = 0.5 * self.target.narrowest_width()[0] if grasps_as_hand(m) else None
+        # the terms' constants on the device, made once (a term that copied them from the host each evaluation
+        # could not be captured into a CUDA graph)
+        tensor = lambda x: torch.tensor(np.asarray(x), dtype=torch.float32, device=device)  # noqa: E731
+        self.constants = {"attraction": tensor(self.contacts.attraction), "force": tensor(self.contacts.force),
+                          "centre": tensor(self.target.centre), "lower": tensor(m.lower), "upper": tensor(m.upper)}
         self._memo, self._approach = (None, None), None
 
     # --- evaluation ---------------------------------------------------------------------------------------
@@ -188,18 +190,18 @@ class GraspProblem:
     def objective(self) -> Objective:
         """The weighted sum of the terms of ``TERMS`` (see ``grasp.energy``)."""
         b = lambda s: s.contacts.shape[0]  # noqa: E731
-        c = self.contacts
+        c = self.constants
 
         def contact(p):  # the first term: evaluates the shared state
             s = self.state(p, fresh=True)
-            return contact_distance(s.contact_surface.d.reshape(b(s), -1), c.attraction)
+            return contact_distance(s.contact_surface.d.reshape(b(s), -1), c["attraction"])
 
         def closure(p):
             s = self.state(p)
             outward = s.contact_surface.n if self.curvature_radius is None else sliding_normals(
                 s.contacts.reshape(-1, 3), s.contact_surface.c, s.contact_surface.n, self.curvature_radius)
             normals = -outward.reshape(b(s), -1, 3)
-            return force_closure(s.contacts, normals, c.force, self.target.centre, self.lever_length)
+            return force_closure(s.contacts, normals, c["force"], c["centre"], self.lever_length)
 
         def pen(p):
             s = self.state(p)
@@ -212,7 +214,7 @@ class GraspProblem:
             "penetration": (w.penetration, pen),
             "table": (w.table, lambda p: below_plane(self.state(p).hull, self.target.table_height)),
             "self_collision": (w.self_collision, lambda p: self.state(p).self_collision),
-            "limits": (w.limits, lambda p: joint_limits(self.manipulator, self.state(p).q)),
+            "limits": (w.limits, lambda p: limit_hinge(self.state(p).q, c["lower"], c["upper"])),
         })
 
     def exact(self) -> GraspProblem:

@@ -132,10 +132,12 @@ def _schedule(steps: int):
 
 def synthesize(manipulator, obj, candidates: int = 64, steps: int = STEPS, lr: float = LEARNING_RATE, seed: int = 0,
                device: str = "cpu", space=None, weights: Weights | None = None, penetration_mode: str = "hinge",
-               progress: bool = False) -> GraspSet:
+               progress: bool = False, cuda_graph: bool | None = None) -> GraspSet:
     """Optimise ``candidates`` grasps of ``manipulator`` (a ``Manipulator`` or a name) on ``obj`` (a bundled
     object name or an object-stage path) and rank them (module docstring). ``space`` is a ``JointSpace``
-    (default) or a ``SynergySpace`` over the same manipulator."""
+    (default) or a ``SynergySpace`` over the same manipulator. ``cuda_graph`` replays one captured Adam step
+    (``optim.minimize``); by default it does on CUDA in joint space (the synergy space re-linearises between
+    steps, which a replayed graph cannot)."""
     if candidates < 1 or steps < 0:
         raise ValueError(f"candidates must be >= 1 and steps >= 0, got {candidates} and {steps}")
     m = as_manipulator(manipulator)
@@ -144,9 +146,12 @@ def synthesize(manipulator, obj, candidates: int = 64, steps: int = STEPS, lr: f
                            penetration_mode)
     check_grasp_candidates(candidates, problem.n_hull, device, "candidates")
     params = problem.initial(candidates, seed)
+    joint = isinstance(problem.space, JointSpace)
+    if cuda_graph is None:
+        cuda_graph = joint and device.startswith("cuda")
     result = minimize(problem.objective(), params, steps=steps, lr=lr, log_every=max(steps // 20, 1),
-                      lr_schedule=_schedule(steps), callback=lambda step, p: problem.space.refresh(p),
-                      progress=progress)
+                      lr_schedule=_schedule(steps), cuda_graph=cuda_graph,
+                      callback=None if joint else lambda step, p: problem.space.refresh(p), progress=progress)
     return rank(problem, result.params, result.history, time.perf_counter() - start)
 
 

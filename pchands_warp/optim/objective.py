@@ -15,6 +15,8 @@ from dataclasses import dataclass, field
 
 import torch
 
+from pchands_warp.core.autodiff import torch_allocations
+
 TermFn = Callable[[dict], torch.Tensor]
 METHODS = ("adam", "lbfgs")
 
@@ -76,6 +78,8 @@ def minimize(objective: Objective, params: dict[str, torch.Tensor], method: str 
     if steps < 0 or log_every < 1:
         raise ValueError(f"steps must be >= 0 and log_every >= 1, got {steps} and {log_every}")
     _check_params(params)
+    if cuda_graph and (method != "adam" or callback is not None):
+        raise ValueError("cuda_graph: only Adam without a callback can be captured (the step must replay as is)")
     values = list(params.values())
     history: dict[str, list[float]] = {}
     start = time.perf_counter()
@@ -128,6 +132,11 @@ def _minimize_graphed(objective, params, values, steps, lr, log_every, lr_schedu
     """Adam with one iteration captured as a CUDA graph (torch.cuda.graph) and replayed ``steps`` times."""
     if not all(v.is_cuda for v in values):
         raise ValueError("cuda_graph: every parameter must be a CUDA tensor")
+    with torch_allocations(str(values[0].device)):
+        _capture_and_replay(objective, params, values, steps, lr, log_every, lr_schedule, history, bar)
+
+
+def _capture_and_replay(objective, params, values, steps, lr, log_every, lr_schedule, history, bar) -> None:
     lr_tensor = torch.tensor(lr, device=values[0].device)
     optimiser = torch.optim.Adam(values, lr=lr_tensor, capturable=True)
     side = torch.cuda.Stream()
@@ -147,7 +156,7 @@ def _minimize_graphed(objective, params, values, steps, lr, log_every, lr_schedu
                 state[key].zero_()
             state["step"].zero_()
     graph = torch.cuda.CUDAGraph()
-    with torch.cuda.graph(graph):
+    with torch.cuda.graph(graph, stream=side):  # the warm-up's stream: autograd nodes a term keeps stay on it
         optimiser.zero_grad(set_to_none=False)
         total, energies = objective.evaluate(params)
         total.sum().backward()

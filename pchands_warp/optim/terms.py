@@ -13,6 +13,11 @@ def joint_limits(m: Manipulator, q: torch.Tensor) -> torch.Tensor:
     """sum_d ([q_d - upper_d]_+^2 + [lower_d - q_d]_+^2): a hinge that is zero inside the limits."""
     lower = torch.tensor(np.array(m.lower), dtype=q.dtype, device=q.device)
     upper = torch.tensor(np.array(m.upper), dtype=q.dtype, device=q.device)
+    return limit_hinge(q, lower, upper)
+
+
+def limit_hinge(q: torch.Tensor, lower: torch.Tensor, upper: torch.Tensor) -> torch.Tensor:
+    """``joint_limits`` with the limits given as tensors on ``q``'s device (no host copy: graph-capturable)."""
     return (torch.relu(q - upper) ** 2 + torch.relu(lower - q) ** 2).sum(dim=-1)
 
 

@@ -17,6 +17,7 @@ from pchands_warp.kinematics.model import kinematics_model
 from pchands_warp.model.geometry import shape_mesh
 from pchands_warp.model.manipulator import Manipulator
 from pchands_warp.model.sampling import farthest_point_indices
+from pchands_warp.physics.collision import mesh_topology
 
 
 @dataclass(frozen=True)
@@ -61,9 +62,12 @@ class SelfCollision:
         self._shapes = [(m.body_frame[m.body_index(s.body)], *shape_mesh(s)) for s in m.collision_shapes]
         self._tested = [v if max_vertices is None or len(v) <= max_vertices
                         else v[np.sort(farthest_point_indices(v, max_vertices))] for _, v, _ in self._shapes]
+        # closed hulls take their sign from ray parity (exact, and 5-7x faster than the winding number on CUDA)
+        closed = all(mesh_topology(v, f.astype(np.int64))[0] for _, v, f in self._shapes)
+        self.sign_method = kernels.SIGN_PARITY if closed else kernels.SIGN_WINDING
         self._meshes = [wp.Mesh(points=wp.array(v.astype(np.float32), dtype=wp.vec3, device=self.device),
                                 indices=wp.array(f.ravel(), dtype=wp.int32, device=self.device),
-                                support_winding_number=True) for _, v, f in self._shapes]
+                                support_winding_number=not closed) for _, v, f in self._shapes]
         self.candidates = [(a, b) for a, (fa, _, _) in enumerate(self._shapes) for b, (fb, _,
                                                                                        _) in enumerate(self._shapes)
                            if group[fa] != group[fb] and parent_group[group[fa]] != group[fb]
@@ -110,7 +114,7 @@ class SelfCollision:
             wp.launch(kernels.link_pair_penetration, dim=(batch, items.count),
                       inputs=[*model.joint_arrays(), items.frame_a, items.point, items.frame_b, items.mesh_b,
                               items.pair if per_pair else items.none, groups, self.margin, self.query_radius,
-                              frame_pos, frame_quat],
+                              self.sign_method, frame_pos, frame_quat],
                       outputs=[loss, grad], device=self.device)
         return loss, grad
 

@@ -16,28 +16,34 @@ DEFAULT_CANDIDATES = (16, 64, 256)
 BASELINE_STEPS = 20  # steps timed for the one-candidate baseline (scaled to the full run)
 
 
-def _optimise_seconds(m, obj: GraspObject, candidates: int, steps: int) -> float:
+def _optimise_seconds(m, obj: GraspObject, candidates: int, steps: int, cuda_graph: bool = False) -> float:
     problem = GraspProblem(m, obj)
     params = problem.initial(candidates, seed=0)
-    return minimize(problem.objective(), params, steps=steps, lr=0.02, log_every=max(steps, 1)).seconds
+    return minimize(problem.objective(), params, steps=steps, lr=0.02, log_every=max(steps, 1),
+                    cuda_graph=cuda_graph).seconds
 
 
 def profile_grasp(manipulator="allegro_hand_right", obj="tomato_soup_can", candidates=DEFAULT_CANDIDATES,
                   steps: int = STEPS, device=None) -> list[dict]:
-    """One row per batch size: optimisation seconds, candidates/s, and the ratio against optimising the same
-    candidates one at a time (its per-step time from ``BASELINE_STEPS`` steps of one candidate); then one row
-    with the time to a lift-ready grasp set (``synthesize``, 64 candidates)."""
+    """One row per batch size: optimisation seconds as ``synthesize`` runs it (on CUDA one captured step
+    replayed, its capture included), candidates/s, the ratio against optimising the same candidates one at a
+    time (its per-step time from ``BASELINE_STEPS`` eager steps of one candidate) and, on CUDA, against the
+    same batch run eagerly; then one row with the time to a lift-ready grasp set (``synthesize``, 64
+    candidates)."""
     device = resolve_device(device)
+    graph = device.startswith("cuda")
     m = as_manipulator(manipulator)
     target = GraspObject(obj, device)
     _optimise_seconds(m, target, 2, 2)  # compile and warm every kernel
     one = _optimise_seconds(m, target, 1, BASELINE_STEPS) / BASELINE_STEPS
     rows = []
     for n in candidates:
-        seconds = _optimise_seconds(m, target, n, steps)
-        rows.append({"manipulator": m.name, "object": target.name, "device": device, "candidates": n,
-                     "steps": steps, "seconds": seconds, "candidates_per_s": n / seconds,
-                     "vs_one_at_a_time": n * one * steps / seconds})
+        seconds = _optimise_seconds(m, target, n, steps, cuda_graph=graph)
+        row = {"manipulator": m.name, "object": target.name, "device": device, "candidates": n, "steps": steps,
+               "seconds": seconds, "candidates_per_s": n / seconds, "vs_one_at_a_time": n * one * steps / seconds}
+        if graph:
+            row["vs_eager"] = _optimise_seconds(m, target, n, steps) / seconds
+        rows.append(row)
     start = time.perf_counter()
     grasps = synthesize(m, obj, candidates=64, steps=steps, device=device)
     rows.append({"manipulator": m.name, "object": target.name, "device": device, "candidates": 64, "steps": steps,
@@ -47,7 +53,7 @@ def profile_grasp(manipulator="allegro_hand_right", obj="tomato_soup_can", candi
 
 def format_grasp_rows(rows: list[dict]) -> str:
     lines = [f"{'manipulator':>20} {'object':>16} {'device':>7} {'cand.':>6} {'steps':>5} {'seconds':>8} "
-             f"{'cand./s':>8} {'vs one at a time':>16}"]
+             f"{'cand./s':>8} {'vs one at a time':>16} {'graph vs eager':>14}"]
     for r in rows:
         if "lift_ready_seconds" in r:
             lines.append(f"{r['manipulator']:>20} {r['object']:>16} {r['device']:>7} {r['candidates']:>6} "
@@ -56,5 +62,5 @@ def format_grasp_rows(rows: list[dict]) -> str:
             continue
         lines.append(f"{r['manipulator']:>20} {r['object']:>16} {r['device']:>7} {r['candidates']:>6} "
                      f"{r['steps']:>5} {r['seconds']:8.2f} {r['candidates_per_s']:8.1f} "
-                     f"{r['vs_one_at_a_time']:15.1f}x")
+                     f"{r['vs_one_at_a_time']:15.1f}x" + (f" {r['vs_eager']:13.1f}x" if "vs_eager" in r else ""))
     return "\n".join(lines)
