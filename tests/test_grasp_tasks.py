@@ -32,7 +32,8 @@ def capsule_stage(tmp_path_factory):
 def test_a_gripper_lifts_a_box(tmp_path):
     box = trimesh.creation.box(extents=[0.05, 0.06, 0.09])
     stage = write_object_stage(tmp_path / "box.usda", "box", box, [box], mass=0.25)
-    result = lift("franka_gripper", str(stage), worlds=1, grasp=GraspChoice(candidates=16, screen=3, screen_worlds=2))
+    result = lift("franka_gripper", str(stage), worlds=1, grasp=GraspChoice(candidates=16, screen=3, screen_worlds=2,
+                                                                            screen_rounds=1))
     assert result["grasp"] == "synthesised (joint space)"
     assert np.shape(result["screen_score_m"]) == (3, 2)  # 3 grasps screened in 2 jittered worlds each
     assert result["success_rate"] == 1.0, result
@@ -40,7 +41,7 @@ def test_a_gripper_lifts_a_box(tmp_path):
 
 def test_relocate_carries_with_a_synthesised_grasp_by_default():
     result = relocate("robotiq_2f85", "tomato_soup_can", worlds=1, grasp=GraspChoice(candidates=16, screen=3,
-                                                                                     screen_worlds=2))
+                                                                                     screen_worlds=2, screen_rounds=1))
     assert result["grasp"] == "synthesised (joint space)"
     assert result["success_rate"] == 1.0 and result["max_distance_m"] <= 0.08, result
 
@@ -49,7 +50,7 @@ def test_relocate_carries_with_a_synthesised_grasp_by_default():
 def test_an_unseen_object_is_lifted_by_a_gripper_and_a_hand(manipulator, capsule_stage, capsys):
     capsys.readouterr()
     assert main(["task", "lift", "--manipulator", manipulator, "--object", str(capsule_stage), "--worlds", "1",
-                 "--candidates", "24", "--screen", "3", "--screen-worlds", "2", "--json"]) == 0
+                 "--candidates", "24", "--screen", "3", "--screen-worlds", "2", "--screen-rounds", "1", "--json"]) == 0
     result = json.loads(capsys.readouterr().out.strip().splitlines()[-1])
     assert result["success_rate"] == 1.0, result
 
@@ -93,7 +94,7 @@ def test_success_matrix_marks_pairs_that_do_not_fit_and_runs_that_fail(tmp_path,
     assert "narrowest width 79 mm > stroke 54 mm" in printed and "ValueError: no grasp found" in printed
     data = json.loads((out / "matrix.json").read_text())
     assert data["complete"] and data["manipulators"] == ["rethink_egripper", "robotiq_2f85"]
-    assert data["screen"] == {"grasps": 6, "worlds": 3}  # the defaults, recorded so merged parts must agree
+    assert data["screen"] == {"grasps": 6, "worlds": 3, "rounds": 3}  # the defaults: merged parts must agree
     no_fit, failed = data["cells"]
     assert not no_fit["fits"] and "success_rate" not in no_fit
     assert no_fit["narrowest_width_m"] > no_fit["opening_m"] - 0.004
@@ -139,8 +140,32 @@ def test_screening_keeps_the_grasp_that_succeeds_in_the_most_worlds():
     assert minus_distance == pytest.approx([0.0, -np.hypot(0.15, 0.03), -np.hypot(0.15, 0.10)])
 
 
+def test_screening_goes_on_in_rounds_until_a_grasp_passes_in_every_world():
+    from pchands_warp.tasks.carry import screen_in_rounds
+
+    passes = np.array([[1, 0], [0, 0], [0, 1], [1, 1], [1, 1], [0, 0], [1, 1]], bool)  # [grasps in rank order, worlds]
+    rounds = []
+
+    def run_round(indices):
+        rounds.append(indices.tolist())
+        return passes[indices], passes[indices].astype(float)
+
+    success, score = screen_in_rounds(run_round, len(passes), per_round=2, rounds=3)
+    assert rounds == [[0, 1], [2, 3]]  # grasp 3 passes both worlds: no third round
+    np.testing.assert_array_equal(success, passes[:4])
+    np.testing.assert_array_equal(score, passes[:4].astype(float))
+    rounds.clear()
+    screen_in_rounds(run_round, len(passes), per_round=2, rounds=1)
+    assert rounds == [[0, 1]]  # one round at most
+    rounds.clear()
+    success, _ = screen_in_rounds(run_round, 3, per_round=2, rounds=3)
+    assert rounds == [[0, 1], [2]] and len(success) == 3  # no more grasps than there are
+
+
 def test_a_screen_without_worlds_is_refused_before_any_work():
     with pytest.raises(ValueError, match="screen_worlds: expected >= 1"):
         lift(worlds=1, grasp=GraspChoice(screen_worlds=0))
+    with pytest.raises(ValueError, match="screen_rounds: expected >= 1"):
+        lift(worlds=1, grasp=GraspChoice(screen_rounds=0))
     with pytest.raises(ValueError, match=r"--screen-worlds\) 6000000000: needs about"):
         lift(worlds=1, grasp=GraspChoice(screen_worlds=10 ** 9))

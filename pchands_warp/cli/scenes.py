@@ -81,8 +81,8 @@ def _grasp_choice(args):
         from pchands_warp.synergy.model import SynergyModel
 
         synergy = SynergyModel.load(args.synergy)
-    return GraspChoice(args.grasp, candidates=args.candidates, screen=args.screen,
-                       screen_worlds=args.screen_worlds, synergy=synergy, synergies=args.synergies)
+    return GraspChoice(args.grasp, candidates=args.candidates, screen=args.screen, screen_worlds=args.screen_worlds,
+                       screen_rounds=args.screen_rounds, synergy=synergy, synergies=args.synergies)
 
 
 def cmd_task(args) -> int:
@@ -189,6 +189,9 @@ def add_commands(sub) -> None:
                         "worlds (default 6; 0 or 1: take the best-ranked)")
     g.add_argument("--screen-worlds", type=positive_int, default=3,
                    help="--screen: jittered worlds per grasp (default 3)")
+    g.add_argument("--screen-rounds", type=positive_int, default=3,
+                   help="--screen: while no screened grasp passes in all its worlds, screen the next N, up to this "
+                        "many rounds (default 3)")
     g.add_argument("--synergy", help="a synergy model (.pt): optimise grasps in its latent space")
     g.add_argument("--synergies", type=positive_int, default=3, help="--synergy: how many synergies (default 3)")
     g = p.add_argument_group("success matrix (lift)")

@@ -93,7 +93,9 @@ class GraspChoice:
     """How a carry task grasps: ``method`` "synthesised" (optimised by ``grasp.synthesis``, the default) or
     "scripted" (``grasp_scene``'s per-style plan); ``candidates`` optimised, of which the ``screen`` best ranked are
     tried in simulation first, each in ``screen_worlds`` jittered worlds, and the one that passes the task's own
-    test in the most of them kept (``screened_best``; 0 or 1: the best ranked is taken as it is); ``synergy`` (a
+    test in the most of them kept (``screened_best``; 0 or 1: the best ranked is taken as it is); while no
+    screened grasp passes in all its worlds, the next ``screen`` are tried, up to ``screen_rounds`` rounds
+    (``screen_in_rounds``); ``synergy`` (a
     ``SynergyModel``) optimises its first ``synergies`` latent coordinates instead of the joints; or ``grasps``, a
     ``GraspSet`` already synthesised."""
 
@@ -101,6 +103,7 @@ class GraspChoice:
     candidates: int = 64
     screen: int = 6
     screen_worlds: int = 3
+    screen_rounds: int = 3
     synergy: object = None
     grasps: object = None
     seed: int = 0
@@ -173,18 +176,37 @@ def screened_best(success: np.ndarray, score: np.ndarray) -> int:
     return int(np.lexsort((np.arange(len(score)), -np.round(score.mean(axis=1), 3), -success.sum(axis=1)))[0])
 
 
+def screen_in_rounds(run_round, grasps: int, per_round: int, rounds: int) -> tuple[np.ndarray, np.ndarray]:
+    """Screening results ``(success, score)`` ``[screened, worlds]`` over rounds of ``per_round`` grasps in rank
+    order: ``run_round(indices)`` simulates one round; the rounds stop after one in which a grasp passes in every
+    world, after ``rounds`` rounds, or when the ``grasps`` are all screened."""
+    success, score = [], []
+    for start in range(0, min(per_round * rounds, grasps), per_round):
+        s, v = run_round(np.arange(start, min(start + per_round, grasps)))
+        success.append(s)
+        score.append(v)
+        if s.all(axis=1).any():
+            break
+    return np.concatenate(success), np.concatenate(score)
+
+
 def _screen(m: Manipulator, obj, grasps, moves, outcome, choice: GraspChoice, seed: int, solver,
             device) -> tuple[int, list]:
-    """Simulate the ``choice.screen`` best-ranked grasps, each in ``choice.screen_worlds`` worlds jittered as the
-    task's are (seed ``seed + SCREEN_SEED_OFFSET``) and judged by the task's ``outcome``; the index
-    ``screened_best`` keeps and the scores ``[grasps, worlds]``."""
-    count, per_grasp = min(choice.screen, len(grasps)), choice.screen_worlds
-    plans = [synthesised_plan(m, obj, grasps, i) for i in range(count)]
-    stage = open_scene(plans[0][0])
-    trajectories = [_with_moves(k, moves).trajectory(stage.manipulator) for _, k in plans for _ in range(per_grasp)]
-    record = simulate(stage, trajectories, solver=solver, worlds=len(trajectories), seed=seed + SCREEN_SEED_OFFSET,
-                      device=device, start_at_trajectory=True)
-    success, score = (x.reshape(count, per_grasp) for x in outcome(record.arrays()["object_com"][:, :, 0]))
+    """Simulate the best-ranked grasps in rounds of ``choice.screen`` (``screen_in_rounds``), each in
+    ``choice.screen_worlds`` worlds jittered as the task's are (seed ``seed + SCREEN_SEED_OFFSET``, the same
+    jitters each round) and judged by the task's ``outcome``; the index ``screened_best`` keeps and the scores
+    ``[grasps screened, worlds]``."""
+    per_grasp = choice.screen_worlds
+    stage = open_scene(synthesised_plan(m, obj, grasps, 0)[0])
+
+    def run_round(indices):
+        plans = [synthesised_plan(m, obj, grasps, int(i))[1] for i in indices]
+        trajectories = [_with_moves(k, moves).trajectory(stage.manipulator) for k in plans for _ in range(per_grasp)]
+        record = simulate(stage, trajectories, solver=solver, worlds=len(trajectories),
+                          seed=seed + SCREEN_SEED_OFFSET, device=device, start_at_trajectory=True)
+        return tuple(x.reshape(len(indices), per_grasp) for x in outcome(record.arrays()["object_com"][:, :, 0]))
+
+    success, score = screen_in_rounds(run_round, len(grasps), choice.screen, choice.screen_rounds)
     return screened_best(success, score), np.round(score, 4).tolist()
 
 
@@ -198,6 +220,8 @@ def _carry(manipulator, obj, moves, outcome, worlds, seed, solver, device, progr
         raise ValueError(f"grasp: expected one of {GRASP_METHODS}, got '{choice.method}'")
     if choice.screen_worlds < 1:
         raise ValueError(f"grasp.screen_worlds: expected >= 1 world per screened grasp, got {choice.screen_worlds}")
+    if choice.screen_rounds < 1:
+        raise ValueError(f"grasp.screen_rounds: expected >= 1 round of screening, got {choice.screen_rounds}")
     m = as_manipulator(manipulator)
     if choice.method == "synthesised" and choice.screen > 1:  # refused before the grasps are optimised
         from pchands_warp.core.device import resolve_device
