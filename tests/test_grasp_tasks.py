@@ -33,15 +33,18 @@ def test_a_gripper_lifts_a_box(tmp_path):
     box = trimesh.creation.box(extents=[0.05, 0.06, 0.09])
     stage = write_object_stage(tmp_path / "box.usda", "box", box, [box], mass=0.25)
     result = lift("franka_gripper", str(stage), worlds=1, grasp=GraspChoice(candidates=16, screen=3, screen_worlds=2,
-                                                                            screen_rounds=1))
+                                                                            screen_rounds=1, confirm=2))
     assert result["grasp"] == "synthesised (joint space)"
     assert np.shape(result["screen_score_m"]) == (3, 2)  # 3 grasps screened in 2 jittered worlds each
+    assert np.shape(result["confirm_score_m"]) == (2, 8)  # the 2 best of them in the 8 corner worlds
+    assert result["grasp_rank"] in result["confirm_ranks"] and len(set(result["confirm_ranks"])) == 2
     assert result["success_rate"] == 1.0, result
 
 
 def test_relocate_carries_with_a_synthesised_grasp_by_default():
     result = relocate("robotiq_2f85", "tomato_soup_can", worlds=1, grasp=GraspChoice(candidates=16, screen=3,
-                                                                                     screen_worlds=2, screen_rounds=1))
+                                                                                     screen_worlds=2, screen_rounds=1,
+                                                                                     confirm=0))
     assert result["grasp"] == "synthesised (joint space)"
     assert result["success_rate"] == 1.0 and result["max_distance_m"] <= 0.08, result
 
@@ -50,7 +53,8 @@ def test_relocate_carries_with_a_synthesised_grasp_by_default():
 def test_an_unseen_object_is_lifted_by_a_gripper_and_a_hand(manipulator, capsule_stage, capsys):
     capsys.readouterr()
     assert main(["task", "lift", "--manipulator", manipulator, "--object", str(capsule_stage), "--worlds", "1",
-                 "--candidates", "24", "--screen", "3", "--screen-worlds", "2", "--screen-rounds", "1", "--json"]) == 0
+                 "--candidates", "24", "--screen", "3", "--screen-worlds", "2", "--screen-rounds", "1",
+                 "--confirm", "0", "--json"]) == 0
     result = json.loads(capsys.readouterr().out.strip().splitlines()[-1])
     assert result["success_rate"] == 1.0, result
 
@@ -140,6 +144,28 @@ def test_screening_keeps_the_grasp_that_succeeds_in_the_most_worlds():
     assert minus_distance == pytest.approx([0.0, -np.hypot(0.15, 0.03), -np.hypot(0.15, 0.10)])
 
 
+def test_confirmation_keeps_the_best_of_the_finalists_over_all_their_worlds():
+    """The 3 best screened grasps are simulated again in more worlds; the pick is the best over all of them."""
+    from pchands_warp.tasks.carry import confirmed_best
+
+    screen = np.array([[0.09, 0.0], [0.1, 0.1], [0.09, 0.09], [0.085, 0.085], [0.0, 0.0]])  # [grasps, worlds]
+    more = {1: [0.0, 0.0, 0.1], 2: [0.1, 0.1, 0.1], 3: [0.1, 0.1, 0.1]}  # grasp 1 fails twice in the new worlds
+    asked = []
+
+    def run_confirm(indices):
+        asked.append(indices.tolist())
+        rise = np.array([more[int(i)] for i in indices])
+        return rise >= 0.08, rise
+
+    index, confirmed, results = confirmed_best(screen >= 0.08, screen, run_confirm, confirm=3)
+    assert asked == [[1, 2, 3]] and confirmed == [1, 2, 3]  # screened_order's first three
+    assert index == 2  # 5 of 5 worlds, a higher mean than grasp 3's
+    np.testing.assert_array_equal(results["score"], [more[1], more[2], more[3]])
+    asked.clear()
+    assert confirmed_best(screen >= 0.08, screen, run_confirm, confirm=1) == (1, [], {}) and asked == []
+    assert confirmed_best(screen[:1] >= 0.08, screen[:1], run_confirm, confirm=3) == (0, [], {}) and asked == []
+
+
 def test_screening_goes_on_in_rounds_until_a_grasp_passes_in_every_world():
     from pchands_warp.tasks.carry import screen_in_rounds
 
@@ -167,5 +193,7 @@ def test_a_screen_without_worlds_is_refused_before_any_work():
         lift(worlds=1, grasp=GraspChoice(screen_worlds=0))
     with pytest.raises(ValueError, match="screen_rounds: expected >= 1"):
         lift(worlds=1, grasp=GraspChoice(screen_rounds=0))
+    with pytest.raises(ValueError, match=r"--confirm x 8 corner worlds\) 8000000000: needs about"):
+        lift(worlds=1, grasp=GraspChoice(confirm=10 ** 9, screen=2, screen_rounds=10 ** 9, candidates=10 ** 9))
     with pytest.raises(ValueError, match=r"--screen-worlds\) 6000000000: needs about"):
         lift(worlds=1, grasp=GraspChoice(screen_worlds=10 ** 9))

@@ -59,6 +59,25 @@ def test_worlds_get_seeded_object_jitter(drop_scene):
     np.testing.assert_allclose(body_q, a.initial_object_poses[:, 0], atol=1e-6)
 
 
+def test_fixed_jitter_offsets_repeat_in_each_group_of_worlds(drop_scene):
+    """Screening gives every grasp the same worlds: ``repeating(n, seed)`` is the first n worlds' draws, repeated;
+    ``corners`` the 8 extremes of the box."""
+    jitter = Jitter(0.01, 0.2)
+    free = build_model(drop_scene, worlds=2, seed=1, jitter=jitter).initial_object_poses
+    grouped = build_model(drop_scene, worlds=5, jitter=jitter.repeating(2, seed=1)).initial_object_poses
+    np.testing.assert_array_equal(grouped[[0, 2, 4]], np.repeat(free[:1], 3, axis=0))  # the first draws, repeated
+    np.testing.assert_array_equal(grouped[[1, 3]], np.repeat(free[1:2], 2, axis=0))
+    corners = jitter.corners().offsets
+    assert corners.shape == (8, 3) and len({tuple(c) for c in corners}) == 8
+    np.testing.assert_array_equal(np.abs(corners), np.tile([0.01, 0.01, 0.2], (8, 1)))
+    start = build_model(drop_scene, worlds=1, jitter=Jitter(0.0, 0.0)).initial_object_poses[0, 0]
+    moved = build_model(drop_scene, worlds=8, jitter=jitter.corners()).initial_object_poses[:, 0]
+    np.testing.assert_allclose(moved[:, :2] - start[:2], corners[:, :2], atol=1e-9)
+    with pytest.raises(ValueError, match=r"jitter.offsets: expected finite \[n >= 1, 3\]"):
+        Jitter(offsets=np.zeros((2, 2)))
+
+
+
 def test_fingers_start_at_the_scenes_initial_configuration():
     """Scene.q0 is where the fingers are at t = 0 (not only where their drives pull them): a gripper that starts
     closed and opens near an object sweeps it."""

@@ -82,7 +82,8 @@ def _grasp_choice(args):
 
         synergy = SynergyModel.load(args.synergy)
     return GraspChoice(args.grasp, candidates=args.candidates, screen=args.screen, screen_worlds=args.screen_worlds,
-                       screen_rounds=args.screen_rounds, synergy=synergy, synergies=args.synergies)
+                       screen_rounds=args.screen_rounds, confirm=args.confirm, synergy=synergy,
+                       synergies=args.synergies)
 
 
 def cmd_task(args) -> int:
@@ -192,6 +193,9 @@ def add_commands(sub) -> None:
     g.add_argument("--screen-rounds", type=positive_int, default=3,
                    help="--screen: while no screened grasp passes in all its worlds, screen the next N, up to this "
                         "many rounds (default 3)")
+    g.add_argument("--confirm", type=non_negative_int, default=3,
+                   help="--screen: simulate the N best screened grasps again in the 8 corners of the jitter box "
+                        "and keep the best over all their worlds (default 3; 0 or 1: keep the screen's pick)")
     g.add_argument("--synergy", help="a synergy model (.pt): optimise grasps in its latent space")
     g.add_argument("--synergies", type=positive_int, default=3, help="--synergy: how many synergies (default 3)")
     g = p.add_argument_group("success matrix (lift)")

@@ -10,7 +10,8 @@ from __future__ import annotations
 
 import time
 import warnings
-from dataclasses import dataclass, field
+from dataclasses import dataclass, field, replace
+from itertools import product
 
 import numpy as np
 import warp as wp
@@ -38,12 +39,37 @@ class SimulationDiverged(RuntimeError):
         self.step, self.body, self.world, self.record = step, body, world, record
 
 
+def _draws(rng, xy: float, yaw: float, n: int) -> np.ndarray:
+    """``n`` uniform offsets ``[n, 3]`` (dx, dy, yaw) in ±xy, ±yaw, drawn in that order from ``rng``."""
+    return np.array([(*rng.uniform(-xy, xy, 2), rng.uniform(-yaw, yaw)) for _ in range(n)]).reshape(n, 3)
+
+
 @dataclass
 class Jitter:
-    """Per-world uniform randomisation of every object's pose: ±xy metres in x and y, ±yaw radians about z."""
+    """Per-world uniform randomisation of every object's pose: ±xy metres in x and y, ±yaw radians about z.
+    ``offsets`` ``[n, 3]`` (dx, dy, yaw) fixes them instead: world w takes row w mod n, every object alike (groups
+    of worlds trying different grasps then meet the same poses)."""
 
     xy: float = 0.005
     yaw: float = 0.25
+    offsets: np.ndarray | None = None
+
+    def __post_init__(self):
+        if self.offsets is not None:
+            self.offsets = np.asarray(self.offsets, dtype=np.float64)
+            if self.offsets.ndim != 2 or self.offsets.shape[1:] != (3,) or not len(self.offsets) \
+                    or not np.all(np.isfinite(self.offsets)):
+                raise ValueError("jitter.offsets: expected finite [n >= 1, 3] rows (dx, dy, yaw), got shape "
+                                 f"{self.offsets.shape}")
+
+    def repeating(self, n: int, seed: int) -> Jitter:
+        """``n`` offsets drawn with ``seed`` as the first ``n`` worlds' would be, repeated every ``n`` worlds."""
+        return replace(self, offsets=_draws(np.random.default_rng(seed), self.xy, self.yaw, n))
+
+    def corners(self) -> Jitter:
+        """The 8 corners of the box (±xy, ±xy, ±yaw), repeated every 8 worlds: its extreme poses."""
+        return replace(self, offsets=np.array(list(product((-self.xy, self.xy), (-self.xy, self.xy),
+                                                             (-self.yaw, self.yaw)))))
 
 
 @dataclass
@@ -130,10 +156,10 @@ def _jitter_objects(sim: SimModel, template, seed: int, jitter: Jitter) -> np.nd
     poses = np.zeros((sim.worlds, len(sim.object_bodies), 7))
     for k, body in enumerate(sim.object_bodies):
         start = template.joint_q_start[child.index(int(body))]
+        offsets = jitter.offsets if jitter.offsets is not None else _draws(rng, jitter.xy, jitter.yaw, sim.worlds)
         for w in range(sim.worlds):
             c = w * sim.coords_per_world + start
-            dx, dy = rng.uniform(-jitter.xy, jitter.xy, 2)
-            yaw = rng.uniform(-jitter.yaw, jitter.yaw)
+            dx, dy, yaw = offsets[w % len(offsets)]
             q[c:c + 2] += (dx, dy)
             q[c + 3:c + 7] = quat_multiply(quat_from_axis_angle(np.array([0.0, 0.0, 1.0]), np.array(yaw)),
                                            q[c + 3:c + 7])

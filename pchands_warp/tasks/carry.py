@@ -19,7 +19,7 @@ from pchands_warp.io.objects import object_info
 from pchands_warp.kinematics.fk import fk
 from pchands_warp.model.anchors import FINGERTIPS
 from pchands_warp.model.manipulator import Manipulator
-from pchands_warp.sim.runner import simulate
+from pchands_warp.sim.runner import Jitter, simulate
 from pchands_warp.sim.scene import PlacedObject, Scene
 from pchands_warp.sim.stage import open_scene
 from pchands_warp.tasks.keyframes import Keyframes, shifted, summary
@@ -95,15 +95,17 @@ class GraspChoice:
     tried in simulation first, each in ``screen_worlds`` jittered worlds, and the one that passes the task's own
     test in the most of them kept (``screened_best``; 0 or 1: the best ranked is taken as it is); while no
     screened grasp passes in all its worlds, the next ``screen`` are tried, up to ``screen_rounds`` rounds
-    (``screen_in_rounds``); ``synergy`` (a
-    ``SynergyModel``) optimises its first ``synergies`` latent coordinates instead of the joints; or ``grasps``, a
-    ``GraspSet`` already synthesised."""
+    (``screen_in_rounds``); then the ``confirm`` best screened are tried again in the 8 corner worlds of the
+    jitter box and the best over all their worlds kept (0 or 1: the screen's pick); ``synergy`` (a ``SynergyModel``)
+    optimises its first ``synergies`` latent coordinates instead of the joints; or ``grasps``, a ``GraspSet``
+    already synthesised."""
 
     method: str = GRASP_METHODS[0]
     candidates: int = 64
     screen: int = 6
     screen_worlds: int = 3
     screen_rounds: int = 3
+    confirm: int = 3
     synergy: object = None
     grasps: object = None
     seed: int = 0
@@ -169,11 +171,16 @@ def relocate_outcome(com: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
     return distance <= RELOCATE_RADIUS, -distance
 
 
+def screened_order(success: np.ndarray, score: np.ndarray) -> np.ndarray:
+    """Screened grasps ``[grasps, worlds]`` (best-ranked grasp first), best first: the most successful worlds,
+    then the highest mean score (m, to the mm: the lift's rise, minus the relocate's distance), then the better
+    ranked."""
+    return np.lexsort((np.arange(len(score)), -np.round(score.mean(axis=1), 3), -success.sum(axis=1)))
+
+
 def screened_best(success: np.ndarray, score: np.ndarray) -> int:
-    """The grasp to keep from screening results ``[grasps, worlds]`` (best-ranked grasp first): the most successful
-    worlds, then the highest mean score (m, to the mm: the lift's rise, minus the relocate's distance), then the
-    better ranked."""
-    return int(np.lexsort((np.arange(len(score)), -np.round(score.mean(axis=1), 3), -success.sum(axis=1)))[0])
+    """The grasp to keep from screening results ``[grasps, worlds]``: the first of ``screened_order``."""
+    return int(screened_order(success, score)[0])
 
 
 def screen_in_rounds(run_round, grasps: int, per_round: int, rounds: int) -> tuple[np.ndarray, np.ndarray]:
@@ -190,24 +197,42 @@ def screen_in_rounds(run_round, grasps: int, per_round: int, rounds: int) -> tup
     return np.concatenate(success), np.concatenate(score)
 
 
+def confirmed_best(success: np.ndarray, score: np.ndarray, run_confirm, confirm: int) -> tuple[int, list, dict]:
+    """The grasp kept after screening results ``(success, score)`` ``[screened, worlds]``: the ``confirm`` first of
+    ``screened_order`` are simulated again by ``run_confirm(indices)`` (more worlds each) and the best over all
+    their worlds kept (``screened_best``); ``confirm`` < 2 keeps the screen's pick. Returns the index, the indices
+    confirmed and their confirmation results ``(success, score)``."""
+    finalists = screened_order(success, score)[:confirm] if confirm > 1 else np.zeros(0, np.int64)
+    if len(finalists) < 2:
+        return screened_best(success, score), [], {}
+    more_success, more_score = run_confirm(finalists)
+    best = screened_best(np.hstack([success[finalists], more_success]), np.hstack([score[finalists], more_score]))
+    return int(finalists[best]), finalists.tolist(), {"success": more_success, "score": more_score}
+
+
 def _screen(m: Manipulator, obj, grasps, moves, outcome, choice: GraspChoice, seed: int, solver,
-            device) -> tuple[int, list]:
+            device) -> tuple[int, dict]:
     """Simulate the best-ranked grasps in rounds of ``choice.screen`` (``screen_in_rounds``), each in
-    ``choice.screen_worlds`` worlds jittered as the task's are (seed ``seed + SCREEN_SEED_OFFSET``, the same
-    jitters each round) and judged by the task's ``outcome``; the index ``screened_best`` keeps and the scores
-    ``[grasps screened, worlds]``."""
-    per_grasp = choice.screen_worlds
+    ``choice.screen_worlds`` worlds jittered as the task's are (seed ``seed + SCREEN_SEED_OFFSET``, every grasp
+    meeting the same jitters) and judged by the task's ``outcome``, then confirm the best (``confirmed_best``:
+    ``choice.confirm`` grasps in the jitter box's 8 corners, its extremes); the index kept and the scores (rank
+    order; ``[grasps, worlds]``)."""
     stage = open_scene(synthesised_plan(m, obj, grasps, 0)[0])
 
-    def run_round(indices):
+    def run(indices, jitter: Jitter):
+        per_grasp = len(jitter.offsets)
         plans = [synthesised_plan(m, obj, grasps, int(i))[1] for i in indices]
         trajectories = [_with_moves(k, moves).trajectory(stage.manipulator) for k in plans for _ in range(per_grasp)]
-        record = simulate(stage, trajectories, solver=solver, worlds=len(trajectories),
-                          seed=seed + SCREEN_SEED_OFFSET, device=device, start_at_trajectory=True)
+        record = simulate(stage, trajectories, solver=solver, worlds=len(trajectories), jitter=jitter,
+                          device=device, start_at_trajectory=True)
         return tuple(x.reshape(len(indices), per_grasp) for x in outcome(record.arrays()["object_com"][:, :, 0]))
 
-    success, score = screen_in_rounds(run_round, len(grasps), choice.screen, choice.screen_rounds)
-    return screened_best(success, score), np.round(score, 4).tolist()
+    screen_worlds = Jitter().repeating(choice.screen_worlds, seed + SCREEN_SEED_OFFSET)
+    success, score = screen_in_rounds(lambda i: run(i, screen_worlds), len(grasps), choice.screen,
+                                      choice.screen_rounds)
+    index, confirmed, more = confirmed_best(success, score, lambda i: run(i, Jitter().corners()), choice.confirm)
+    return index, {"screen_score_m": np.round(score, 4).tolist(), "confirm_ranks": confirmed,
+                   "confirm_score_m": np.round(more.get("score", np.zeros((0, 0))), 4).tolist()}
 
 
 def _carry(manipulator, obj, moves, outcome, worlds, seed, solver, device, progress, out, closing=None,
@@ -228,17 +253,19 @@ def _carry(manipulator, obj, moves, outcome, worlds, seed, solver, device, progr
 
         check_worlds(min(choice.screen, choice.candidates) * choice.screen_worlds, m.n_bodies + 1,
                      resolve_device(device), "grasp screen (--screen x --screen-worlds)")
+        check_worlds(min(choice.confirm, choice.screen * choice.screen_rounds, choice.candidates)
+                     * len(Jitter().corners().offsets), m.n_bodies + 1, resolve_device(device),
+                     "grasp confirmation (--confirm x 8 corner worlds)")
     if closing is not None or choice.method == "scripted":
         scene, k, _ = grasp_scene(m, obj, closing=closing)
         about = {"grasp": "scripted"}
     else:
         grasps = _synthesised(m, obj, choice, device)
         index, screened = (_screen(m, obj, grasps, moves, outcome, choice, seed, solver, device)
-                           if choice.screen > 1 else (0, []))
+                           if choice.screen > 1 else (0, {"screen_score_m": []}))
         scene, k = synthesised_plan(m, obj, grasps, index)
         about = {"grasp": f"synthesised ({grasps.space} space)", "grasp_rank": index,
-                 "grasp_energy": float(grasps.total[index]), "grasp_seconds": float(grasps.seconds),
-                 "screen_score_m": screened}
+                 "grasp_energy": float(grasps.total[index]), "grasp_seconds": float(grasps.seconds), **screened}
     k = _with_moves(k, moves)
     record = simulate(scene, k.trajectory(open_scene(scene).manipulator), solver=solver, worlds=worlds, seed=seed,
                       device=device, progress=progress)
