@@ -98,7 +98,7 @@ def test_success_matrix_marks_pairs_that_do_not_fit_and_runs_that_fail(tmp_path,
     assert "narrowest width 79 mm > stroke 54 mm" in printed and "ValueError: no grasp found" in printed
     data = json.loads((out / "matrix.json").read_text())
     assert data["complete"] and data["manipulators"] == ["rethink_egripper", "robotiq_2f85"]
-    assert data["screen"] == {"grasps": 6, "worlds": 3, "rounds": 3}  # the defaults: merged parts must agree
+    assert data["screen"] == {"grasps": 6, "worlds": 3, "rounds": 3, "confirm": 3}  # the defaults: parts must agree
     no_fit, failed = data["cells"]
     assert not no_fit["fits"] and "success_rate" not in no_fit
     assert no_fit["narrowest_width_m"] > no_fit["opening_m"] - 0.004
