@@ -262,7 +262,8 @@ def _carry(manipulator, obj, moves, outcome, worlds, seed, solver, device, progr
     else:
         grasps = _synthesised(m, obj, choice, device)
         index, screened = (_screen(m, obj, grasps, moves, outcome, choice, seed, solver, device)
-                           if choice.screen > 1 else (0, {"screen_score_m": []}))
+                           if choice.screen > 1 else (0, {"screen_score_m": [], "confirm_ranks": [],
+                                                          "confirm_score_m": []}))
         scene, k = synthesised_plan(m, obj, grasps, index)
         about = {"grasp": f"synthesised ({grasps.space} space)", "grasp_rank": index,
                  "grasp_energy": float(grasps.total[index]), "grasp_seconds": float(grasps.seconds), **screened}
