@@ -168,6 +168,29 @@ def test_template_stage_round_trip(human, tmp_path):
     assert load_template(path).n_nodes == human.n_nodes
 
 
+def test_fingertip_surface_passes_through_the_tip_anchors():
+    """The distal phalanges end in spheres whose front is the tip anchor: the builder's surface (the exact union
+    per body, smoothly blended between bodies) passes through each tip anchor at the rest pose, and 5 mm beyond
+    it along the phalanx is 5 mm outside; a smooth union within the body would bulge the tip by BLEND / 4."""
+    from pchands_warp.model.anchors import FINGERTIPS
+
+    m = pw.load_manipulator("human_hand_right")
+    q0 = m.clipped_zero
+    rest = pw.fk(m, q0[None])
+    tips = rest.anchors[0][list(FINGERTIPS)].astype(np.float64)
+    spheres = [s for s in m.collision_shapes if s.kind == "sphere"]
+    assert len(spheres) == len(FINGERTIPS)
+    centres = np.array([rest.body_pos[0][m.body_index(s.body)] + quat_to_matrix(
+        rest.body_quat[0][m.body_index(s.body)].astype(np.float64)) @ s.pos for s in spheres])
+    nearest = np.linalg.norm(tips[:, None] - centres[None], axis=-1).argmin(1)
+    outward = tips - centres[nearest]
+    np.testing.assert_allclose(np.linalg.norm(outward, axis=1), [spheres[i].size[0] for i in nearest], atol=1e-5)
+    beyond = tips + 0.005 * outward / np.linalg.norm(outward, axis=1, keepdims=True)
+    d, items = build.bone_distances(m, q0, np.concatenate([tips, beyond]))
+    np.testing.assert_allclose(build.smooth_union(build.body_union(d, items)), [0.0] * 5 + [0.005] * 5, atol=1e-5)
+    assert build.smooth_union(d)[:5].max() < -build.BLEND / 8  # the bulge the per-body union removes
+
+
 def test_builder_makes_a_closed_volume():
     m = pw.load_manipulator("human_hand_right")
     coarse = build.human_template(m, max_tet_volume=1e-7)

@@ -9,6 +9,9 @@ palmar side -y, flexion positive about +x), so the end-effector frame starts clo
 - Joint limits (degrees) from Hume et al., J. Hand Surg. 15A (1990) and Lee and Jung, Int. J. Ind. Ergon. 2015:
   finger MCP flexion -20..90, abduction ±20; PIP 0..110; DIP 0..80; thumb CMC abduction 0..60, CMC rotation
   ±45 (opposition), MCP -10..60, IP -15..80.
+- Collision: a box palm and a cylinder per phalanx; a distal phalanx is a cylinder capped by a sphere of its
+  radius, its front at the fingertip anchor: a rounded fingertip, not a flat end whose rim touches the object at
+  one edge point.
 - Anchors (seed 000 §2): per finger one anchor on the palmar side of each phalanx and one at the tip
   (thumb 0-3, index 4-7, middle 8-11, ring 12-15, little 16-19), two on the palm (20 index side, 21 little side).
 """
@@ -40,6 +43,14 @@ def _link(name: str, mass: float, collision: str = "") -> str:
 def _cylinder(length: float, radius: float) -> str:
     return (f'<collision><origin xyz="0 0 {length / 2:.5f}"/><geometry>'
             f'<cylinder radius="{radius}" length="{length:.5f}"/></geometry></collision>')
+
+
+def _phalanx(length: float, radius: float, distal: bool) -> str:
+    """A phalanx's collision: a cylinder; a distal one ends in a sphere (the fingertip), its front at ``length``."""
+    if not distal:
+        return _cylinder(length, radius)
+    return _cylinder(length - radius, radius) + (f'<collision><origin xyz="0 0 {length - radius:.5f}"/><geometry>'
+                                                 f'<sphere radius="{radius}"/></geometry></collision>')
 
 
 def _joint(name: str, kind: str, parent: str, child: str, xyz: str, rpy: str = "0 0 0", axis: str = "1 0 0",
@@ -75,7 +86,7 @@ def human_hand_urdf(hand_length: float = HAND_LENGTH, name: str = "human_hand_ri
                             axis="0 -1 0", limits=FINGER_LIMITS["abd"]))
         offsets = (0.0, *lengths[:2])
         for k, (joint, length) in enumerate(zip(("mcp", "pip", "dip"), lengths)):
-            parts.append(_link(links[k + 1], 0.02 - 0.005 * k, _cylinder(length, PHALANX_RADIUS[k])))
+            parts.append(_link(links[k + 1], 0.02 - 0.005 * k, _phalanx(length, PHALANX_RADIUS[k], k == 2)))
             parts.append(_joint(f"{f}_{joint}", "revolute", links[k], links[k + 1], f"0 0 {offsets[k]:.5f}",
                                 limits=FINGER_LIMITS[joint]))
         base = 4 * (1 + list(FINGER_BONES).index(f))
@@ -90,7 +101,7 @@ def human_hand_urdf(hand_length: float = HAND_LENGTH, name: str = "human_hand_ri
                         rpy="-0.7854 0 -1.5708", axis="0 0 -1", limits=THUMB_LIMITS["rot"]))
     chain = (("cmc", "0 1 0", 0.0, meta), ("mcp", "1 0 0", meta, prox), ("ip", "1 0 0", prox, dist))
     for k, (joint, axis, offset, length) in enumerate(chain):
-        parts.append(_link(thumb[k + 1], 0.02 - 0.005 * k, _cylinder(length, PHALANX_RADIUS[0] + 0.001)))
+        parts.append(_link(thumb[k + 1], 0.02 - 0.005 * k, _phalanx(length, PHALANX_RADIUS[0] + 0.001, k == 2)))
         parts.append(_joint(f"thumb_{joint}", "revolute", thumb[k], thumb[k + 1], f"0 0 {offset:.5f}", axis=axis,
                             limits=THUMB_LIMITS[joint]))
     for k, (_, _, _, length) in enumerate(chain):

@@ -28,7 +28,8 @@ DECIMATION_TRIES = 10
 
 def bones(m: Manipulator, q) -> list[tuple[int, str, np.ndarray, np.ndarray, float]]:
     """The bones at configuration ``q [dof]``: ``(body, kind, a, b, radius)`` with kind "capsule" (axis a-b,
-    root frame) or "box" (a = centre, b = half extents, in the body frame) from the collision shapes."""
+    root frame; a sphere is one of no length) or "box" (a = centre, b = half extents, in the body frame) from the
+    collision shapes."""
     rest = fk(m, np.asarray(q, dtype=np.float64)[None])
     out = []
     for shape in m.collision_shapes:
@@ -39,10 +40,13 @@ def bones(m: Manipulator, q) -> list[tuple[int, str, np.ndarray, np.ndarray, flo
             ends = shape.pos + quat_rotate(shape.quat, np.array([[0, 0, -length / 2], [0, 0, length / 2]]))
             a, e = pos + quat_rotate(quat, ends)
             out.append((b, "capsule", a, e, radius))
+        elif shape.kind == "sphere":  # a capsule of no length
+            centre = pos + quat_rotate(quat, np.asarray(shape.pos, float))
+            out.append((b, "capsule", centre, centre, float(shape.size[0])))
         elif shape.kind == "box":
             out.append((b, "box", np.asarray(shape.pos, float), np.asarray(shape.size, float) / 2, 0.0))
         else:
-            raise ValueError(f"body '{shape.body}': a human template is built from cylinders and boxes, got "
+            raise ValueError(f"body '{shape.body}': a human template is built from cylinders, spheres and boxes, got "
                              f"'{shape.kind}'")
     return out
 
@@ -71,6 +75,13 @@ def bone_distances(m: Manipulator, q, x: np.ndarray, rounding: float = PALM_ROUN
             local = quat_rotate(np.array([-1, -1, -1, 1.0]) * rest.body_quat[0, b], x - rest.body_pos[0, b]) - a
             out[:, j] = _box_distance(local, e - rounding) - rounding
     return out, items
+
+
+def body_union(d: np.ndarray, items: list) -> np.ndarray:
+    """``[P, bodies]``: the exact union (minimum) of each body's bones, so the smooth union blends between bodies
+    only (a fingertip's sphere and its phalanx would otherwise bulge where they coincide)."""
+    body = np.array([b for b, *_ in items])
+    return np.stack([d[:, body == b].min(axis=1) for b in dict.fromkeys(body.tolist())], axis=1)
 
 
 def smooth_union(d: np.ndarray, k: float = BLEND) -> np.ndarray:
@@ -156,7 +167,7 @@ def human_template(m: Manipulator, voxel: float = 0.0015, faces: int = 6000, max
     axes = [np.linspace(lower[i], lower[i] + voxel * (shape[i] - 1), shape[i]) for i in range(3)]
     upper = np.array([ax[-1] for ax in axes])
     grid = np.stack(np.meshgrid(*axes, indexing="ij"), -1).reshape(-1, 3)
-    sdf = smooth_union(bone_distances(m, q0, grid)[0]).reshape(shape)
+    sdf = smooth_union(body_union(*bone_distances(m, q0, grid))).reshape(shape)
     skin = trimesh.smoothing.filter_taubin(extract_mesh(-sdf, 0.0, lower, upper), iterations=SMOOTHING)
     nodes, tets = _decimated_volume(skin, faces, max_tet_volume)
     surface = boundary_faces(tets)
