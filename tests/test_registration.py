@@ -245,7 +245,7 @@ def test_robust_data_terms_gradients_match_finite_differences(human):
             problem._memo = (None, None)
             return float(term(probe, 0.002))
 
-        fd = central_difference(f, value, 1e-3)
+        fd = central_difference(f, value, 1e-5)  # 0.1 um: no surface vertex changes its nearest target point
         np.testing.assert_allclose(params["position"].grad.numpy()[0], fd, rtol=5e-2, atol=5e-2 * np.abs(fd).max())
 
 
