@@ -92,6 +92,8 @@ def test_human_template_is_a_closed_skinned_volume(human):
     assert surface.is_watertight and surface.volume > 0
     assert 2000 <= human.n_surface <= 5000 and human.deformable
     np.testing.assert_allclose(human.bone_weight.sum(1), 1.0, atol=1e-5)
+    body = np.sort(human.bone_body, axis=1)
+    assert not (body[:, 1:] == body[:, :-1]).any()  # a body (a fingertip's sphere and phalanx) takes one slot
     boundary = build.boundary_faces(human.tets)
     assert np.array_equal(np.sort(np.unique(boundary)), np.arange(human.n_surface))  # the surface is the boundary
     np.testing.assert_allclose(human.surface(human.rest_q)[0], human.surface_nodes, atol=1e-6)
@@ -186,9 +188,11 @@ def test_fingertip_surface_passes_through_the_tip_anchors():
     outward = tips - centres[nearest]
     np.testing.assert_allclose(np.linalg.norm(outward, axis=1), [spheres[i].size[0] for i in nearest], atol=1e-5)
     beyond = tips + 0.005 * outward / np.linalg.norm(outward, axis=1, keepdims=True)
-    d, items = build.bone_distances(m, q0, np.concatenate([tips, beyond]))
-    np.testing.assert_allclose(build.smooth_union(build.body_union(d, items)), [0.0] * 5 + [0.005] * 5, atol=1e-5)
-    assert build.smooth_union(d)[:5].max() < -build.BLEND / 8  # the bulge the per-body union removes
+    points = np.concatenate([tips, beyond])
+    np.testing.assert_allclose(build.smooth_union(build.body_distances(m, q0, points)[0]), [0.0] * 5 + [0.005] * 5,
+                               atol=1e-5)
+    bulged = build.smooth_union(build.bone_distances(m, q0, points)[0])  # a smooth union within each body too
+    assert bulged[:5].max() < -build.BLEND / 8
 
 
 def test_builder_makes_a_closed_volume():

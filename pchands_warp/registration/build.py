@@ -4,8 +4,9 @@ The skin is the zero level set of a smooth union (polynomial smooth minimum, Qui
 fields of the phalanx capsules (the collision cylinders' axes with their radii) and a rounded palm box, at the
 rest configuration, meshed by Warp's marching cubes (``render.extract_mesh``), decimated by trimesh (quadric
 decimation) and filled by TetGen (``physics.tetmesh.tetrahedralize``); the boundary of the tet mesh is the
-template surface, so surface vertices are tet nodes. LBS weights fall off with the distance to each bone
-(a phalanx axis, or the palm box): w_b ∝ (d_b + eps)^-power over the ``bones`` nearest, normalised.
+template surface, so surface vertices are tet nodes. LBS weights fall off with the distance to each body (its
+shapes' union: a phalanx capsule, a fingertip's capsule and sphere, or the palm box): w_b ∝ (d_b + eps)^-power
+over the ``n_bones`` nearest bodies, normalised.
 """
 
 from __future__ import annotations
@@ -77,11 +78,14 @@ def bone_distances(m: Manipulator, q, x: np.ndarray, rounding: float = PALM_ROUN
     return out, items
 
 
-def body_union(d: np.ndarray, items: list) -> np.ndarray:
-    """``[P, bodies]``: the exact union (minimum) of each body's bones, so the smooth union blends between bodies
-    only (a fingertip's sphere and its phalanx would otherwise bulge where they coincide)."""
+def body_distances(m: Manipulator, q, x: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """Signed distances ``[P, bodies]`` from root-frame points to each body's solid, the exact union (minimum) of
+    its bones, and those bodies' indices: the smooth union blends between bodies only (a fingertip's sphere and its
+    phalanx would otherwise bulge where they coincide) and a body takes one weight slot."""
+    d, items = bone_distances(m, q, x)
     body = np.array([b for b, *_ in items])
-    return np.stack([d[:, body == b].min(axis=1) for b in dict.fromkeys(body.tolist())], axis=1)
+    ids = np.array(list(dict.fromkeys(body.tolist())), dtype=np.int64)
+    return np.stack([d[:, body == b].min(axis=1) for b in ids], axis=1), ids
 
 
 def smooth_union(d: np.ndarray, k: float = BLEND) -> np.ndarray:
@@ -98,15 +102,14 @@ def smooth_union(d: np.ndarray, k: float = BLEND) -> np.ndarray:
 def skin_weights(m: Manipulator, q, x: np.ndarray, n_bones: int = 4, eps: float = WEIGHT_EPS,
                  power: float = WEIGHT_POWER) -> tuple[np.ndarray, np.ndarray]:
     """``(bone_body [P, K], bone_weight [P, K])`` of root-frame points: inverse-distance weights of the
-    ``n_bones`` nearest bones (distance to the solid, 0 inside), normalised."""
-    d, items = bone_distances(m, q, x)
+    ``n_bones`` nearest bodies (distance to the body's solid, 0 inside), normalised."""
+    d, ids = body_distances(m, q, x)
     d = np.maximum(d, 0.0)
     k = min(n_bones, d.shape[1])
     nearest = np.argsort(d, axis=1)[:, :k]
     w = (np.take_along_axis(d, nearest, 1) + eps) ** -power
     w /= w.sum(1, keepdims=True)
-    body = np.array([b for b, *_ in items])[nearest]
-    return body.astype(np.int64), w
+    return ids[nearest], w
 
 
 def boundary_faces(tets: np.ndarray) -> np.ndarray:
@@ -167,7 +170,7 @@ def human_template(m: Manipulator, voxel: float = 0.0015, faces: int = 6000, max
     axes = [np.linspace(lower[i], lower[i] + voxel * (shape[i] - 1), shape[i]) for i in range(3)]
     upper = np.array([ax[-1] for ax in axes])
     grid = np.stack(np.meshgrid(*axes, indexing="ij"), -1).reshape(-1, 3)
-    sdf = smooth_union(body_union(*bone_distances(m, q0, grid))).reshape(shape)
+    sdf = smooth_union(body_distances(m, q0, grid)[0]).reshape(shape)
     skin = trimesh.smoothing.filter_taubin(extract_mesh(-sdf, 0.0, lower, upper), iterations=SMOOTHING)
     nodes, tets = _decimated_volume(skin, faces, max_tet_volume)
     surface = boundary_faces(tets)
