@@ -200,6 +200,8 @@ def test_builder_makes_a_closed_volume():
     coarse = build.human_template(m, max_tet_volume=1e-7)
     assert trimesh.Trimesh(coarse.surface_nodes, coarse.faces).is_watertight
     assert coarse.tets.max() < coarse.n_nodes and len(coarse.tets) > coarse.n_surface // 2
+    body = np.sort(coarse.bone_body, axis=1)
+    assert not (body[:, 1:] == body[:, :-1]).any()  # the weights rank bodies, not their shapes
     tet = np.array([[0, 1, 2, 3]])
     faces = build.boundary_faces(tet)
     nodes = np.array([[0, 0, 0], [1, 0, 0], [0, 1, 0], [0, 0, 1.0]])
