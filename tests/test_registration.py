@@ -87,13 +87,18 @@ def lbs_reference(template, q, offsets, position, rotation):
     return out @ rotation.T + position
 
 
+def names_each_body_once(template) -> bool:
+    """No template node gives two of its weight slots to one body (a fingertip's sphere and phalanx are one)."""
+    body = np.sort(template.bone_body, axis=1)
+    return not (body[:, 1:] == body[:, :-1]).any()
+
+
 def test_human_template_is_a_closed_skinned_volume(human):
     surface = trimesh.Trimesh(human.surface_nodes, human.faces, process=False)
     assert surface.is_watertight and surface.volume > 0
     assert 2000 <= human.n_surface <= 5000 and human.deformable
     np.testing.assert_allclose(human.bone_weight.sum(1), 1.0, atol=1e-5)
-    body = np.sort(human.bone_body, axis=1)
-    assert not (body[:, 1:] == body[:, :-1]).any()  # a body (a fingertip's sphere and phalanx) takes one slot
+    assert names_each_body_once(human)
     boundary = build.boundary_faces(human.tets)
     assert np.array_equal(np.sort(np.unique(boundary)), np.arange(human.n_surface))  # the surface is the boundary
     np.testing.assert_allclose(human.surface(human.rest_q)[0], human.surface_nodes, atol=1e-6)
@@ -200,8 +205,7 @@ def test_builder_makes_a_closed_volume():
     coarse = build.human_template(m, max_tet_volume=1e-7)
     assert trimesh.Trimesh(coarse.surface_nodes, coarse.faces).is_watertight
     assert coarse.tets.max() < coarse.n_nodes and len(coarse.tets) > coarse.n_surface // 2
-    body = np.sort(coarse.bone_body, axis=1)
-    assert not (body[:, 1:] == body[:, :-1]).any()  # the weights rank bodies, not their shapes
+    assert names_each_body_once(coarse)
     tet = np.array([[0, 1, 2, 3]])
     faces = build.boundary_faces(tet)
     nodes = np.array([[0, 0, 0], [1, 0, 0], [0, 1, 0], [0, 0, 1.0]])
