@@ -3,6 +3,7 @@ bundled set does not hold (a capsule made here and imported through the CLI) is 
 the grasp command writes its three files; the fit check refuses objects wider than the stroke."""
 
 import json
+from types import SimpleNamespace
 
 import numpy as np
 import pytest
@@ -98,7 +99,9 @@ def test_success_matrix_marks_pairs_that_do_not_fit_and_runs_that_fail(tmp_path,
     assert "narrowest width 79 mm > stroke 54 mm" in printed and "ValueError: no grasp found" in printed
     data = json.loads((out / "matrix.json").read_text())
     assert data["complete"] and data["manipulators"] == ["rethink_egripper", "robotiq_2f85"]
-    assert data["screen"] == {"grasps": 6, "worlds": 3, "rounds": 3, "confirm": 3}  # the defaults: parts must agree
+    # the defaults: the parts must agree
+    assert data["screen"] == {"grasps": 6, "worlds": 3, "rounds": 3, "confirm": 3, "batches": 3,
+                              "verify": 8}
     no_fit, failed = data["cells"]
     assert not no_fit["fits"] and "success_rate" not in no_fit
     assert no_fit["narrowest_width_m"] > no_fit["opening_m"] - 0.004
@@ -122,7 +125,8 @@ def test_carry_moves_extend_a_copy_of_the_grasp_keyframes():
 
 def test_screening_keeps_the_grasp_that_succeeds_in_the_most_worlds():
     """Lift rises [grasps, worlds] in metres (8 cm or more succeeds); relocate's scores are minus the distance."""
-    from pchands_warp.tasks.carry import lift_outcome, relocate_outcome, screened_best
+    from pchands_warp.tasks.carry import lift_outcome, relocate_outcome
+    from pchands_warp.tasks.screening import screened_best
 
     rise = np.array([[0.125, 0.0, 0.124],   # the highest single world, succeeds in 2
                      [0.081, 0.082, 0.080],  # succeeds in all 3, the lowest mean of those
@@ -146,7 +150,7 @@ def test_screening_keeps_the_grasp_that_succeeds_in_the_most_worlds():
 
 def test_confirmation_keeps_the_best_of_the_finalists_over_all_their_worlds():
     """The 3 best screened grasps are simulated again in more worlds; the pick is the best over all of them."""
-    from pchands_warp.tasks.carry import confirmed_best
+    from pchands_warp.tasks.screening import confirmed_best
 
     screen = np.array([[0.09, 0.0], [0.1, 0.1], [0.09, 0.09], [0.085, 0.085], [0.0, 0.0]])  # [grasps, worlds]
     more = {1: [0.0, 0.0, 0.1], 2: [0.1, 0.1, 0.1], 3: [0.1, 0.1, 0.1]}  # grasp 1 fails twice in the new worlds
@@ -161,13 +165,51 @@ def test_confirmation_keeps_the_best_of_the_finalists_over_all_their_worlds():
     assert asked == [[1, 2, 3]] and confirmed == [1, 2, 3]  # screened_order's first three
     assert index == 2  # 5 of 5 worlds, a higher mean than grasp 3's
     np.testing.assert_array_equal(results["score"], [more[1], more[2], more[3]])
+    np.testing.assert_array_equal(results["kept_score"], [0.09, 0.09, 0.1, 0.1, 0.1])  # its 2 + 3 worlds
     asked.clear()
-    assert confirmed_best(screen >= 0.08, screen, run_confirm, confirm=1) == (1, [], {}) and asked == []
-    assert confirmed_best(screen[:1] >= 0.08, screen[:1], run_confirm, confirm=3) == (0, [], {}) and asked == []
+    index, confirmed, results = confirmed_best(screen >= 0.08, screen, run_confirm, confirm=1)
+    assert (index, confirmed, asked) == (1, [], []) and results["kept_score"].tolist() == [0.1, 0.1]
+    index, confirmed, results = confirmed_best(screen[:1] >= 0.08, screen[:1], run_confirm, confirm=3)
+    assert (index, confirmed, asked) == (0, [], []) and results["kept_success"].tolist() == [True, False]
+
+
+def test_another_batch_is_optimised_while_the_kept_grasp_fails_a_world(monkeypatch):
+    """Batches (seeds 0, 1, ...) go on while the kept grasp fails any of its worlds; the best kept grasp is run."""
+    from pchands_warp.tasks import carry
+    from pchands_warp.tasks.screening import best_batch
+
+    kept = {0: (10, 19, 0.09), 1: (18, 19, 0.1), 2: (19, 19, 0.1), 3: (19, 19, 0.1)}  # seed: passed, worlds, score
+    seeds = []
+
+    def synthesised(m, obj, choice, device, batch=0):
+        seeds.append(choice.seed + batch)
+        return SimpleNamespace(seed=choice.seed + batch, seconds=1.5)
+
+    def screen(m, obj, grasps, moves, outcome, choice, seed, solver, device):
+        passed, worlds, score = kept[grasps.seed]
+        return 5, {"screen_score_m": [], "kept_worlds_passed": passed, "kept_worlds": worlds,
+                   "kept_mean_score_m": score}
+
+    monkeypatch.setattr(carry, "_synthesised", synthesised)
+    monkeypatch.setattr(carry, "_screen", screen)
+    run = carry._synthesised_and_screened
+    grasps, index, report = run(None, "box", [], None, GraspChoice(batches=4), 0, "mujoco", "cpu")
+    assert seeds == [0, 1, 2] and grasps.seed == 2 and index == 5  # seed 2 passed all its worlds: no seed 3
+    assert report["grasp_batch"] == 2 and [b["worlds_passed"] for b in report["batches"]] == [10, 18, 19]
+    seeds.clear()
+    grasps, _, report = run(None, "box", [], None, GraspChoice(batches=2), 0, "mujoco", "cpu")
+    assert seeds == [0, 1] and grasps.seed == 1 and report["grasp_batch"] == 1  # the better of the two
+    seeds.clear()
+    grasps, _, _ = run(None, "box", [], None, GraspChoice(batches=3, seed=2), 0, "mujoco", "cpu")
+    assert seeds == [2] and grasps.seed == 2  # the first batch passed all its worlds
+    assert best_batch([{"kept_worlds_passed": 10, "kept_worlds": 11, "kept_mean_score_m": 0.1},
+                             {"kept_worlds_passed": 18, "kept_worlds": 19, "kept_mean_score_m": 0.09}]) == 1
+    assert best_batch([{"kept_worlds_passed": 3, "kept_worlds": 3, "kept_mean_score_m": 0.1001},
+                             {"kept_worlds_passed": 3, "kept_worlds": 3, "kept_mean_score_m": 0.1004}]) == 0
 
 
 def test_screening_goes_on_in_rounds_until_a_grasp_passes_in_every_world():
-    from pchands_warp.tasks.carry import screen_in_rounds
+    from pchands_warp.tasks.screening import screen_in_rounds
 
     passes = np.array([[1, 0], [0, 0], [0, 1], [1, 1], [1, 1], [0, 0], [1, 1]], bool)  # [grasps in rank order, worlds]
     rounds = []
@@ -193,6 +235,10 @@ def test_a_screen_without_worlds_is_refused_before_any_work():
         lift(worlds=1, grasp=GraspChoice(screen_worlds=0))
     with pytest.raises(ValueError, match="screen_rounds: expected >= 1"):
         lift(worlds=1, grasp=GraspChoice(screen_rounds=0))
+    with pytest.raises(ValueError, match="batches: expected >= 1"):
+        lift(worlds=1, grasp=GraspChoice(batches=0))
+    with pytest.raises(ValueError, match="verify: expected >= 0"):
+        lift(worlds=1, grasp=GraspChoice(verify=-1))
     with pytest.raises(ValueError, match=r"--confirm x 8 corner worlds\) 8000000000: needs about"):
         lift(worlds=1, grasp=GraspChoice(confirm=10 ** 9, screen=2, screen_rounds=10 ** 9, candidates=10 ** 9))
     with pytest.raises(ValueError, match=r"--screen-worlds\) 6000000000: needs about"):

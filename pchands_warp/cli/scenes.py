@@ -82,7 +82,8 @@ def _grasp_choice(args):
 
         synergy = SynergyModel.load(args.synergy)
     return GraspChoice(args.grasp, candidates=args.candidates, screen=args.screen, screen_worlds=args.screen_worlds,
-                       screen_rounds=args.screen_rounds, confirm=args.confirm, synergy=synergy,
+                       screen_rounds=args.screen_rounds, confirm=args.confirm, batches=args.batches,
+                       verify=args.verify_worlds, synergy=synergy,
                        synergies=args.synergies)
 
 
@@ -196,6 +197,13 @@ def add_commands(sub) -> None:
     g.add_argument("--confirm", type=non_negative_int, default=3,
                    help="--screen: simulate the N best screened grasps again in the 8 corners of the jitter box "
                         "and keep the best over all their worlds (default 3; 0 or 1: keep the screen's pick)")
+    g.add_argument("--batches", type=positive_int, default=3,
+                   help="--screen: while the kept grasp fails any of its screening, confirmation and verification "
+                        "worlds, optimise and screen another batch of candidates (the next seed), up to N batches, "
+                        "and keep the grasp that passes in the most of its worlds (default 3)")
+    g.add_argument("--verify-worlds", type=non_negative_int, default=8,
+                   help="--batches > 1: simulate the kept grasp in N more jittered worlds before taking it "
+                        "(default 8)")
     g.add_argument("--synergy", help="a synergy model (.pt): optimise grasps in its latent space")
     g.add_argument("--synergies", type=positive_int, default=3, help="--synergy: how many synergies (default 3)")
     g = p.add_argument_group("success matrix (lift)")

@@ -23,6 +23,7 @@ from pchands_warp.sim.runner import Jitter, simulate
 from pchands_warp.sim.scene import PlacedObject, Scene
 from pchands_warp.sim.stage import open_scene
 from pchands_warp.tasks.keyframes import Keyframes, shifted, summary
+from pchands_warp.tasks.screening import best_batch, confirmed_best, screen_in_rounds
 
 DEFAULTS = {"lift": ("robotiq_2f85", "tomato_soup_can"), "relocate": ("allegro_hand_right", "mustard_bottle")}
 LIFT_HEIGHT, LIFT_SUCCESS, RELOCATE_RADIUS = 0.10, 0.08, 0.08
@@ -96,9 +97,12 @@ class GraspChoice:
     test in the most of them kept (``screened_best``; 0 or 1: the best ranked is taken as it is); while no
     screened grasp passes in all its worlds, the next ``screen`` are tried, up to ``screen_rounds`` rounds
     (``screen_in_rounds``); then the ``confirm`` best screened are tried again in the 8 corner worlds of the
-    jitter box and the best over all their worlds kept (0 or 1: the screen's pick); ``synergy`` (a ``SynergyModel``)
-    optimises its first ``synergies`` latent coordinates instead of the joints; or ``grasps``, a ``GraspSet``
-    already synthesised."""
+    jitter box and the best over all their worlds kept (0 or 1: the screen's pick); with ``batches`` > 1 the kept
+    grasp is also simulated in ``verify`` more jittered worlds (a third seed), and while it fails any of its
+    screening, confirmation and verification worlds, another batch of ``candidates`` (the next seed) is optimised
+    and screened, up to ``batches`` batches, and the kept grasp that passes in the most of its worlds is taken
+    (``best_batch``); ``synergy`` (a ``SynergyModel``) optimises its first ``synergies`` latent coordinates instead of
+    the joints; or ``grasps``, a ``GraspSet`` already synthesised (one batch)."""
 
     method: str = GRASP_METHODS[0]
     candidates: int = 64
@@ -106,6 +110,8 @@ class GraspChoice:
     screen_worlds: int = 3
     screen_rounds: int = 3
     confirm: int = 3
+    batches: int = 3
+    verify: int = 8
     synergy: object = None
     grasps: object = None
     seed: int = 0
@@ -131,7 +137,7 @@ def synthesised_plan(manipulator, obj, grasps, index: int = 0) -> tuple[Scene, K
     return scene, k
 
 
-def _synthesised(m: Manipulator, obj, choice: GraspChoice, device):
+def _synthesised(m: Manipulator, obj, choice: GraspChoice, device, batch: int = 0):
     from pchands_warp.core.device import resolve_device
     from pchands_warp.grasp.synthesis import synthesize
 
@@ -143,7 +149,7 @@ def _synthesised(m: Manipulator, obj, choice: GraspChoice, device):
         from pchands_warp.grasp.synergy_space import SynergySpace
 
         space = SynergySpace(choice.synergy, m, k=choice.synergies, device=device)
-    return synthesize(m, obj, candidates=choice.candidates, seed=choice.seed, space=space, device=device)
+    return synthesize(m, obj, candidates=choice.candidates, seed=choice.seed + batch, space=space, device=device)
 
 
 def _with_moves(k: Keyframes, moves) -> Keyframes:
@@ -156,6 +162,7 @@ def _with_moves(k: Keyframes, moves) -> Keyframes:
 
 
 SCREEN_SEED_OFFSET = 1000  # the screen's worlds are jittered with the task's seed plus this: not the scored worlds
+VERIFY_SEED_OFFSET = 2000  # and the kept grasp's verification worlds with this
 
 
 def lift_outcome(com: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
@@ -171,52 +178,14 @@ def relocate_outcome(com: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
     return distance <= RELOCATE_RADIUS, -distance
 
 
-def screened_order(success: np.ndarray, score: np.ndarray) -> np.ndarray:
-    """Screened grasps ``[grasps, worlds]`` (best-ranked grasp first), best first: the most successful worlds,
-    then the highest mean score (m, to the mm: the lift's rise, minus the relocate's distance), then the better
-    ranked."""
-    return np.lexsort((np.arange(len(score)), -np.round(score.mean(axis=1), 3), -success.sum(axis=1)))
-
-
-def screened_best(success: np.ndarray, score: np.ndarray) -> int:
-    """The grasp to keep from screening results ``[grasps, worlds]``: the first of ``screened_order``."""
-    return int(screened_order(success, score)[0])
-
-
-def screen_in_rounds(run_round, grasps: int, per_round: int, rounds: int) -> tuple[np.ndarray, np.ndarray]:
-    """Screening results ``(success, score)`` ``[screened, worlds]`` over rounds of ``per_round`` grasps in rank
-    order: ``run_round(indices)`` simulates one round; the rounds stop after one in which a grasp passes in every
-    world, after ``rounds`` rounds, or when the ``grasps`` are all screened."""
-    success, score = [], []
-    for start in range(0, min(per_round * rounds, grasps), per_round):
-        s, v = run_round(np.arange(start, min(start + per_round, grasps)))
-        success.append(s)
-        score.append(v)
-        if s.all(axis=1).any():
-            break
-    return np.concatenate(success), np.concatenate(score)
-
-
-def confirmed_best(success: np.ndarray, score: np.ndarray, run_confirm, confirm: int) -> tuple[int, list, dict]:
-    """The grasp kept after screening results ``(success, score)`` ``[screened, worlds]``: the ``confirm`` first of
-    ``screened_order`` are simulated again by ``run_confirm(indices)`` (more worlds each) and the best over all
-    their worlds kept (``screened_best``); ``confirm`` < 2 keeps the screen's pick. Returns the index, the indices
-    confirmed and their confirmation results ``(success, score)``."""
-    finalists = screened_order(success, score)[:confirm] if confirm > 1 else np.zeros(0, np.int64)
-    if len(finalists) < 2:
-        return screened_best(success, score), [], {}
-    more_success, more_score = run_confirm(finalists)
-    best = screened_best(np.hstack([success[finalists], more_success]), np.hstack([score[finalists], more_score]))
-    return int(finalists[best]), finalists.tolist(), {"success": more_success, "score": more_score}
-
-
 def _screen(m: Manipulator, obj, grasps, moves, outcome, choice: GraspChoice, seed: int, solver,
             device) -> tuple[int, dict]:
     """Simulate the best-ranked grasps in rounds of ``choice.screen`` (``screen_in_rounds``), each in
     ``choice.screen_worlds`` worlds jittered as the task's are (seed ``seed + SCREEN_SEED_OFFSET``, every grasp
     meeting the same jitters) and judged by the task's ``outcome``, then confirm the best (``confirmed_best``:
-    ``choice.confirm`` grasps in the jitter box's 8 corners, its extremes); the index kept and the scores (rank
-    order; ``[grasps, worlds]``)."""
+    ``choice.confirm`` grasps in the jitter box's 8 corners, its extremes) and, with more than one batch, verify
+    the kept grasp in ``choice.verify`` worlds (seed ``seed + VERIFY_SEED_OFFSET``); the index kept and the scores
+    (rank order; ``[grasps, worlds]``) with the kept grasp's worlds passed over all three."""
     stage = open_scene(synthesised_plan(m, obj, grasps, 0)[0])
 
     def run(indices, jitter: Jitter):
@@ -231,8 +200,41 @@ def _screen(m: Manipulator, obj, grasps, moves, outcome, choice: GraspChoice, se
     success, score = screen_in_rounds(lambda i: run(i, screen_worlds), len(grasps), choice.screen,
                                       choice.screen_rounds)
     index, confirmed, more = confirmed_best(success, score, lambda i: run(i, Jitter().corners()), choice.confirm)
+    kept_success, kept_score, verified = more["kept_success"], more["kept_score"], np.zeros(0)
+    if choice.batches > 1 and choice.verify > 0:
+        verify_success, verified = (x[0] for x in run([index], Jitter().repeating(choice.verify,
+                                                                                  seed + VERIFY_SEED_OFFSET)))
+        kept_success, kept_score = np.hstack([kept_success, verify_success]), np.hstack([kept_score, verified])
     return index, {"screen_score_m": np.round(score, 4).tolist(), "confirm_ranks": confirmed,
-                   "confirm_score_m": np.round(more.get("score", np.zeros((0, 0))), 4).tolist()}
+                   "confirm_score_m": np.round(more.get("score", np.zeros((0, 0))), 4).tolist(),
+                   "verify_score_m": np.round(verified, 4).tolist(), "kept_worlds_passed": int(kept_success.sum()),
+                   "kept_worlds": len(kept_success), "kept_mean_score_m": round(float(kept_score.mean()), 4)}
+
+
+def _synthesised_and_screened(m: Manipulator, obj, moves, outcome, choice: GraspChoice, seed: int, solver,
+                              device) -> tuple[object, int, dict]:
+    """Grasps optimised and screened in batches (``GraspChoice.batches``): the batch's grasps, the kept index and
+    what the result reports of it."""
+    if choice.screen <= 1:
+        grasps = _synthesised(m, obj, choice, device)
+        return grasps, 0, {"screen_score_m": [], "confirm_ranks": [], "confirm_score_m": [], "batches": []}
+    if choice.grasps is not None:  # the grasps given are the one batch
+        choice = replace(choice, batches=1)
+    tried = []
+    for batch in range(choice.batches):
+        grasps = _synthesised(m, obj, choice, device, batch)
+        index, screened = _screen(m, obj, grasps, moves, outcome, choice, seed, solver, device)
+        tried.append({"grasps": grasps, "index": index, **screened, "seed": choice.seed + batch,
+                      "grasp_seconds": float(grasps.seconds)})
+        if screened["kept_worlds_passed"] == screened["kept_worlds"]:
+            break
+    best = best_batch(tried)
+    kept = tried[best]
+    report = {k: v for k, v in kept.items() if k not in ("grasps", "index", "seed", "grasp_seconds")}
+    report["batches"] = [{"seed": b["seed"], "grasp_rank": b["index"], "worlds_passed": b["kept_worlds_passed"],
+                          "worlds": b["kept_worlds"], "grasp_seconds": b["grasp_seconds"]} for b in tried]
+    report["grasp_batch"] = best
+    return kept["grasps"], kept["index"], report
 
 
 def _carry(manipulator, obj, moves, outcome, worlds, seed, solver, device, progress, out, closing=None,
@@ -247,6 +249,10 @@ def _carry(manipulator, obj, moves, outcome, worlds, seed, solver, device, progr
         raise ValueError(f"grasp.screen_worlds: expected >= 1 world per screened grasp, got {choice.screen_worlds}")
     if choice.screen_rounds < 1:
         raise ValueError(f"grasp.screen_rounds: expected >= 1 round of screening, got {choice.screen_rounds}")
+    if choice.batches < 1:
+        raise ValueError(f"grasp.batches: expected >= 1 batch of candidates, got {choice.batches}")
+    if choice.verify < 0:
+        raise ValueError(f"grasp.verify: expected >= 0 verification worlds, got {choice.verify}")
     m = as_manipulator(manipulator)
     if choice.method == "synthesised" and choice.screen > 1:  # refused before the grasps are optimised
         from pchands_warp.core.device import resolve_device
@@ -256,14 +262,12 @@ def _carry(manipulator, obj, moves, outcome, worlds, seed, solver, device, progr
         check_worlds(min(choice.confirm, choice.screen * choice.screen_rounds, choice.candidates)
                      * len(Jitter().corners().offsets), m.n_bodies + 1, resolve_device(device),
                      "grasp confirmation (--confirm x 8 corner worlds)")
+        check_worlds(choice.verify, m.n_bodies + 1, resolve_device(device), "grasp verification (--verify-worlds)")
     if closing is not None or choice.method == "scripted":
         scene, k, _ = grasp_scene(m, obj, closing=closing)
         about = {"grasp": "scripted"}
     else:
-        grasps = _synthesised(m, obj, choice, device)
-        index, screened = (_screen(m, obj, grasps, moves, outcome, choice, seed, solver, device)
-                           if choice.screen > 1 else (0, {"screen_score_m": [], "confirm_ranks": [],
-                                                          "confirm_score_m": []}))
+        grasps, index, screened = _synthesised_and_screened(m, obj, moves, outcome, choice, seed, solver, device)
         scene, k = synthesised_plan(m, obj, grasps, index)
         about = {"grasp": f"synthesised ({grasps.space} space)", "grasp_rank": index,
                  "grasp_energy": float(grasps.total[index]), "grasp_seconds": float(grasps.seconds), **screened}

@@ -50,7 +50,8 @@ def success_matrix(manipulators, objects, worlds: int = 8, seed: int = 0, solver
     grasp = grasp or GraspChoice()
     matrix = {"format": FORMAT, "task": "lift", "worlds": worlds, "seed": seed, "solver": solver,
               "grasp": grasp.method, "screen": {"grasps": grasp.screen, "worlds": grasp.screen_worlds,
-                                                   "rounds": grasp.screen_rounds, "confirm": grasp.confirm},
+                                                   "rounds": grasp.screen_rounds, "confirm": grasp.confirm,
+                                                   "batches": grasp.batches, "verify": grasp.verify},
               "manipulators": names, "objects": objects, "cells": [], "complete": False}
     pairs = [(m, o) for m in manipulators for o in objects]
     for manipulator, obj in tqdm(pairs, desc="success matrix", unit="pair", disable=None if progress else True):
