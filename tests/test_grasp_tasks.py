@@ -183,7 +183,7 @@ def test_another_batch_is_optimised_while_the_kept_grasp_fails_a_world(monkeypat
 
     def synthesised(m, obj, choice, device, batch=0):
         seeds.append(choice.seed + batch)
-        return SimpleNamespace(seed=choice.seed + batch, seconds=1.5)
+        return SimpleNamespace(poses=np.zeros((2, 7)), seed=choice.seed + batch, seconds=1.5)  # arrays, as a GraspSet
 
     def screen(m, obj, grasps, moves, outcome, choice, seed, solver, device):
         passed, worlds, score = kept[grasps.seed]
