@@ -176,9 +176,9 @@ def test_confirmation_keeps_the_best_of_the_finalists_over_all_their_worlds():
 def test_another_batch_is_optimised_while_the_kept_grasp_fails_a_world(monkeypatch):
     """Batches (seeds 0, 1, ...) go on while the kept grasp fails any of its worlds; the best kept grasp is run."""
     from pchands_warp.tasks import carry
-    from pchands_warp.tasks.screening import best_batch
 
-    kept = {0: (10, 19, 0.09), 1: (18, 19, 0.1), 2: (19, 19, 0.1), 3: (19, 19, 0.1)}  # seed: passed, worlds, score
+    kept = {0: (10, 19, 0.09), 1: (18, 19, 0.1), 2: (19, 19, 0.1), 3: (19, 19, 0.1),  # seed: passed, worlds, score
+            4: (15, 19, 0.1001), 5: (15, 19, 0.1004)}
     seeds = []
 
     def synthesised(m, obj, choice, device, batch=0):
@@ -187,8 +187,9 @@ def test_another_batch_is_optimised_while_the_kept_grasp_fails_a_world(monkeypat
 
     def screen(m, obj, grasps, moves, outcome, choice, seed, solver, device):
         passed, worlds, score = kept[grasps.seed]
+        success = np.arange(worlds) < passed
         return 5, {"screen_score_m": [], "kept_worlds_passed": passed, "kept_worlds": worlds,
-                   "kept_mean_score_m": score}
+                   "kept_mean_score_m": score}, success, np.where(success, score, 0.0)
 
     monkeypatch.setattr(carry, "_synthesised", synthesised)
     monkeypatch.setattr(carry, "_screen", screen)
@@ -202,10 +203,8 @@ def test_another_batch_is_optimised_while_the_kept_grasp_fails_a_world(monkeypat
     seeds.clear()
     grasps, _, _ = run(None, "box", [], None, GraspChoice(batches=3, seed=2), 0, "mujoco", "cpu")
     assert seeds == [2] and grasps.seed == 2  # the first batch passed all its worlds
-    assert best_batch([{"kept_worlds_passed": 10, "kept_worlds": 11, "kept_mean_score_m": 0.1},
-                             {"kept_worlds_passed": 18, "kept_worlds": 19, "kept_mean_score_m": 0.09}]) == 1
-    assert best_batch([{"kept_worlds_passed": 3, "kept_worlds": 3, "kept_mean_score_m": 0.1001},
-                             {"kept_worlds_passed": 3, "kept_worlds": 3, "kept_mean_score_m": 0.1004}]) == 0
+    grasps, _, report = run(None, "box", [], None, GraspChoice(batches=2, seed=4), 0, "mujoco", "cpu")
+    assert grasps.seed == 4 and report["grasp_batch"] == 0  # as many worlds, the same mean to the mm: the earlier
 
 
 def test_screening_goes_on_in_rounds_until_a_grasp_passes_in_every_world():

@@ -23,7 +23,7 @@ from pchands_warp.sim.runner import Jitter, simulate
 from pchands_warp.sim.scene import PlacedObject, Scene
 from pchands_warp.sim.stage import open_scene
 from pchands_warp.tasks.keyframes import Keyframes, shifted, summary
-from pchands_warp.tasks.screening import best_batch, confirmed_best, screen_in_rounds
+from pchands_warp.tasks.screening import confirmed_best, screen_in_rounds, screened_best
 
 DEFAULTS = {"lift": ("robotiq_2f85", "tomato_soup_can"), "relocate": ("allegro_hand_right", "mustard_bottle")}
 LIFT_HEIGHT, LIFT_SUCCESS, RELOCATE_RADIUS = 0.10, 0.08, 0.08
@@ -101,8 +101,9 @@ class GraspChoice:
     grasp is also simulated in ``verify`` more jittered worlds (a third seed), and while it fails any of its
     screening, confirmation and verification worlds, another batch of ``candidates`` (the next seed) is optimised
     and screened, up to ``batches`` batches, and the kept grasp that passes in the most of its worlds is taken
-    (``best_batch``); ``synergy`` (a ``SynergyModel``) optimises its first ``synergies`` latent coordinates instead of
-    the joints; or ``grasps``, a ``GraspSet`` already synthesised (one batch)."""
+    (``screened_best`` over the batches' kept grasps); ``synergy`` (a ``SynergyModel``) optimises its first
+    ``synergies`` latent coordinates instead of the joints; or ``grasps``, a ``GraspSet`` already synthesised (one
+    batch)."""
 
     method: str = GRASP_METHODS[0]
     candidates: int = 64
@@ -179,13 +180,13 @@ def relocate_outcome(com: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
 
 
 def _screen(m: Manipulator, obj, grasps, moves, outcome, choice: GraspChoice, seed: int, solver,
-            device) -> tuple[int, dict]:
+            device) -> tuple[int, dict, np.ndarray, np.ndarray]:
     """Simulate the best-ranked grasps in rounds of ``choice.screen`` (``screen_in_rounds``), each in
     ``choice.screen_worlds`` worlds jittered as the task's are (seed ``seed + SCREEN_SEED_OFFSET``, every grasp
     meeting the same jitters) and judged by the task's ``outcome``, then confirm the best (``confirmed_best``:
     ``choice.confirm`` grasps in the jitter box's 8 corners, its extremes) and, with more than one batch, verify
     the kept grasp in ``choice.verify`` worlds (seed ``seed + VERIFY_SEED_OFFSET``); the index kept and the scores
-    (rank order; ``[grasps, worlds]``) with the kept grasp's worlds passed over all three."""
+    (rank order; ``[grasps, worlds]``), and the kept grasp's results ``(success, score)`` over all its worlds."""
     stage = open_scene(synthesised_plan(m, obj, grasps, 0)[0])
 
     def run(indices, jitter: Jitter):
@@ -205,10 +206,11 @@ def _screen(m: Manipulator, obj, grasps, moves, outcome, choice: GraspChoice, se
         verify_success, verified = (x[0] for x in run([index], Jitter().repeating(choice.verify,
                                                                                   seed + VERIFY_SEED_OFFSET)))
         kept_success, kept_score = np.hstack([kept_success, verify_success]), np.hstack([kept_score, verified])
-    return index, {"screen_score_m": np.round(score, 4).tolist(), "confirm_ranks": confirmed,
-                   "confirm_score_m": np.round(more.get("score", np.zeros((0, 0))), 4).tolist(),
-                   "verify_score_m": np.round(verified, 4).tolist(), "kept_worlds_passed": int(kept_success.sum()),
-                   "kept_worlds": len(kept_success), "kept_mean_score_m": round(float(kept_score.mean()), 4)}
+    report = {"screen_score_m": np.round(score, 4).tolist(), "confirm_ranks": confirmed,
+              "confirm_score_m": np.round(more.get("score", np.zeros((0, 0))), 4).tolist(),
+              "verify_score_m": np.round(verified, 4).tolist(), "kept_worlds_passed": int(kept_success.sum()),
+              "kept_worlds": len(kept_success), "kept_mean_score_m": round(float(kept_score.mean()), 4)}
+    return index, report, kept_success, kept_score
 
 
 def _synthesised_and_screened(m: Manipulator, obj, moves, outcome, choice: GraspChoice, seed: int, solver,
@@ -220,21 +222,22 @@ def _synthesised_and_screened(m: Manipulator, obj, moves, outcome, choice: Grasp
         return grasps, 0, {"screen_score_m": [], "confirm_ranks": [], "confirm_score_m": [], "batches": []}
     if choice.grasps is not None:  # the grasps given are the one batch
         choice = replace(choice, batches=1)
-    tried = []
+    tried, kept_success, kept_score = [], [], []  # per batch: (grasps, index, report); the kept grasp's worlds
     for batch in range(choice.batches):
         grasps = _synthesised(m, obj, choice, device, batch)
-        index, screened = _screen(m, obj, grasps, moves, outcome, choice, seed, solver, device)
-        tried.append({"grasps": grasps, "index": index, **screened, "seed": choice.seed + batch,
-                      "grasp_seconds": float(grasps.seconds)})
-        if screened["kept_worlds_passed"] == screened["kept_worlds"]:
+        index, report, success, score = _screen(m, obj, grasps, moves, outcome, choice, seed, solver, device)
+        tried.append((grasps, index, report))
+        kept_success.append(success)
+        kept_score.append(score)
+        if success.all():
             break
-    best = best_batch(tried)
-    kept = tried[best]
-    report = {k: v for k, v in kept.items() if k not in ("grasps", "index", "seed", "grasp_seconds")}
-    report["batches"] = [{"seed": b["seed"], "grasp_rank": b["index"], "worlds_passed": b["kept_worlds_passed"],
-                          "worlds": b["kept_worlds"], "grasp_seconds": b["grasp_seconds"]} for b in tried]
-    report["grasp_batch"] = best
-    return kept["grasps"], kept["index"], report
+    best = screened_best(np.stack(kept_success), np.stack(kept_score))  # every batch's kept grasp meets the same worlds
+    grasps, index, report = tried[best]
+    report = {**report, "grasp_batch": best,
+              "batches": [{"seed": choice.seed + b, "grasp_rank": i, "worlds_passed": r["kept_worlds_passed"],
+                           "worlds": r["kept_worlds"], "grasp_seconds": float(g.seconds)}
+                          for b, (g, i, r) in enumerate(tried)]}
+    return grasps, index, report
 
 
 def _carry(manipulator, obj, moves, outcome, worlds, seed, solver, device, progress, out, closing=None,

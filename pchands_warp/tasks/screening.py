@@ -1,5 +1,6 @@
 """Choosing a grasp from simulated trials: rank screened grasps by their results, screen in rounds, confirm the
-finalists in more worlds, and choose among batches (``tasks.carry`` runs the simulations)."""
+finalists in more worlds (``tasks.carry`` runs the simulations, and takes the best of its batches' kept grasps
+with ``screened_best``)."""
 
 from __future__ import annotations
 
@@ -50,10 +51,3 @@ def confirmed_best(success: np.ndarray, score: np.ndarray, run_confirm, confirm:
                                                       "kept_success": every_success[best],
                                                       "kept_score": every_score[best]}
 
-
-def best_batch(batches: list[dict]) -> int:
-    """Which batch's kept grasp to run (``_screen``'s results per batch): the most of its worlds passed (as a
-    fraction), then the higher mean score to the mm, then the earlier batch."""
-    keys = [(-b["kept_worlds_passed"] / b["kept_worlds"], -round(b["kept_mean_score_m"], 3), i)
-            for i, b in enumerate(batches)]
-    return min(keys)[2]
