@@ -100,7 +100,7 @@ def test_success_matrix_marks_pairs_that_do_not_fit_and_runs_that_fail(tmp_path,
     data = json.loads((out / "matrix.json").read_text())
     assert data["complete"] and data["manipulators"] == ["rethink_egripper", "robotiq_2f85"]
     # the defaults: the parts must agree
-    assert data["screen"] == {"grasps": 6, "worlds": 3, "rounds": 3, "confirm": 3, "batches": 3,
+    assert data["screen"] == {"grasps": 6, "worlds": 3, "rounds": 3, "confirm": 3, "batches": 5,
                               "verify": 8}
     no_fit, failed = data["cells"]
     assert not no_fit["fits"] and "success_rate" not in no_fit

@@ -197,10 +197,10 @@ def add_commands(sub) -> None:
     g.add_argument("--confirm", type=non_negative_int, default=3,
                    help="--screen: simulate the N best screened grasps again in the 8 corners of the jitter box "
                         "and keep the best over all their worlds (default 3; 0 or 1: keep the screen's pick)")
-    g.add_argument("--batches", type=positive_int, default=3,
+    g.add_argument("--batches", type=positive_int, default=5,
                    help="--screen: while the kept grasp fails any of its screening, confirmation and verification "
                         "worlds, optimise and screen another batch of candidates (the next seed), up to N batches, "
-                        "and keep the grasp that passes in the most of its worlds (default 3)")
+                        "and keep the grasp that passes in the most of its worlds (default 5)")
     g.add_argument("--verify-worlds", type=non_negative_int, default=8,
                    help="--batches > 1: simulate the kept grasp in N more jittered worlds before taking it "
                         "(default 8)")

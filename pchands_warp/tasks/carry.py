@@ -111,7 +111,7 @@ class GraspChoice:
     screen_worlds: int = 3
     screen_rounds: int = 3
     confirm: int = 3
-    batches: int = 3
+    batches: int = 5
     verify: int = 8
     synergy: object = None
     grasps: object = None
