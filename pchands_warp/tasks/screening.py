@@ -50,4 +50,3 @@ def confirmed_best(success: np.ndarray, score: np.ndarray, run_confirm, confirm:
     return int(finalists[best]), finalists.tolist(), {"success": more_success, "score": more_score,
                                                       "kept_success": every_success[best],
                                                       "kept_score": every_score[best]}
-
