@@ -24,6 +24,7 @@ from pchands_warp.cli import (
     retarget,
     scenes,
     synergy,
+    warmup,
 )
 
 USER_ERRORS = (ValueError, OSError, zipfile.BadZipFile, EOFError)  # bad input, and files the OS will not write
@@ -77,7 +78,8 @@ def build_parser() -> argparse.ArgumentParser:
                                      "simulation for hands and manipulators.")
     parser.add_argument("--verbose", action="store_true", help="Warp's messages, and tracebacks with errors")
     sub = parser.add_subparsers(dest="command", required=True)
-    for module in (kinematics, profile, scenes, grasp, registration, synergy, primitives, retarget, capture, demo):
+    for module in (kinematics, warmup, profile, scenes, grasp, registration, synergy, primitives, retarget, capture,
+                   demo):
         module.add_commands(sub)
     return parser
 

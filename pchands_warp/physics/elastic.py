@@ -1,4 +1,5 @@
-"""Tetrahedral elasticity energies, gradients and Hessian blocks (kernels in ``kernels/elasticity.py``).
+"""Tetrahedral elasticity energies, gradients and Hessian blocks (kernels in ``kernels/elasticity.py``, Hessians in
+``kernels/elasticity_hessian.py``, built only when a Hessian is asked for).
 
 Shapes: ``rest, x [V, 3]``, ``tets [T, 4]`` (int), energies ``[T]`` already multiplied by the rest volume,
 gradients ``[V, 3]``, Hessians ``[T, 12, 12]`` (rows and columns ordered x0, y0, z0, x1, …). numpy, torch or
@@ -19,6 +20,7 @@ from pchands_warp.core.arrays import check_finite, check_indices, check_shape, c
 from pchands_warp.core.autodiff import Recorder, apply
 from pchands_warp.core.device import device_of
 from pchands_warp.kernels import elasticity as kernels
+from pchands_warp.kernels import elasticity_hessian
 
 MATERIALS = ("neo_hookean", "arap")
 
@@ -124,7 +126,8 @@ class TetModel:
         if self.n_tets:
             x_wp = to_warp("x", x, wp.vec3, self.device)
             neo_hookean = material == "neo_hookean"
-            kernel, extra = (kernels.neo_hookean_hessian, params) if neo_hookean else (kernels.arap_hessian, [])
+            kernel, extra = (elasticity_hessian.neo_hookean_hessian, params) if neo_hookean else \
+                (elasticity_hessian.arap_hessian, [])
             wp.launch(kernel, dim=self.n_tets, inputs=[x_wp, self.tets, self.dm_inv, self.volume, *extra,
                       int(project_spd)], outputs=[out], device=self.device)
         return export(out, kind)
