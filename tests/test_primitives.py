@@ -504,10 +504,10 @@ def test_profile_times_ours_against_movement_primitives(tmp_path, bundled):
     keep = [i for i, (p, t) in enumerate(zip(bundled.participant, bundled.task)) if p in ("p01", "p02") and t in tasks]
     small = CleaningData(bundled.joint_names, [bundled.task[i] for i in keep], [bundled.participant[i] for i in keep],
                          bundled.segment[keep], [bundled.time[i] for i in keep], [bundled.q[i] for i in keep], "small")
-    rows = profile_primitives(small.save(tmp_path / "small.npz"), repeats=2, device="cpu")
+    rows = list(profile_primitives(small.save(tmp_path / "small.npz"), repeats=2, device="cpu"))
     assert [r["seconds"] > 0 for r in rows] == [True] * 6
     assert all(r["vs"] > 1 for r in rows if "vs" in r)  # batched closed form beats per-demonstration pinv
-    assert "speed-up" in format_primitives_rows(rows)
+    assert "speed-up" in "\n".join(format_primitives_rows(rows))
 
 
 @pytest.mark.skipif(not torch.cuda.is_available(), reason="needs CUDA")

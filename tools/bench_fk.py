@@ -17,7 +17,8 @@ def main() -> None:
     args = parser.parse_args()
     for name in args.manipulator:
         for device in args.device or [None]:
-            print(format_rows(name, profile_fk(load_manipulator(name), batches=args.batches, device=device)))
+            for line in format_rows(name, profile_fk(load_manipulator(name), batches=args.batches, device=device)):
+                print(line, flush=True)
 
 
 if __name__ == "__main__":

@@ -2,17 +2,21 @@
 
 from __future__ import annotations
 
+from collections.abc import Iterator
+
 from pchands_warp.cli.capture import add_fit_options
 from pchands_warp.cli.common import add_device, positive_int, shape
+from pchands_warp.cli.warmup import add_module_options
 
 
 def cmd_profile(args) -> int:
     for device in args.device or [None]:
-        print(args.profile(args, device))
+        for line in args.profile(args, device):  # each row printed as soon as it is measured
+            print(line, flush=True)
     return 0
 
 
-def _fk(args, device) -> str:
+def _fk(args, device) -> Iterator[str]:
     from pchands_warp.io.library import load_manipulator
     from pchands_warp.profiling.fk import DEFAULT_BATCHES, format_rows, profile_fk
 
@@ -21,36 +25,36 @@ def _fk(args, device) -> str:
                                           repeats=args.repeats, baselines=not args.no_baselines))
 
 
-def _render(args, device) -> str:
+def _render(args, device) -> Iterator[str]:
     from pchands_warp.profiling.render import DEFAULT_SHAPES, format_render_rows, profile_render
 
     return format_render_rows(profile_render(args.rays or DEFAULT_SHAPES, device=device, repeats=args.repeats,
                                              baselines=not args.no_baselines))
 
 
-def _elastic(args, device) -> str:
+def _elastic(args, device) -> Iterator[str]:
     from pchands_warp.profiling import physics
 
     return physics.format_elastic_rows(physics.profile_elastic(args.sizes or physics.DEFAULT_TETS, device, args.repeats,
                                                                not args.no_baselines))
 
 
-def _collision(args, device) -> str:
+def _collision(args, device) -> Iterator[str]:
     from pchands_warp.profiling import physics
 
     return physics.format_collision_rows(physics.profile_collision(args.sizes, device, args.repeats,
-                                                                   not args.no_baselines))
+                                                                   not args.no_baselines), physics.benchmark_sign())
 
 
-def _sim(args, device) -> str:
+def _sim(args, device) -> Iterator[str]:
     from pchands_warp.profiling.sim import DEFAULT_WORLDS, format_sim_rows, profile_sim
 
-    return format_sim_rows([r for solver in args.solver or ["mujoco"]
-                            for r in profile_sim(args.worlds or DEFAULT_WORLDS, device=device, solver=solver,
-                                                 steps=args.steps)])
+    return format_sim_rows(r for solver in args.solver or ["mujoco"]
+                           for r in profile_sim(args.worlds or DEFAULT_WORLDS, device=device, solver=solver,
+                                                steps=args.steps))
 
 
-def _synergy(args, device) -> str:
+def _synergy(args, device) -> Iterator[str]:
     from pchands_warp.profiling.synergy import format_synergy_rows, profile_synergy
     from pchands_warp.synergy.model import SynergyModel
 
@@ -58,13 +62,13 @@ def _synergy(args, device) -> str:
     return format_synergy_rows(profile_synergy(samples=args.samples, model=model))
 
 
-def _primitives(args, device) -> str:
+def _primitives(args, device) -> Iterator[str]:
     from pchands_warp.profiling.primitives import format_primitives_rows, profile_primitives
 
     return format_primitives_rows(profile_primitives(args.data, repeats=args.repeats, device=device))
 
 
-def _capture(args, device) -> str:
+def _capture(args, device) -> Iterator[str]:
     from pchands_warp.cli.capture import fit_config
     from pchands_warp.profiling.capture import format_capture_rows, profile_capture
 
@@ -73,21 +77,21 @@ def _capture(args, device) -> str:
                                                clean_plates=not args.learn_backdrop))
 
 
-def _grasp(args, device) -> str:
+def _grasp(args, device) -> Iterator[str]:
     from pchands_warp.profiling.grasp import DEFAULT_CANDIDATES, format_grasp_rows, profile_grasp
 
     return format_grasp_rows(profile_grasp(args.manipulator, args.object, args.candidates or DEFAULT_CANDIDATES,
                                            args.steps, device))
 
 
-def _retarget(args, device) -> str:
+def _retarget(args, device) -> Iterator[str]:
     from pchands_warp.profiling.retarget import format_retarget_rows, profile_retarget
 
     return format_retarget_rows(profile_retarget(args.manipulator, args.frames, args.steps, device or "cpu",
                                                  not args.no_baselines))
 
 
-def _register(args, device) -> str:
+def _register(args, device) -> Iterator[str]:
     import torch
 
     from pchands_warp.profiling.registration import format_registration_rows, profile_registration
@@ -96,6 +100,20 @@ def _register(args, device) -> str:
     return format_registration_rows(args.template, profile_registration(
         args.template, device, points=args.points, frames=args.frames, partial=not args.full,
         steps_scale=args.steps_scale))
+
+
+def cmd_profile_compile(args) -> int:
+    import warnings
+
+    from pchands_warp.cli.warmup import print_builds
+    from pchands_warp.core.kernel_build import cold_builds
+
+    warnings.filterwarnings("ignore", message=".*-march=native.*")  # a timing build is never shipped
+    targets = [{"arch": args.arch}] if args.arch else [{"device": d} for d in args.device or [None]]
+    print(f"Kernel modules built from source (no kernel cache), {args.workers or 'min(4, cores)'} at once")
+    for target in targets:
+        print_builds(cold_builds(modules=args.modules, workers=args.workers, **target))
+    return 0
 
 
 def _family(sub, name: str, help: str, run, repeats: int | None = 20, baselines: bool = True):
@@ -153,6 +171,12 @@ def add_commands(sub) -> None:
     add_fit_options(p)
 
 
+    p = families.add_parser("compile", help="seconds to build each kernel module from source, for a device or "
+                            "(--arch, no GPU needed) a CUDA architecture")
+    add_device(p, repeat=True)
+    p.add_argument("--arch", type=positive_int, help="CUDA compute capability to build for, e.g. 90 (H100, H200)")
+    add_module_options(p)
+    p.set_defaults(run=cmd_profile_compile)
     p = _family(families, "register", "seconds per registered frame (full, pose only, sequence) on synthetic scans",
                 _register, None, False)
     p.add_argument("--template", default="human_hand_right")

@@ -5,6 +5,7 @@ of the same step on the same samples in the same run."""
 from __future__ import annotations
 
 import time
+from collections.abc import Iterable, Iterator
 
 from pchands_warp.core.timing import best_of
 
@@ -51,9 +52,10 @@ def torch_composite(sigma, delta, values, ray, offsets, rays: int):
 
 def profile_capture(rig=None, config=None, views: int | None = None, device: str | None = None,
                     repeats: int = 10, baselines: bool = True, progress: bool = True,
-                    clean_plates: bool = True) -> list[dict]:
+                    clean_plates: bool = True) -> Iterator[dict]:
     """Reconstruct ``rig`` once (seconds per frame, samples/s; ``clean_plates`` as in ``reconstruct``) and time
-    one training step of its final stage against the torch baselines."""
+    one training step of its final stage against the torch baselines; yields each row, its baseline included, as
+    soon as it is measured."""
     import torch
     import warp as wp
 
@@ -72,9 +74,9 @@ def profile_capture(rig=None, config=None, views: int | None = None, device: str
                          clean_plates=clean_plates)
     frame = time.perf_counter() - started
     m = result.metrics
-    rows = [{"row": "reconstruct one frame", "device": device, "seconds": m["seconds"], "frame_seconds": frame,
-             "samples": m["samples"], "samples_per_second": m["samples_per_second"],
-             "psnr": m.get("psnr"), "ssim": m.get("ssim"), "chamfer_mm": m.get("chamfer_mm")}]
+    yield {"row": "reconstruct one frame", "device": device, "seconds": m["seconds"], "frame_seconds": frame,
+           "samples": m["samples"], "samples_per_second": m["samples_per_second"],
+           "psnr": m.get("psnr"), "ssim": m.get("ssim"), "chamfer_mm": m.get("chamfer_mm")}
     field = result.fit.field
     for p in field.parameters:
         p.requires_grad_(True)
@@ -116,13 +118,13 @@ def profile_capture(rig=None, config=None, views: int | None = None, device: str
         row["samples_per_second"] = n / row["seconds"]
         if baselines:
             row["torch_seconds"] = best_of(baseline, repeats)
-        rows.append(row)
-    return rows
+        yield row
 
 
-def format_capture_rows(rows: list[dict]) -> str:
-    lines = ["Capture: one reconstructed frame, and one training step's halves against torch on the same samples",
-             f"{'row':<30} {'device':>7} {'samples':>11} {'time':>10} {'samples/s':>10} {'vs torch':>9}  quality"]
+def format_capture_rows(rows: Iterable[dict]) -> Iterator[str]:
+    """The table's lines: the header first, then one line per row as ``rows`` yields it."""
+    yield "Capture: one reconstructed frame, and one training step's halves against torch on the same samples"
+    yield f"{'row':<30} {'device':>7} {'samples':>11} {'time':>10} {'samples/s':>10} {'vs torch':>9}  quality"
     for r in rows:
         ratio = f"{r['torch_seconds'] / r['seconds']:.2f}x" if "torch_seconds" in r else "-"
         quality = ""
@@ -131,6 +133,5 @@ def format_capture_rows(rows: list[dict]) -> str:
             if r.get("chamfer_mm") is not None:
                 quality += f", Chamfer {r['chamfer_mm']:.2f} mm"
         shown = f"{r['seconds']:.2f}s" if r["seconds"] >= 1 else f"{r['seconds'] * 1e3:.2f}ms"
-        lines.append(f"{r['row']:<30} {r['device']:>7} {r['samples']:>11} {shown:>10} {r['samples_per_second']:>10.3g} "
-                     f"{ratio:>9}  {quality}")
-    return "\n".join(lines)
+        yield (f"{r['row']:<30} {r['device']:>7} {r['samples']:>11} {shown:>10} {r['samples_per_second']:>10.3g} "
+               f"{ratio:>9}  {quality}")

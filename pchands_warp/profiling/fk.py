@@ -2,6 +2,8 @@
 
 from __future__ import annotations
 
+from collections.abc import Iterable, Iterator
+
 import numpy as np
 import warp as wp
 
@@ -74,17 +76,20 @@ def _pytorch_kinematics(m: Manipulator, device: str):
 
 
 def profile_fk(m: Manipulator, batches=DEFAULT_BATCHES, device: str | None = None, repeats: int = 20, seed: int = 0,
-               baselines: bool = True) -> list[dict]:
-    """Time one FK call (bodies, 22 anchors, 9 keypoints, outputs allocated) per batch size; one row per batch.
+               baselines: bool = True) -> Iterator[dict]:
+    """Time one FK call (bodies, 22 anchors, 9 keypoints, outputs allocated) per batch size; yields one row per
+    batch, its baselines timed right after it, as soon as it is measured.
 
     Uses the kernel ``pw.fk`` picks for the device (tree walk on CPU, per-output kernel on CUDA); on CUDA also
-    times the per-branch kernel (README: FK kernels), not yet measured against it on a GPU.
+    times the per-branch kernel (README: FK kernels), not yet measured against it on a GPU. torch is first
+    imported once the first row of ours is timed, so later rows of ours follow a torch baseline; on a 2-core CPU
+    they timed the same as when all of ours ran before any baseline (no competition from torch's idle threads).
     """
     init_warp()
     device = resolve_device(device)
     model = kinematics_model(m, device)
-    rows, inputs = [], []
-    for batch in batches:  # all of ours first: torch's idle worker threads would otherwise compete with Warp's
+    pk_factory, pk_built = None, False
+    for batch in batches:
         q_np = m.sample(batch, seed=seed)
         q = wp.array(q_np.astype(np.float32), dtype=wp.float32, device=device)
 
@@ -95,8 +100,8 @@ def profile_fk(m: Manipulator, batches=DEFAULT_BATCHES, device: str | None = Non
 
         seconds = best_of(run, repeats)
         moved = batch * fk_bytes_per_configuration(m)
-        rows.append({"device": device, "batch": batch, "seconds": seconds, "configs_per_s": batch / seconds,
-                     "anchors_per_s": 22 * batch / seconds, "gb_per_s": moved / seconds / 1e9})
+        row = {"device": device, "batch": batch, "seconds": seconds, "configs_per_s": batch / seconds,
+               "anchors_per_s": 22 * batch / seconds, "gb_per_s": moved / seconds / 1e9}
         if wp.get_device(device).is_cuda:  # the per-branch kernel, timed beside the per-output one it may replace
 
             def run_branches():
@@ -104,17 +109,15 @@ def profile_fk(m: Manipulator, batches=DEFAULT_BATCHES, device: str | None = Non
                 body_poses(rec, model, *branch_frames(model, q)[:2])
                 wp.synchronize_device(device)
 
-            rows[-1]["branches_seconds"] = best_of(run_branches, repeats)
-        inputs.append(q_np)
-    if not baselines:
-        return rows
-    pk_factory = _pytorch_kinematics(m, device)
-    for row, q_np in zip(rows, inputs):
-        if row["batch"] <= NUMPY_MAX_BATCH:
-            row["numpy_seconds"] = best_of(lambda: numpy_fk(m, q_np), repeats)
-        if pk_factory is not None and row["batch"] <= NUMPY_MAX_BATCH * (10 if device != "cpu" else 1):
-            row["pytorch_kinematics_seconds"] = best_of(pk_factory(q_np), repeats)
-    return rows
+            row["branches_seconds"] = best_of(run_branches, repeats)
+        if baselines:
+            if not pk_built:
+                pk_factory, pk_built = _pytorch_kinematics(m, device), True
+            if batch <= NUMPY_MAX_BATCH:
+                row["numpy_seconds"] = best_of(lambda: numpy_fk(m, q_np), repeats)
+            if pk_factory is not None and batch <= NUMPY_MAX_BATCH * (10 if device != "cpu" else 1):
+                row["pytorch_kinematics_seconds"] = best_of(pk_factory(q_np), repeats)
+        yield row
 
 
 def fk_bytes_per_configuration(m: Manipulator) -> int:
@@ -122,15 +125,15 @@ def fk_bytes_per_configuration(m: Manipulator) -> int:
     return 4 * (m.dof + 7 * m.n_frames + 3 * (31 if m.has_anchors else 0))
 
 
-def format_rows(name: str, rows: list[dict]) -> str:
-    lines = [f"FK of {name}: bodies + 22 anchors + 9 keypoints per configuration (best of repeated launches); "
-             "GB/s = the outputs and inputs one call must move, over its time",
-             f"{'device':>8} {'batch':>9} {'time':>10} {'configs/s':>12} {'anchors/s':>12} {'GB/s':>7} {'vs numpy':>9} "
-             f"{'vs pytorch_kinematics':>22} {'branches kernel':>16}"]
+def format_rows(name: str, rows: Iterable[dict]) -> Iterator[str]:
+    """The table's lines: the header first, then one line per row as ``rows`` yields it."""
+    yield (f"FK of {name}: bodies + 22 anchors + 9 keypoints per configuration (best of repeated launches); "
+           "GB/s = the outputs and inputs one call must move, over its time")
+    yield (f"{'device':>8} {'batch':>9} {'time':>10} {'configs/s':>12} {'anchors/s':>12} {'GB/s':>7} {'vs numpy':>9} "
+           f"{'vs pytorch_kinematics':>22} {'branches kernel':>16}")
     for r in rows:
         vs_np = f"{r['numpy_seconds'] / r['seconds']:.1f}x" if "numpy_seconds" in r else "-"
         vs_pk = f"{r['pytorch_kinematics_seconds'] / r['seconds']:.1f}x" if "pytorch_kinematics_seconds" in r else "-"
         branches = f"{r['branches_seconds'] * 1e3:.3f}ms" if "branches_seconds" in r else "-"
-        lines.append(f"{r['device']:>8} {r['batch']:>9} {r['seconds'] * 1e3:>8.3f}ms {r['configs_per_s']:>12.3g} "
-                     f"{r['anchors_per_s']:>12.3g} {r['gb_per_s']:>7.1f} {vs_np:>9} {vs_pk:>22} {branches:>16}")
-    return "\n".join(lines)
+        yield (f"{r['device']:>8} {r['batch']:>9} {r['seconds'] * 1e3:>8.3f}ms {r['configs_per_s']:>12.3g} "
+               f"{r['anchors_per_s']:>12.3g} {r['gb_per_s']:>7.1f} {vs_np:>9} {vs_pk:>22} {branches:>16}")

@@ -3,12 +3,14 @@ same process (vectorised numpy for the energies; trimesh for signed distances)."
 
 from __future__ import annotations
 
+from collections.abc import Iterable, Iterator
+
 import numpy as np
 import warp as wp
 
 from pchands_warp.core.device import init_warp, resolve_device
 from pchands_warp.core.timing import best_of
-from pchands_warp.physics.collision import CollisionMesh
+from pchands_warp.physics.collision import CollisionMesh, mesh_topology
 from pchands_warp.physics.elastic import TetModel, lame_parameters
 
 DEFAULT_TETS = (10_000, 100_000, 1_000_000)
@@ -64,13 +66,13 @@ def project_blocks_on_host(h: np.ndarray) -> np.ndarray:
 
 
 def profile_elastic(sizes=DEFAULT_TETS, device: str | None = None, repeats: int = 10,
-                    baselines: bool = True) -> list[dict]:
+                    baselines: bool = True) -> Iterator[dict]:
     """Neo-Hookean energy + gradient (``TetModel.energy``) on a tet lattice per tet count, against numpy on the same
-    input; and the per-tet Hessian blocks, projected on the device, against projecting them with numpy's eigh."""
+    input; and the per-tet Hessian blocks, projected on the device, against projecting them with numpy's eigh.
+    Yields each row, its baseline included, as soon as it is measured."""
     init_warp()
     device = resolve_device(device)
     mu, lam = lame_parameters(1e5, 0.45)
-    rows = []
     for n in sizes:
         rest, tets = tet_grid(n)
         x = rest + np.random.default_rng(0).normal(scale=0.01 / len(rest) ** (1 / 3), size=rest.shape)
@@ -86,7 +88,7 @@ def profile_elastic(sizes=DEFAULT_TETS, device: str | None = None, repeats: int 
         if baselines and len(tets) <= NUMPY_MAX_TETS:
             row["baseline"], row["baseline_seconds"] = "numpy", best_of(
                 lambda: numpy_neo_hookean(rest, tets, x, mu, lam), max(1, repeats // 3))
-        rows.append(row)
+        yield row
         if len(tets) > HESSIAN_MAX_TETS:
             continue
 
@@ -99,8 +101,7 @@ def profile_elastic(sizes=DEFAULT_TETS, device: str | None = None, repeats: int 
             raw = model.hessian(x_wp, "neo_hookean", mu, lam).numpy()
             row["baseline"], row["baseline_seconds"] = "numpy eigh projection", best_of(
                 lambda: project_blocks_on_host(raw), max(1, repeats // 3))
-        rows.append(row)
-    return rows
+        yield row
 
 
 def benchmark_mesh():
@@ -108,6 +109,14 @@ def benchmark_mesh():
     import trimesh
 
     return trimesh.creation.torus(major_radius=0.04, minor_radius=0.015, major_sections=250, minor_sections=100)
+
+
+def benchmark_sign() -> str:
+    """The sign query ``CollisionMesh`` runs on ``benchmark_mesh`` ("parity": closed; "winding": open), known
+    before any timing so that the table's header can name it."""
+    mesh = benchmark_mesh()
+    closed, _ = mesh_topology(np.asarray(mesh.vertices, np.float64), np.asarray(mesh.faces, np.int64))
+    return "parity" if closed else "winding"
 
 
 def _open3d_sdf(mesh):
@@ -122,10 +131,11 @@ def _open3d_sdf(mesh):
     return lambda points: scene.compute_signed_distance(o3d.core.Tensor(points)).numpy()
 
 
-def profile_collision(sizes=None, device: str | None = None, repeats: int = 10, baselines: bool = True) -> list[dict]:
+def profile_collision(sizes=None, device: str | None = None, repeats: int = 10,
+                      baselines: bool = True) -> Iterator[dict]:
     """Signed distance (``CollisionMesh.signed_distance``, the mesh built once) against a 50,000-triangle torus per
     point count (default: up to 10^7 on CUDA, 10^5 on the CPU), against trimesh and Open3D (when installed, the
-    CPU only)."""
+    CPU only); yields each row, its baselines included, as soon as it is measured."""
     import trimesh
 
     init_warp()
@@ -134,7 +144,6 @@ def profile_collision(sizes=None, device: str | None = None, repeats: int = 10, 
     mesh = benchmark_mesh()
     collision = CollisionMesh(mesh.vertices, mesh.faces, device)
     open3d = _open3d_sdf(mesh) if baselines and device == "cpu" else None
-    rows = []
     for n in sizes:
         points = np.random.default_rng(0).uniform(-0.07, 0.07, (n, 3)).astype(np.float32)
         p_wp = wp.array(points, dtype=wp.vec3, device=device)
@@ -149,30 +158,29 @@ def profile_collision(sizes=None, device: str | None = None, repeats: int = 10, 
             row["trimesh_seconds"] = best_of(lambda: trimesh.proximity.signed_distance(mesh, points), 2)
         if open3d is not None:
             row["open3d_seconds"] = best_of(lambda: open3d(points), repeats)
-        rows.append(row)
-    return rows
+        yield row
 
 
-def format_elastic_rows(rows: list[dict]) -> str:
-    lines = ["Stable Neo-Hookean per tet (best of repeats); GB/s = the arrays the energy pass must move; tets: the "
-             "smallest cube lattice of 6 tets per cell holding each requested size",
-             f"{'device':>8} {'what':<20} {'tets':>9} {'time':>10} {'tets/s':>10} {'GB/s':>7}  speed-up"]
+def format_elastic_rows(rows: Iterable[dict]) -> Iterator[str]:
+    """The table's lines: the header first, then one line per row as ``rows`` yields it."""
+    yield ("Stable Neo-Hookean per tet (best of repeats); GB/s = the arrays the energy pass must move; tets: the "
+           "smallest cube lattice of 6 tets per cell holding each requested size")
+    yield f"{'device':>8} {'what':<20} {'tets':>9} {'time':>10} {'tets/s':>10} {'GB/s':>7}  speed-up"
     for r in rows:
         ratio = f"{r['baseline_seconds'] / r['seconds']:.1f}x vs {r['baseline']}" if "baseline" in r else "-"
         gbs = f"{r['gb_per_s']:>7.1f}" if "gb_per_s" in r else f"{'-':>7}"
-        lines.append(f"{r['device']:>8} {r['what']:<20} {r['tets']:>9} {r['seconds'] * 1e3:>8.3f}ms "
-                     f"{r['tets'] / r['seconds']:>10.3g} {gbs}  {ratio}")
-    return "\n".join(lines)
+        yield (f"{r['device']:>8} {r['what']:<20} {r['tets']:>9} {r['seconds'] * 1e3:>8.3f}ms "
+               f"{r['tets'] / r['seconds']:>10.3g} {gbs}  {ratio}")
 
 
-def format_collision_rows(rows: list[dict]) -> str:
-    sign = rows[0]["sign"] if rows else "parity"
-    lines = [f"Signed distance ({sign} sign) to a triangle mesh (best of repeats)",
-             f"{'device':>8} {'points':>9} {'triangles':>9} {'time':>10} {'points/s':>10} {'vs trimesh':>10} "
-             f"{'vs Open3D':>10}"]
+def format_collision_rows(rows: Iterable[dict], sign: str = "parity") -> Iterator[str]:
+    """The table's lines: the header (naming ``sign``, the rows' sign query: ``benchmark_sign()``) first, then one
+    line per row as ``rows`` yields it."""
+    yield f"Signed distance ({sign} sign) to a triangle mesh (best of repeats)"
+    yield (f"{'device':>8} {'points':>9} {'triangles':>9} {'time':>10} {'points/s':>10} {'vs trimesh':>10} "
+           f"{'vs Open3D':>10}")
     for r in rows:
         vs_trimesh = f"{r['trimesh_seconds'] / r['seconds']:.1f}x" if "trimesh_seconds" in r else "-"
         vs_open3d = f"{r['open3d_seconds'] / r['seconds']:.2f}x" if "open3d_seconds" in r else "-"
-        lines.append(f"{r['device']:>8} {r['points']:>9} {r['triangles']:>9} {r['seconds'] * 1e3:>8.3f}ms "
-                     f"{r['points'] / r['seconds']:>10.3g} {vs_trimesh:>10} {vs_open3d:>10}")
-    return "\n".join(lines)
+        yield (f"{r['device']:>8} {r['points']:>9} {r['triangles']:>9} {r['seconds'] * 1e3:>8.3f}ms "
+               f"{r['points'] / r['seconds']:>10.3g} {vs_trimesh:>10} {vs_open3d:>10}")

@@ -12,6 +12,7 @@ from __future__ import annotations
 
 import math
 import time
+from collections.abc import Iterable, Iterator
 
 import numpy as np
 import torch
@@ -58,15 +59,17 @@ def _reference(Y: np.ndarray, labels: list[str], tasks: list[str], n_basis: int,
         ref.mean_trajectory(t.copy())
 
 
-def profile_primitives(data=None, repeats: int = 5, n_basis: int = 20, device: str | None = None) -> list[dict]:
-    """Rows: loading and time normalisation, our pipeline and fits, and the movement_primitives baselines."""
+def profile_primitives(data=None, repeats: int = 5, n_basis: int = 20, device: str | None = None) -> Iterator[dict]:
+    """Rows: loading and time normalisation, our pipeline and fits, and the movement_primitives baselines; yields
+    each row as soon as it and the baseline it is compared with are measured (all of ours is timed first, then
+    each baseline)."""
     from pchands_warp.core.device import resolve_device
 
     device = resolve_device(device)
     start = time.perf_counter()
     d = load_cleaning_data(data)
     Y_np = d.resampled(DEFAULT_SAMPLES)
-    rows = [{"what": f"load + time-normalise {len(d)} segments (cubic spline)", "seconds": time.perf_counter() - start}]
+    yield {"what": f"load + time-normalise {len(d)} segments (cubic spline)", "seconds": time.perf_counter() - start}
     library = [t for t in LIBRARY if t in d.tasks] or d.tasks
     Y = torch.as_tensor(Y_np, device=device)
     size = f"{len(d.tasks)} tasks x {len(d) // len(d.tasks)} demos x {DEFAULT_SAMPLES} x {Y.shape[2]}, M = {n_basis}"
@@ -90,24 +93,23 @@ def profile_primitives(data=None, repeats: int = 5, n_basis: int = 20, device: s
     start = time.perf_counter()
     _reference(Y_np, d.task, d.tasks, n_basis, library)
     on_scores = time.perf_counter() - start
+    yield {"what": f"ours ({device}): PCA + ProMP per task, mean trajectories; {size}", "seconds": ours["fit"],
+           "vs": on_scores / ours["fit"]}
+    yield {"what": f"ours ({device}): the same + composition of {int(np.sum(~np.isin(d.task, library)))} held-out "
+           "demos", "seconds": ours["pipeline"], "vs": on_scores / ours["pipeline"]}
+    yield {"what": "movement_primitives: numpy PCA + ProMP per task on the PC scores", "seconds": on_scores}
     start = time.perf_counter()
     _reference(Y_np, d.task, d.tasks, n_basis)
     in_joints = time.perf_counter() - start
-    return rows + [
-        {"what": f"ours ({device}): PCA + ProMP per task, mean trajectories; {size}", "seconds": ours["fit"],
-         "vs": on_scores / ours["fit"]},
-        {"what": f"ours ({device}): the same + composition of {int(np.sum(~np.isin(d.task, library)))} held-out demos",
-         "seconds": ours["pipeline"], "vs": on_scores / ours["pipeline"]},
-        {"what": "movement_primitives: numpy PCA + ProMP per task on the PC scores", "seconds": on_scores},
-        {"what": f"ours ({device}): ProMP per task in joint space, mean trajectories", "seconds": ours["joint"],
-         "vs": in_joints / ours["joint"]},
-        {"what": "movement_primitives: ProMP per task in joint space", "seconds": in_joints}]
+    yield {"what": f"ours ({device}): ProMP per task in joint space, mean trajectories", "seconds": ours["joint"],
+           "vs": in_joints / ours["joint"]}
+    yield {"what": "movement_primitives: ProMP per task in joint space", "seconds": in_joints}
 
 
-def format_primitives_rows(rows: list[dict]) -> str:
-    """The rows as a table; the speed-up is movement_primitives' time over ours on the same work."""
-    lines = [f"{'what':<92} {'seconds':>9} {'speed-up':>9}"]
+def format_primitives_rows(rows: Iterable[dict]) -> Iterator[str]:
+    """The rows as table lines, the header first, then one line per row as ``rows`` yields it; the speed-up is
+    movement_primitives' time over ours on the same work."""
+    yield f"{'what':<92} {'seconds':>9} {'speed-up':>9}"
     for r in rows:
         vs = f"{r['vs']:>8.0f}x" if "vs" in r else ""
-        lines.append(f"{r['what']:<92} {r['seconds']:>9.4f} {vs}")
-    return "\n".join(lines)
+        yield f"{r['what']:<92} {r['seconds']:>9.4f} {vs}"

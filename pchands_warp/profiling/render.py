@@ -3,6 +3,8 @@ the same process (vectorised numpy, torch autograd, and nerfacc where installed)
 
 from __future__ import annotations
 
+from collections.abc import Iterable, Iterator
+
 import numpy as np
 import warp as wp
 
@@ -79,12 +81,12 @@ def _nerfacc_baseline(sigma: np.ndarray, delta: np.ndarray, device: str):
 
 
 def profile_render(shapes=DEFAULT_SHAPES, device: str | None = None, repeats: int = 10,
-                   baselines: bool = True) -> list[dict]:
-    """Time ``render.volume_weights`` on packed rays of each (rays, samples) shape; one row per shape."""
+                   baselines: bool = True) -> Iterator[dict]:
+    """Time ``render.volume_weights`` on packed rays of each (rays, samples) shape; yields one row per shape, its
+    baselines included, as soon as it is measured."""
     init_warp()
     device = resolve_device(device)
     rng = np.random.default_rng(0)
-    rows = []
     for rays, samples in shapes:
         n = rays * samples
         sigma_np = rng.uniform(0.0, 2.0, (rays, samples)).astype(np.float32)
@@ -120,26 +122,26 @@ def profile_render(shapes=DEFAULT_SHAPES, device: str | None = None, repeats: in
                 if timed is not None:
                     row[f"{name}_forward_s"] = best_of(timed[0], repeats)
                     row[f"{name}_forward_backward_s"] = best_of(timed[1], repeats)
-        rows.append(row)
-    return rows
+        yield row
 
 
 FORWARD_BYTES, FORWARD_BACKWARD_BYTES = 16, 44  # per sample: sigma, delta in and w, T out; + T, gw, gT in, grads out
 
 
-def format_render_rows(rows: list[dict]) -> str:
-    lines = ["Volume-rendering weights (packed rays): samples/s, GB/s of the arrays each pass must move, and our "
-             "speed-up over each baseline (x; per-ray = this project's CPU kernels on the same device)",
-             f"{'device':>8} {'rays':>9} {'samples':>7} {'fwd':>10} {'fwd+bwd':>10} {'fwd/s':>9} {'fwd+bwd/s':>10} "
-             f"{'GB/s f':>7} {'GB/s f+b':>8} {'vs numpy':>9} {'vs torch fwd':>12} {'vs torch f+b':>12} "
-             f"{'vs nerfacc fwd':>14} {'vs nerfacc f+b':>14} {'vs per-ray f':>12} {'vs per-ray f+b':>14}"]
+def format_render_rows(rows: Iterable[dict]) -> Iterator[str]:
+    """The table's lines: the header first, then one line per row as ``rows`` yields it."""
+    yield ("Volume-rendering weights (packed rays): samples/s, GB/s of the arrays each pass must move, and our "
+           "speed-up over each baseline (x; per-ray = this project's CPU kernels on the same device)")
+    yield (f"{'device':>8} {'rays':>9} {'samples':>7} {'fwd':>10} {'fwd+bwd':>10} {'fwd/s':>9} {'fwd+bwd/s':>10} "
+           f"{'GB/s f':>7} {'GB/s f+b':>8} {'vs numpy':>9} {'vs torch fwd':>12} {'vs torch f+b':>12} "
+           f"{'vs nerfacc fwd':>14} {'vs nerfacc f+b':>14} {'vs per-ray f':>12} {'vs per-ray f+b':>14}")
     for r in rows:
         n = r["rays"] * r["samples"]
 
         def ratio(key, ours):
             return f"{r[key] / r[ours]:.1f}x" if key in r else "-"
 
-        lines.append(
+        yield (
             f"{r['device']:>8} {r['rays']:>9} {r['samples']:>7} {r['forward_s'] * 1e3:>8.3f}ms "
             f"{r['forward_backward_s'] * 1e3:>8.3f}ms {n / r['forward_s']:>9.3g} {n / r['forward_backward_s']:>10.3g} "
             f"{FORWARD_BYTES * n / r['forward_s'] / 1e9:>7.1f} "
@@ -150,4 +152,3 @@ def format_render_rows(rows: list[dict]) -> str:
             f"{ratio('nerfacc_forward_backward_s', 'forward_backward_s'):>14} "
             f"{ratio('per_ray_forward_s', 'forward_s'):>12} "
             f"{ratio('per_ray_forward_backward_s', 'forward_backward_s'):>14}")
-    return "\n".join(lines)

@@ -14,6 +14,7 @@ speed-up of ours over the dex-retargeting row on the same targets.
 from __future__ import annotations
 
 import time
+from collections.abc import Iterable, Iterator
 from pathlib import Path
 
 import numpy as np
@@ -43,13 +44,15 @@ def _row(what, m, motion, q, base, targets, seconds, baseline=None) -> dict:
             "jerk": joint_jerk(q, motion.fps), "baseline": baseline}
 
 
-def _dex_rows(m, motion: HandMotion, points_targets: np.ndarray) -> list[dict]:
-    """dex-retargeting's position optimiser on the IK and point-space targets, and its vector optimiser."""
+def _dex_rows(m, motion: HandMotion, points_targets: np.ndarray) -> Iterator[dict]:
+    """dex-retargeting's position optimiser on the IK and point-space targets, and its vector optimiser; yields
+    each row as soon as it is measured."""
     try:
         from dex_retargeting.optimizer import PositionOptimizer, VectorOptimizer
         from dex_retargeting.robot_wrapper import RobotWrapper
     except ImportError as err:
-        return [{"what": f"dex-retargeting: not installed ({err}; pip install -e '.[bench]')"}]
+        yield {"what": f"dex-retargeting: not installed ({err}; pip install -e '.[bench]')"}
+        return
     urdf = URDF_DIR / f"{m.name}.urdf"
     robot = RobotWrapper(str(urdf))
     tips = [f"A_{i:02d}" for i in (3, 7, 11, 15, 19)]
@@ -57,7 +60,6 @@ def _dex_rows(m, motion: HandMotion, points_targets: np.ndarray) -> list[dict]:
     robot.compute_forward_kinematics(np.zeros(robot.dof))
     eef = robot.get_link_pose(robot.get_link_index(m.eef_body))  # the wrist frame in pinocchio's world
     human_local, _ = wrist_targets(motion)
-    rows = []
 
     def run(optimiser, refs):
         limits = robot.joint_limits[optimiser.idx_pin2target]
@@ -73,64 +75,61 @@ def _dex_rows(m, motion: HandMotion, points_targets: np.ndarray) -> list[dict]:
                                  ("point-space", motion.to_wrist(points_targets), points_targets)):
         opt = PositionOptimizer(robot, list(m.joint_names), tips, np.arange(5))
         q, seconds = run(opt, local @ eef[:3, :3].T + eef[:3, 3])
-        rows.append(_row(f"dex-retargeting position, on the {what} targets", m, motion, q, motion.wrist_pose,
-                         targets, seconds))
+        yield _row(f"dex-retargeting position, on the {what} targets", m, motion, q, motion.wrist_pose, targets,
+                   seconds)
     opt = VectorOptimizer(robot, list(m.joint_names), [m.eef_body] * 5, tips, np.arange(5))
     q, seconds = run(opt, human_local @ eef[:3, :3].T)
-    rows.append(_row("dex-retargeting vector (wrist to human fingertips)", m, motion, q, motion.wrist_pose,
-                     motion.fingertips, seconds))
-    return rows
+    yield _row("dex-retargeting vector (wrist to human fingertips)", m, motion, q, motion.wrist_pose,
+               motion.fingertips, seconds)
 
 
 def profile_retarget(manipulators=DEFAULT_MANIPULATORS, frames: int = DEFAULT_FRAMES, steps: int = 100,
-                     device: str | None = "cpu", baselines: bool = True) -> list[dict]:
-    """Rows per manipulator (module docstring); ``steps`` 0 skips the refinement row."""
+                     device: str | None = "cpu", baselines: bool = True) -> Iterator[dict]:
+    """Rows per manipulator (module docstring), each yielded as soon as it is measured; ``steps`` 0 skips the
+    refinement row."""
     from pchands_warp.retarget.contacts import fingertip_contacts
     from pchands_warp.retarget.objects import ObjectGeometry
     from pchands_warp.retarget.pointspace import finger_maps
     from pchands_warp.retarget.refine import refine
 
     motion = looped_demonstration(frames)
-    rows = []
     for name in manipulators:
         m = load_manipulator(name)
         start = time.perf_counter()
         maps = finger_maps(m, device=device)
-        rows.append({"what": f"{name}: fingertip clouds (human + robot, one FK launch) and 5 ICP maps",
-                     "seconds": time.perf_counter() - start})
+        yield {"what": f"{name}: fingertip clouds (human + robot, one FK launch) and 5 ICP maps",
+               "seconds": time.perf_counter() - start}
         retarget(motion, m, "ik", chunk=8, device=device)  # warm-up: kernels loaded, models on the device
         ours = {}
         for method, chunk in (("points", 8), ("ik", 8), ("ik", 1)):
             r = retarget(motion, m, method, maps=maps, chunk=chunk, device=device)
             ours[(method, chunk)] = r
-            rows.append(_row(f"{name}: ours ({device}), {method}, chunks of {chunk}", m, motion, r.q, r.base_pose,
-                             r.targets, r.seconds))
-        dex = _dex_rows(m, motion, ours[("points", 8)].targets) if baselines else []
-        for row in dex:
+            yield _row(f"{name}: ours ({device}), {method}, chunks of {chunk}", m, motion, r.q, r.base_pose,
+                       r.targets, r.seconds)
+        for row in (_dex_rows(m, motion, ours[("points", 8)].targets) if baselines else ()):
             if "ms_per_frame" in row:
                 row["what"] = f"{name}: {row['what']}"
                 reference = ours[("points", 8)] if "point-space" in row["what"] else ours[("ik", 8)]
                 row["ours_speedup"] = row["ms_per_frame"] / (1e3 * reference.seconds / frames)
-        rows.extend(dex)
+            yield row
         if steps:
             obj = ObjectGeometry.load(motion.object, motion.object_pose, device or "cpu")
             human = fingertip_contacts(obj, motion.fingertips)
             result = refine(ours[("points", 8)], obj, human, steps=steps, device=device or "cpu")
-            rows.append({"what": f"{name}: ours ({device}), refinement, {steps} steps over {frames} frames",
-                         "seconds": result.seconds, "ms_per_frame": 1e3 * result.seconds / frames,
-                         "jerk": joint_jerk(result.retargeted.q, motion.fps)})
-    return rows
+            yield {"what": f"{name}: ours ({device}), refinement, {steps} steps over {frames} frames",
+                   "seconds": result.seconds, "ms_per_frame": 1e3 * result.seconds / frames,
+                   "jerk": joint_jerk(result.retargeted.q, motion.fps)}
 
 
-def format_retarget_rows(rows: list[dict]) -> str:
-    """The rows as a table; 'ours x' is the dex-retargeting row's ms per frame over ours on the same targets."""
-    lines = [f"{'what':<84} {'ms/frame':>9} {'error mm':>9} {'jerk':>8} {'ours x':>7}"]
+def format_retarget_rows(rows: Iterable[dict]) -> Iterator[str]:
+    """The rows as table lines, the header first, then one line per row as ``rows`` yields it; 'ours x' is the
+    dex-retargeting row's ms per frame over ours on the same targets."""
+    yield f"{'what':<84} {'ms/frame':>9} {'error mm':>9} {'jerk':>8} {'ours x':>7}"
     for r in rows:
         if "ms_per_frame" not in r:
             seconds = f"{r['seconds']:.2f} s" if "seconds" in r else ""
-            lines.append(f"{r['what']:<84} {seconds:>9}")
+            yield f"{r['what']:<84} {seconds:>9}"
             continue
         error = f"{r['error_mm']:>9.2f}" if "error_mm" in r else " " * 9
         speedup = f"{r['ours_speedup']:>6.0f}x" if "ours_speedup" in r else ""
-        lines.append(f"{r['what']:<84} {r['ms_per_frame']:>9.2f} {error} {r.get('jerk', 0.0):>8.0f} {speedup}")
-    return "\n".join(lines)
+        yield f"{r['what']:<84} {r['ms_per_frame']:>9.2f} {error} {r.get('jerk', 0.0):>8.0f} {speedup}"

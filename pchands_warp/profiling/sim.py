@@ -8,6 +8,7 @@ recorded, checked and contact forces exported once per control tick), and prints
 from __future__ import annotations
 
 import time
+from collections.abc import Iterable, Iterator
 
 import numpy as np
 
@@ -38,10 +39,10 @@ def _bare_steps(sim, solver_name: str, steps: int, dt: float, control_every: int
 
 def profile_sim(worlds=DEFAULT_WORLDS, device=None, solver: str = "mujoco", steps: int = 200, dt: float = 0.002,
                 control_every: int = 10,
-                manipulator: str = "allegro_hand_right", obj: str = "mustard_bottle") -> list[dict]:
-    """One row per world count: bare and project env-steps/s, and the overhead ratio."""
+                manipulator: str = "allegro_hand_right", obj: str = "mustard_bottle") -> Iterator[dict]:
+    """Yields one row per world count as soon as it is measured: bare and project env-steps/s, and the overhead
+    ratio."""
     scene, keys, _ = grasp_scene(manipulator, obj)
-    rows = []
     for n in worlds:
         sim = build_model(scene, worlds=n, device=device)
         m = sim.scene.manipulator
@@ -51,25 +52,23 @@ def profile_sim(worlds=DEFAULT_WORLDS, device=None, solver: str = "mujoco", step
             name = simulate(sim.scene, short, solver=solver, dt=dt, sim=sim,
                             control_every=control_every).solver  # warm-up
         except SimulationDiverged as err:
-            rows.append({"manipulator": m.name, "worlds": n, "device": sim.device, "solver": solver,
-                         "diverged": f"diverged at step {err.step} ({dt * 1e3:g} ms steps)"})
+            yield {"manipulator": m.name, "worlds": n, "device": sim.device, "solver": solver,
+                   "diverged": f"diverged at step {err.step} ({dt * 1e3:g} ms steps)"}
             continue
         bare = _bare_steps(sim, name, steps, dt, control_every)
         ours = simulate(sim.scene, short, solver=solver, dt=dt, sim=sim, control_every=control_every).loop_seconds
-        rows.append({"manipulator": m.name, "worlds": n, "device": sim.device, "solver": name, "steps": steps,
-                     "bare_env_steps_per_s": n * steps / bare, "env_steps_per_s": n * steps / ours,
-                     "overhead": ours / bare - 1.0})
-    return rows
+        yield {"manipulator": m.name, "worlds": n, "device": sim.device, "solver": name, "steps": steps,
+               "bare_env_steps_per_s": n * steps / bare, "env_steps_per_s": n * steps / ours,
+               "overhead": ours / bare - 1.0}
 
 
-def format_sim_rows(rows: list[dict]) -> str:
-    lines = [f"{'manipulator':<20} {'device':<8} {'solver':<12} {'worlds':>6} {'bare steps/s':>13} "
-             f"{'pchands steps/s':>15} {'overhead':>9}"]
+def format_sim_rows(rows: Iterable[dict]) -> Iterator[str]:
+    """The table's lines: the header first, then one line per row as ``rows`` yields it."""
+    yield (f"{'manipulator':<20} {'device':<8} {'solver':<12} {'worlds':>6} {'bare steps/s':>13} "
+           f"{'pchands steps/s':>15} {'overhead':>9}")
     for r in rows:
         if "diverged" in r:
-            lines.append(f"{r['manipulator']:<20} {r['device']:<8} {r['solver']:<12} {r['worlds']:>6}   "
-                         f"{r['diverged']}")
+            yield f"{r['manipulator']:<20} {r['device']:<8} {r['solver']:<12} {r['worlds']:>6}   {r['diverged']}"
             continue
-        lines.append(f"{r['manipulator']:<20} {r['device']:<8} {r['solver']:<12} {r['worlds']:>6} "
-                     f"{r['bare_env_steps_per_s']:>13,.0f} {r['env_steps_per_s']:>15,.0f} {r['overhead']:>8.1%}")
-    return "\n".join(lines)
+        yield (f"{r['manipulator']:<20} {r['device']:<8} {r['solver']:<12} {r['worlds']:>6} "
+               f"{r['bare_env_steps_per_s']:>13,.0f} {r['env_steps_per_s']:>15,.0f} {r['overhead']:>8.1%}")

@@ -6,18 +6,20 @@ The FK row is timed against a per-manipulator loop of the same kernel (one launc
 from __future__ import annotations
 
 import time
+from collections.abc import Iterable, Iterator
 
 from pchands_warp.io.library import bundled_manipulators, load_manipulator
 from pchands_warp.kinematics.fk import fk, fk_many
 from pchands_warp.synergy.data import raw_anchors, sample_configurations
 
 
-def profile_synergy(samples: int = 10_000, model=None, batch: int = 1000, seed: int = 0) -> list[dict]:
-    """Rows: data-set sampling, one-launch FK vs per-manipulator launches, and (with a model) encode and decode."""
+def profile_synergy(samples: int = 10_000, model=None, batch: int = 1000, seed: int = 0) -> Iterator[dict]:
+    """Yields rows as soon as each is measured: data-set sampling, one-launch FK vs per-manipulator launches, and
+    (with a model) encode and decode."""
     ms = [load_manipulator(n) for n in (model.names if model else bundled_manipulators())]
     start = time.perf_counter()
     configs = sample_configurations(ms, samples, seed)
-    rows = [{"what": f"farthest-point sampling, {len(ms)} x {samples}", "seconds": time.perf_counter() - start}]
+    yield {"what": f"farthest-point sampling, {len(ms)} x {samples}", "seconds": time.perf_counter() - start}
     raw_anchors(ms, [c[:10] for c in configs], device="cpu")  # kernel load and model upload outside the timing
     for m, q in zip(ms, configs):
         fk(m, q[:10], device="cpu")
@@ -28,8 +30,8 @@ def profile_synergy(samples: int = 10_000, model=None, batch: int = 1000, seed: 
     for m, q in zip(ms, configs):
         fk(m, q, device="cpu")
     loop = time.perf_counter() - start
-    rows.append({"what": f"anchors, {len(ms)} x {samples}, one FK launch", "seconds": one, "vs": loop / one,
-                 "baseline": "one launch per manipulator"})
+    yield {"what": f"anchors, {len(ms)} x {samples}, one FK launch", "seconds": one, "vs": loop / one,
+           "baseline": "one launch per manipulator"}
     if model is not None:
         i = max(range(len(model.names)), key=lambda j: model.manipulators[j].dof)  # the hardest IK
         name = model.names[i]
@@ -38,18 +40,17 @@ def profile_synergy(samples: int = 10_000, model=None, batch: int = 1000, seed: 
         start = time.perf_counter()
         s = model.encode(name, q)
         enc = time.perf_counter() - start
+        yield {"what": f"encode {name}, batch {batch}", "seconds": enc, "per_s": batch / enc}
         start = time.perf_counter()
         model.decode(name, s)
         dec = time.perf_counter() - start
-        rows.append({"what": f"encode {name}, batch {batch}", "seconds": enc, "per_s": batch / enc})
-        rows.append({"what": f"decode {name} (IK, 40 iterations), batch {batch}", "seconds": dec, "per_s": batch / dec})
-    return rows
+        yield {"what": f"decode {name} (IK, 40 iterations), batch {batch}", "seconds": dec, "per_s": batch / dec}
 
 
-def format_synergy_rows(rows: list[dict]) -> str:
-    lines = [f"{'what':<52} {'seconds':>9} {'per second':>12} {'speed-up':>9}"]
+def format_synergy_rows(rows: Iterable[dict]) -> Iterator[str]:
+    """The table's lines: the header first, then one line per row as ``rows`` yields it."""
+    yield f"{'what':<52} {'seconds':>9} {'per second':>12} {'speed-up':>9}"
     for r in rows:
         per = f"{r['per_s']:>12,.0f}" if "per_s" in r else " " * 12
         vs = f"{r['vs']:>8.1f}x" if "vs" in r else ""
-        lines.append(f"{r['what']:<52} {r['seconds']:>9.3f} {per} {vs}")
-    return "\n".join(lines)
+        yield f"{r['what']:<52} {r['seconds']:>9.3f} {per} {vs}"
