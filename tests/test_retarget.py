@@ -11,6 +11,7 @@ from numdiff import central_difference
 
 import pchands_warp as pw
 from pchands_warp.core.transforms import quat_from_axis_angle, quat_to_matrix
+from pchands_warp.kinematics.fk import points_and_jacobian
 from pchands_warp.physics.collision import CollisionMesh
 from pchands_warp.retarget import contacts as rc
 from pchands_warp.retarget.motion import (
@@ -35,7 +36,7 @@ from pchands_warp.retarget.refine import (
     tracking,
 )
 from pchands_warp.retarget.replay import grip_joints
-from pchands_warp.retarget.solve import retarget
+from pchands_warp.retarget.solve import finger_points, retarget
 
 RNG = np.random.default_rng(0)
 IDENTITY = np.array([0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 1.0])
@@ -399,3 +400,42 @@ def test_identity_maps_leave_targets_alone():
     points = RNG.normal(size=(3, 5, 3))
     np.testing.assert_allclose(maps.apply(points), points)
     np.testing.assert_allclose(maps.apply(points[:, :, None].repeat(2, 2)), points[:, :, None].repeat(2, 2))
+
+
+def test_ik_prior_picks_the_posture_nearest_it_among_those_that_reach():
+    from pchands_warp.kinematics.ik import solve_points
+
+    m = pw.load_manipulator("allegro_hand_right")
+    points = finger_points(m, posture=False)
+    q_true = m.sample(4, seed=3)
+    targets = points_and_jacobian(m, q_true.astype(np.float32), points)[0].astype(np.float64)
+    prior = q_true + 0.05
+    free = solve_points(m, points, targets, q0=prior, iterations=60, damping=0.003)
+    pulled = solve_points(m, points, targets, q0=prior, iterations=60, damping=0.003, prior=prior, prior_weight=1e-4)
+    assert 1e3 * pulled.error.max() <= 1.0  # still on the targets
+    assert np.abs(pulled.q - prior).sum() <= np.abs(free.q - prior).sum() + 1e-9
+    with pytest.raises(ValueError, match="prior_weight"):
+        solve_points(m, points, targets, prior_weight=float("nan"))
+
+
+def test_null_space_steering_takes_out_the_chunk_steps_and_keeps_the_fingertips():
+    """The looped demonstration on Allegro in point space: chunked solves without steering jump between postures
+    (RMS jerk in the hundreds); with it, the jerk falls by more than 10x and the fingertips stay on their targets."""
+    from pchands_warp.profiling.retarget import looped_demonstration
+    from pchands_warp.retarget.metrics import joint_jerk
+    from pchands_warp.retarget.pointspace import finger_maps_many
+    from pchands_warp.retarget.solve import smooth_trajectory, solve_chunks, wrist_targets
+
+    m = pw.load_manipulator("allegro_hand_right")
+    motion = looped_demonstration(60)
+    targets = finger_maps_many([m])[0].apply(wrist_targets(motion)[0])
+    points, weights = finger_points(m, posture=False), np.ones(5)
+    results = {steer: solve_chunks(m, points, targets, weights, steer_null_space=steer) for steer in (False, True)}
+    jerk = {steer: joint_jerk(q, motion.fps) for steer, q in results.items()}
+    error = {steer: np.linalg.norm(points_and_jacobian(m, q.astype(np.float32), points)[0] - targets, axis=-1).mean()
+             for steer, q in results.items()}
+    assert jerk[True] * 10 < jerk[False]
+    assert error[True] <= error[False] + 0.5e-3
+    assert smooth_trajectory(m, points, targets, weights, results[False], smooth_frames=0.0) is results[False]
+    with pytest.raises(ValueError, match="smooth_frames"):
+        smooth_trajectory(m, points, targets, weights, results[False], smooth_frames=-1.0)

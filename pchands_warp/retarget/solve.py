@@ -17,7 +17,13 @@ recover its own motion. Through another hand's fingertip map they only pull the 
 The first frame is solved from 16 starts at once (the best is kept: wide joint ranges have several basins), then
 the frames follow in chunks of 8, each chunk one batch warm-started from the chunk before: a warm start frame to
 frame keeps each finger in one basin (one batch from frame 0 puts LEAP's thumb in the wrong one mid-motion), and
-chunks keep the launches few.
+chunks keep the launches few. Inside a chunk a weak pull towards the warm start (``CHUNK_PRIOR``) keeps a redundant
+finger from sliding along its null space into another basin (the Allegro thumb did, 26 mm off for the rest of the
+motion). Last, one batch over all frames re-solves each frame with a pull towards the trajectory low-passed over
+time (a Gaussian of ``SMOOTH_FRAMES`` frames, ``SMOOTH_PRIOR``): among the postures that reach the targets it picks
+the one nearest its neighbours', which takes out the steps at chunk boundaries (RMS jerk of the looped
+demonstration on Allegro, point space: 1,415 -> 16 rad/s^3, fingertips 9.7 -> 5.5 mm from their targets). With
+the phalanx anchors as targets (self-retargeting) the null space is the anchors' to fix, and neither pull runs.
 """
 
 from __future__ import annotations
@@ -42,6 +48,10 @@ WARM_ITERATIONS = 20  # per chunk after the first, which starts near its solutio
 CHUNK = 8
 DAMPING = 0.003  # rad-scale damping of the DLS steps: 0.01 stalls on joints the anchors barely see
 STARTS = 16
+CHUNK_PRIOR = 1e-5  # pull towards a chunk's warm start (rad^-2 relative to the metre-scale point residuals)
+SMOOTH_FRAMES = 2.0  # standard deviation of the temporal low-pass the last pass is pulled towards (frames)
+SMOOTH_PRIOR = 1e-3
+SMOOTH_ITERATIONS = 10
 FINGER_ANCHORS = np.array([[f - 3, f - 2, f - 1, f] for f in FINGERTIPS])  # [5, 4]: phalanges then tip
 
 
@@ -88,20 +98,40 @@ def first_frame(m: Manipulator, points: PointSet, targets: np.ndarray, weights: 
 
 
 def solve_chunks(m: Manipulator, points: PointSet, targets: np.ndarray, weights: np.ndarray,
-                 iterations: int = ITERATIONS, chunk: int = CHUNK, device=None) -> np.ndarray:
+                 iterations: int = ITERATIONS, chunk: int = CHUNK, steer_null_space: bool = True,
+                 device=None) -> np.ndarray:
     """``q [T, dof]``: frame 0 from several starts, then the frames in chunks of ``chunk``, each chunk one batch
     warm-started from the last solution of the chunk before (``chunk=1``: frame by frame, as dex-retargeting;
-    ``chunk=T``: one batch)."""
+    ``chunk=T``: one batch). ``steer_null_space``: each chunk pulled towards its warm start, then the temporal
+    smoothing pass (``smooth_trajectory``), as the module docstring says; off where other targets fix the null
+    space."""
     if chunk < 1:
         raise ValueError(f"chunk: must be >= 1, got {chunk}")
     previous = first_frame(m, points, targets, weights, iterations, STARTS, device)
     rows = []
     for lo in range(0, len(targets), chunk):
         q = solve_points(m, points, targets[lo:lo + chunk], weights, q0=previous,
-                         iterations=iterations if lo == 0 else WARM_ITERATIONS, damping=DAMPING, device=device).q
+                         iterations=iterations if lo == 0 else WARM_ITERATIONS, damping=DAMPING,
+                         prior_weight=CHUNK_PRIOR if lo and steer_null_space else 0.0, device=device).q
         rows.append(q)
         previous = q[-1]
-    return np.concatenate(rows)
+    q = np.concatenate(rows)
+    return smooth_trajectory(m, points, targets, weights, q, device=device) if steer_null_space else q
+
+
+def smooth_trajectory(m: Manipulator, points: PointSet, targets: np.ndarray, weights: np.ndarray, q: np.ndarray,
+                      smooth_frames: float = SMOOTH_FRAMES, device=None) -> np.ndarray:
+    """Every frame of ``q [T, dof]`` re-solved in one batch from itself, pulled towards the trajectory low-passed
+    by a Gaussian of ``smooth_frames`` frames (module docstring); ``smooth_frames=0`` returns ``q`` unchanged."""
+    if not (np.isfinite(smooth_frames) and smooth_frames >= 0.0):
+        raise ValueError(f"smooth_frames: expected a finite number of frames >= 0, got {smooth_frames}")
+    if smooth_frames == 0.0 or len(q) < 3:
+        return q
+    from scipy.ndimage import gaussian_filter1d
+
+    reference = gaussian_filter1d(q, smooth_frames, axis=0, mode="nearest")
+    return solve_points(m, points, targets, weights, q0=q, iterations=SMOOTH_ITERATIONS, damping=DAMPING,
+                        prior=reference, prior_weight=SMOOTH_PRIOR, device=device).q
 
 
 def retarget(motion: HandMotion, manipulator, method: str = "points", maps: FingerMaps | None = None,
@@ -127,7 +157,7 @@ def retarget(motion: HandMotion, manipulator, method: str = "points", maps: Fing
     posture = phalanges is not None and posture_weight > 0
     targets = np.concatenate([tips, phalanges.reshape(len(motion), 15, 3)], axis=1) if posture else tips
     weights = np.concatenate([np.ones(5), np.full(15, posture_weight)]) if posture else np.ones(5)
-    q = solve_chunks(m, finger_points(m, posture), targets, weights, iterations, chunk, device)
+    q = solve_chunks(m, finger_points(m, posture), targets, weights, iterations, chunk, not posture, device)
     world = motion.from_wrist(tips)
     error = np.linalg.norm(fingertips_world(m, q, motion.wrist_pose, device) - world, axis=-1)
     return Retargeted(m, method, q, motion.wrist_pose.copy(), world, error, maps if method == "points" else None,
