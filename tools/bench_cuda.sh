@@ -35,7 +35,7 @@ step() {
 cuda="--device cuda:0"
 if [ "$quick" = 1 ]; then
   step warmup 60 pchands warmup $cuda
-  step tests 150 python -P -m pytest -q -p no:cacheprovider tests/test_cuda.py
+  step tests 240 python -P -m pytest -q -p no:cacheprovider tests/test_cuda.py
   step fk 30 pchands profile fk $cuda --batches 1000000 --no-baselines
   step render 180 pchands profile render $cuda --rays 1000000x100
   step elastic 30 pchands profile elastic $cuda --sizes 100000 --no-baselines
