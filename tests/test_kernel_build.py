@@ -48,3 +48,8 @@ def test_unknown_module_and_bad_arch_are_refused_before_any_build():
         list(cold_builds(device="cpu", modules=["fk", "nope"]))
     with pytest.raises(ValueError, match="arch: expected a CUDA compute capability"):
         list(cold_builds(arch=7))
+
+
+def test_profile_compile_takes_an_architecture_or_devices_not_both(capsys):
+    assert main(["profile", "compile", "--arch", "90", "--device", "cpu"]) == 2
+    assert "--arch and --device: give one" in capsys.readouterr().err

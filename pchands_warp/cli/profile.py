@@ -108,6 +108,8 @@ def cmd_profile_compile(args) -> int:
     from pchands_warp.cli.warmup import print_builds
     from pchands_warp.core.kernel_build import cold_builds
 
+    if args.arch and args.device:
+        raise ValueError("--arch and --device: give one (--arch builds CUDA code without a device)")
     warnings.filterwarnings("ignore", message=".*-march=native.*")  # a timing build is never shipped
     targets = [{"arch": args.arch}] if args.arch else [{"device": d} for d in args.device or [None]]
     print(f"Kernel modules built from source (no kernel cache), {args.workers or 'min(4, cores)'} at once")
