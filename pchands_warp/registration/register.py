@@ -32,7 +32,7 @@ import torch
 
 from pchands_warp.core.device import resolve_device
 from pchands_warp.core.limits import check_steps_scale
-from pchands_warp.optim import Objective, joint_limits, minimize, rotation_from_6d, rotation_to_6d
+from pchands_warp.optim import Objective, limit_hinge, minimize, rotation_from_6d, rotation_to_6d
 from pchands_warp.physics.collision import CollisionMesh
 from pchands_warp.physics.elastic import TetModel
 from pchands_warp.physics.nearest import NearestPoints
@@ -186,6 +186,9 @@ class Problem:
             self.neo_hookean_rest = 0.0
             self.neo_hookean_rest = float(self.neo_hookean({"offsets": torch.zeros((1, template.n_nodes, 3),
                                                                                    device=device)}))
+        if previous is not None:  # on the device once: a term makes no host copy (CUDA-graph capturable)
+            self.previous_tensors = (t(previous.q), t(previous.position),
+                                     None if previous.offsets is None else t(previous.offsets))
         self.grid, self.fixed_offsets = None, None
         self._memo = (None, None)
 
@@ -268,20 +271,18 @@ class Problem:
         return ((p["offsets"] * CM / MM) ** 2).sum(-1).mean().reshape(1)
 
     def temporal(self, p: dict) -> torch.Tensor:
-        prev = self.previous
-        term = ((p["q"][0] - torch.as_tensor(prev.q, dtype=self.dtype, device=self.device)) ** 2).sum()
-        term = term + ((p["position"][0] * CM - torch.as_tensor(prev.position, dtype=self.dtype,
-                                                                device=self.device)) / CM).pow(2).sum()
-        if "offsets" in p and prev.offsets is not None:
-            delta = p["offsets"][0] * CM - torch.as_tensor(prev.offsets, dtype=self.dtype, device=self.device)
-            term = term + (delta / MM).pow(2).sum(-1).mean()
+        prev_q, prev_position, prev_offsets = self.previous_tensors
+        term = ((p["q"][0] - prev_q) ** 2).sum()
+        term = term + ((p["position"][0] * CM - prev_position) / CM).pow(2).sum()
+        if "offsets" in p and prev_offsets is not None:
+            term = term + ((p["offsets"][0] * CM - prev_offsets) / MM).pow(2).sum(-1).mean()
         return term.reshape(1)
 
     def objective(self, stage: Stage) -> Objective:
         w, deformable = self.weights, self.template.deformable and stage.offsets
         terms = {"target_to_surface": (w.target_to_surface, lambda p: self.target_to_surface(p, stage.sigma)),
                  "surface_to_target": (w.surface_to_target, lambda p: self.surface_to_target(p, stage.sigma)),
-                 "limits": (w.limits, lambda p: joint_limits(self.template.manipulator, p["q"])),
+                 "limits": (w.limits, lambda p: limit_hinge(p["q"], self.lower, self.upper)),
                  "pose_prior": (w.pose_prior, self.pose_prior)}
         if self.landmark_index is not None:
             terms["landmarks"] = (w.landmarks, self.landmark_term)
