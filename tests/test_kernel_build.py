@@ -45,9 +45,12 @@ def test_warmup_loads_every_module_and_reports_each(capsys):
 
 def test_unknown_module_and_bad_arch_are_refused_before_any_build():
     with pytest.raises(ValueError, match="modules: unknown kernel module 'nope'"):
-        list(cold_builds(device="cpu", modules=["fk", "nope"]))
-    with pytest.raises(ValueError, match="arch: expected a CUDA compute capability"):
-        list(cold_builds(arch=7))
+        cold_builds(device="cpu", modules=["fk", "nope"])
+    for arch in (7, 999):
+        with pytest.raises(ValueError, match=r"arch: expected a CUDA compute capability .*90.*, got"):
+            cold_builds(arch=arch)  # refused when called, before any build or row
+    with pytest.raises(ValueError, match="device 'cuda:7' does not exist"):
+        warm_modules("cuda:7")
 
 
 def test_profile_compile_takes_an_architecture_or_devices_not_both(capsys):

@@ -112,9 +112,10 @@ def cmd_profile_compile(args) -> int:
         raise ValueError("--arch and --device: give one (--arch builds CUDA code without a device)")
     warnings.filterwarnings("ignore", message=".*-march=native.*")  # a timing build is never shipped
     targets = [{"arch": args.arch}] if args.arch else [{"device": d} for d in args.device or [None]]
+    runs = [cold_builds(modules=args.modules, workers=args.workers, **target) for target in targets]  # checked here
     print(f"Kernel modules built from source (no kernel cache), {args.workers or 'min(4, cores)'} at once")
-    for target in targets:
-        print_builds(cold_builds(modules=args.modules, workers=args.workers, **target))
+    for builds in runs:
+        print_builds(builds)
     return 0
 
 

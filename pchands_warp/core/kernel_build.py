@@ -55,9 +55,14 @@ def _timed(name: str, target: str, build) -> ModuleBuild:
 
 
 def _in_parallel(names: Iterable[str], target: str, build, workers: int | None) -> Iterator[ModuleBuild]:
+    """The builds as they finish; the names are checked now, before any build starts (not at the first row)."""
     names = list(names)
     for name in names:
-        kernel_module(name)  # unknown names fail before any build starts
+        kernel_module(name)
+    return _builds(names, target, build, workers)
+
+
+def _builds(names: list[str], target: str, build, workers: int | None) -> Iterator[ModuleBuild]:
     with ThreadPoolExecutor(max_workers=max(1, workers or _default_workers())) as pool:
         futures = [pool.submit(_timed, name, target, build) for name in names]
         for future in as_completed(futures):
@@ -70,8 +75,8 @@ def warm_modules(device: str | None = None, modules: Iterable[str] = KERNEL_MODU
     module, as each finishes. A module already in the cache loads in milliseconds."""
     init_warp()
     device = resolve_device(device)
-    yield from _in_parallel(modules, device, lambda module: wp.load_module(module, device=device, max_workers=0),
-                            workers)
+    return _in_parallel(modules, device, lambda module: wp.load_module(module, device=device, max_workers=0),
+                        workers)
 
 
 def cold_builds(device: str | None = None, arch: int | None = None, modules: Iterable[str] = KERNEL_MODULES,
@@ -81,8 +86,10 @@ def cold_builds(device: str | None = None, arch: int | None = None, modules: Ite
     ``device``."""
     init_warp()
     if arch is not None:
-        if arch < 50:
-            raise ValueError(f"arch: expected a CUDA compute capability such as 80 or 90, got {arch}")
+        supported = cuda_architectures()
+        if arch not in supported:
+            raise ValueError(f"arch: expected a CUDA compute capability Warp's compiler builds for "
+                             f"({', '.join(map(str, supported))}), got {arch}")
         target, options = f"sm_{arch}", {"arch": [arch]}
     else:
         target = resolve_device(device)
@@ -92,4 +99,11 @@ def cold_builds(device: str | None = None, arch: int | None = None, modules: Ite
         with tempfile.TemporaryDirectory(prefix="pchands-build-") as folder:
             wp.compile_aot_module(module, module_dir=folder, **options)
 
-    yield from _in_parallel(modules, target, build, workers)
+    return _in_parallel(modules, target, build, workers)
+
+
+def cuda_architectures() -> list[int]:
+    """The compute capabilities Warp's bundled CUDA compiler (NVRTC) builds for."""
+    from warp._src.context import runtime  # Warp lists them nowhere public
+
+    return sorted(runtime.nvrtc_supported_archs)
