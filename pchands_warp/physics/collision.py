@@ -52,6 +52,15 @@ def mesh_topology(vertices: np.ndarray, faces: np.ndarray) -> tuple[bool, float]
     return closed, volume
 
 
+SIGN_NAMES = {kernels.SIGN_PARITY: "parity", kernels.SIGN_WINDING: "winding"}
+
+
+def sign_method(closed: bool) -> int:
+    """The sign query a mesh gets: ray-crossing parity where it is closed and consistently oriented, else the
+    generalised winding number (robust near holes)."""
+    return kernels.SIGN_PARITY if closed else kernels.SIGN_WINDING
+
+
 class CollisionMesh:
     """A triangle mesh on a device, ready for closest-point and signed-distance queries."""
 
@@ -72,7 +81,7 @@ class CollisionMesh:
             warnings.warn(f"{name}: the mesh is not closed and consistently oriented; signed distances take their "
                           "sign from the generalised winding number, uncertain near its holes", stacklevel=2)
         self.closed = closed
-        self.sign_method = kernels.SIGN_PARITY if closed else kernels.SIGN_WINDING
+        self.sign_method = sign_method(closed)
         self.n_vertices = n_vertices
         self.faces = wp.array(faces_host.astype(np.int32), dtype=wp.int32, device=self.device)
         points = wp.clone(to_warp("vertices", vertices, wp.vec3, self.device))
@@ -81,7 +90,7 @@ class CollisionMesh:
     @property
     def sign(self) -> str:
         """Which sign query runs: "parity" (closed meshes) or "winding" (open meshes)."""
-        return "parity" if self.sign_method == kernels.SIGN_PARITY else "winding"
+        return SIGN_NAMES[self.sign_method]
 
     def update(self, vertices) -> None:
         """Move the vertices (same topology) and refit the BVH in place."""

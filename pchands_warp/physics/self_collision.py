@@ -17,7 +17,7 @@ from pchands_warp.kinematics.model import kinematics_model
 from pchands_warp.model.geometry import shape_mesh
 from pchands_warp.model.manipulator import Manipulator
 from pchands_warp.model.sampling import farthest_point_indices
-from pchands_warp.physics.collision import mesh_topology
+from pchands_warp.physics.collision import mesh_topology, sign_method
 
 
 @dataclass(frozen=True)
@@ -64,7 +64,7 @@ class SelfCollision:
                         else v[np.sort(farthest_point_indices(v, max_vertices))] for _, v, _ in self._shapes]
         # closed hulls take their sign from ray parity (exact, and 5-7x faster than the winding number on CUDA)
         closed = all(mesh_topology(v, f.astype(np.int64))[0] for _, v, f in self._shapes)
-        self.sign_method = kernels.SIGN_PARITY if closed else kernels.SIGN_WINDING
+        self.sign_method = sign_method(closed)
         self._meshes = [wp.Mesh(points=wp.array(v.astype(np.float32), dtype=wp.vec3, device=self.device),
                                 indices=wp.array(f.ravel(), dtype=wp.int32, device=self.device),
                                 support_winding_number=not closed) for _, v, f in self._shapes]

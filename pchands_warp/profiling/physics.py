@@ -10,7 +10,7 @@ import warp as wp
 
 from pchands_warp.core.device import init_warp, resolve_device
 from pchands_warp.core.timing import best_of
-from pchands_warp.physics.collision import CollisionMesh, mesh_topology
+from pchands_warp.physics.collision import SIGN_NAMES, CollisionMesh, mesh_topology, sign_method
 from pchands_warp.physics.elastic import TetModel, lame_parameters
 
 DEFAULT_TETS = (10_000, 100_000, 1_000_000)
@@ -112,11 +112,11 @@ def benchmark_mesh():
 
 
 def benchmark_sign() -> str:
-    """The sign query ``CollisionMesh`` runs on ``benchmark_mesh`` ("parity": closed; "winding": open), known
-    before any timing so that the table's header can name it."""
+    """The sign query ``CollisionMesh`` runs on ``benchmark_mesh`` (``sign_method``), known before any timing so
+    that the table's header can name it."""
     mesh = benchmark_mesh()
     closed, _ = mesh_topology(np.asarray(mesh.vertices, np.float64), np.asarray(mesh.faces, np.int64))
-    return "parity" if closed else "winding"
+    return SIGN_NAMES[sign_method(closed)]
 
 
 def _open3d_sdf(mesh):
