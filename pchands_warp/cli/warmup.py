@@ -4,7 +4,7 @@ from __future__ import annotations
 
 import time
 
-from pchands_warp.cli.common import add_device
+from pchands_warp.cli.common import add_device, positive_int
 
 
 def format_build_header() -> str:
@@ -32,8 +32,7 @@ def cmd_warmup(args) -> int:
 
 
 def add_module_options(p) -> None:
-    from pchands_warp.cli.common import positive_int
-    from pchands_warp.core.kernel_build import KERNEL_MODULES
+    from pchands_warp.core.kernel_build import KERNEL_MODULES  # imports Warp: not at the parser's import
 
     p.add_argument("--modules", nargs="+", choices=KERNEL_MODULES, default=list(KERNEL_MODULES),
                    help="kernel modules (default: all)")
