@@ -201,10 +201,11 @@ def store_target(
 
 
 @wp.kernel(enable_backward=False)
-def forward_kinematics_chains(
+def forward_kinematics_moving(
     # Model (one model, frame indices local):
+    moving_frame: wp.array(dtype=int),  # the frames with a joint of their own
     chain_start: wp.array(dtype=int),
-    chain_frame: wp.array(dtype=int),
+    chain_frame: wp.array(dtype=int),  # per moving frame: the moving frames on its root path, top-down
     joint_pre: wp.array(dtype=wp.transform),
     joint_type: wp.array(dtype=int),
     joint_axis: wp.array(dtype=wp.vec3),
@@ -212,60 +213,42 @@ def forward_kinematics_chains(
     joint_dof: wp.array(dtype=int),
     joint_scale: wp.array(dtype=float),
     joint_offset: wp.array(dtype=float),
-    target_tail: wp.array(dtype=wp.transform),
-    n_frames: int,
     # Data in:
     q: wp.array2d(dtype=float),
     # Data out:
     frame_pos: wp.array2d(dtype=wp.vec3),
     frame_quat: wp.array2d(dtype=wp.quat),
-    points: wp.array2d(dtype=wp.vec3),
 ):
-    """One thread per (configuration, target): frames first, then points. Each thread composes the moving
-    joints on its target's path from the root, ``pre_j * J_j`` top-down, then the target's fixed tail, so
-    neighbouring threads write neighbouring outputs (coalesced on GPUs). Forward only: see forward_kinematics."""
-    b, t = wp.tid()
+    """First of two passes: one thread per (configuration, moving frame) composes ``pre_j * J_j`` down the
+    moving frames on its root path, so no thread waits for another. Forward only: see forward_kinematics."""
+    b, k = wp.tid()
     x = wp.transform_identity()
-    for c in range(chain_start[t], chain_start[t + 1]):
+    for c in range(chain_start[k], chain_start[k + 1]):
         j = chain_frame[c]
         x = x * moving_joint(j, q[b, joint_dof[j]], joint_pre, joint_type, joint_axis, joint_pivot, joint_scale,
                              joint_offset)
-    store_target(b, t, n_frames, x * target_tail[t], frame_pos, frame_quat, points)
+    f = moving_frame[k]
+    frame_pos[b, f] = wp.transform_get_translation(x)
+    frame_quat[b, f] = wp.transform_get_rotation(x)
 
 
 @wp.kernel(enable_backward=False)
-def forward_kinematics_branches(
+def forward_kinematics_attached(
     # Model (one model, frame indices local):
-    branch_start: wp.array(dtype=int),
-    step_frame: wp.array(dtype=int),
-    step_target_start: wp.array(dtype=int),
-    target_id: wp.array(dtype=int),
-    target_tail: wp.array(dtype=wp.transform),
-    joint_pre: wp.array(dtype=wp.transform),
-    joint_type: wp.array(dtype=int),
-    joint_axis: wp.array(dtype=wp.vec3),
-    joint_pivot: wp.array(dtype=wp.vec3),
-    joint_dof: wp.array(dtype=int),
-    joint_scale: wp.array(dtype=float),
-    joint_offset: wp.array(dtype=float),
+    target_id: wp.array(dtype=int),  # a fixed frame (< n_frames) or n_frames + point
+    target_anchor: wp.array(dtype=int),  # its moving frame (-1: the root's fixed part)
+    target_tail: wp.array(dtype=wp.transform),  # from that frame to the target
     n_frames: int,
-    # Data in:
-    q: wp.array2d(dtype=float),
-    # Data out:
+    # Data in/out (the moving frames read, the targets written):
     frame_pos: wp.array2d(dtype=wp.vec3),
     frame_quat: wp.array2d(dtype=wp.quat),
     points: wp.array2d(dtype=wp.vec3),
 ):
-    """One thread per (configuration, branch of the moving-joint tree, root to leaf), as MuJoCo Warp's
-    kinematics: the branch composes ``pre_j * J_j`` down its joints once and, at each joint it owns, writes the
-    frames and points fixed to that joint through their constant tails. Every joint is evaluated by one branch
-    thread (shared trunks are recomputed, not re-written). Forward only."""
+    """Second pass: one thread per (configuration, frame without a joint of its own or FK point),
+    X_anchor * tail; neighbouring threads read one configuration's frames and write neighbouring outputs."""
     b, k = wp.tid()
-    x = wp.transform_identity()
-    for e in range(branch_start[k], branch_start[k + 1]):
-        j = step_frame[e]
-        if j >= 0:
-            x = x * moving_joint(j, q[b, joint_dof[j]], joint_pre, joint_type, joint_axis, joint_pivot, joint_scale,
-                                 joint_offset)
-        for s in range(step_target_start[e], step_target_start[e + 1]):
-            store_target(b, target_id[s], n_frames, x * target_tail[s], frame_pos, frame_quat, points)
+    anchor = target_anchor[k]
+    x = target_tail[k]
+    if anchor >= 0:
+        x = wp.transform(frame_pos[b, anchor], frame_quat[b, anchor]) * x
+    store_target(b, target_id[k], n_frames, x, frame_pos, frame_quat, points)

@@ -219,19 +219,17 @@ def test_manipulator_without_anchors(data_dir):
 
 
 @pytest.mark.parametrize("name", BUNDLED)
-def test_per_output_kernel_matches_per_configuration_kernel(name):
-    """The CUDA fast path (one thread per frame or point) equals the tree walk, checked here on the CPU."""
+def test_two_pass_kernels_match_the_tree_walk(name):
+    """The CUDA fast path (moving frames, then everything fixed to them) equals the tree walk, on the CPU."""
     from pchands_warp.core.autodiff import Recorder
-    from pchands_warp.kinematics.fk import branch_frames, chain_frames, walk_frames
+    from pchands_warp.kinematics.fk import two_pass_frames, walk_frames
     from pchands_warp.kinematics.model import kinematics_model
 
     m = pw.load_manipulator(name)
     model = kinematics_model(m, "cpu")
     q = wp.array(m.sample(32, seed=9).astype(np.float32), dtype=wp.float32, device="cpu")
-    walk = walk_frames(Recorder(None, "cpu"), model, q)
-    for other in (chain_frames(model, q), branch_frames(model, q)):
-        for a, b in zip(walk, other):
-            np.testing.assert_allclose(b.numpy(), a.numpy(), atol=1e-6)
+    for a, b in zip(walk_frames(Recorder(None, "cpu"), model, q), two_pass_frames(model, q)):
+        np.testing.assert_allclose(b.numpy(), a.numpy(), atol=1e-6)
 
 
 def test_cpu_batches_split_over_cores_give_the_same_result(monkeypatch):

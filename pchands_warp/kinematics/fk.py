@@ -17,10 +17,9 @@ from pchands_warp.kernels import fk as kernels
 from pchands_warp.kinematics.model import (
     KinematicsModel,
     PointSet,
-    branch_model,
-    chain_model,
     combined_model,
     kinematics_model,
+    two_pass_model,
 )
 from pchands_warp.model.anchors import N_ANCHORS, N_KEYPOINTS
 from pchands_warp.model.manipulator import Manipulator
@@ -77,37 +76,29 @@ def walk_frames(rec: Recorder, model: KinematicsModel, q: wp.array, segments: Se
     return frame_pos, frame_quat, points
 
 
-def _frames_by_threads(kernel, kernel_model, threads: int, model: KinematicsModel, q: wp.array):
-    """Forward-only FK of one manipulator by ``kernel`` over (configuration, ``threads``): frames and points."""
-    m = model.manipulators[0]
+def two_pass_frames(model: KinematicsModel, q: wp.array):
+    """Forward-only FK of one manipulator in two coalesced passes: every moving frame from its root path, then
+    the fixed frames and points from their moving frames (README: FK kernels)."""
+    passes = two_pass_model(model.manipulators[0], model.device)
     batch = q.shape[0]
-    frame_pos = wp.empty((batch, m.n_frames), dtype=wp.vec3, device=model.device)
-    frame_quat = wp.empty((batch, m.n_frames), dtype=wp.quat, device=model.device)
+    frame_pos = wp.empty((batch, passes.n_frames), dtype=wp.vec3, device=model.device)
+    frame_quat = wp.empty((batch, passes.n_frames), dtype=wp.quat, device=model.device)
     points = wp.empty((batch, model.max_points), dtype=wp.vec3, device=model.device)
-    if batch:
-        wp.launch(kernel, dim=(batch, threads), inputs=[*kernel_model.inputs(), q],
-                  outputs=[frame_pos, frame_quat, points], device=model.device)
+    if batch and passes.n_moving:
+        wp.launch(kernels.forward_kinematics_moving, dim=(batch, passes.n_moving), inputs=[*passes.moving_inputs(), q],
+                  outputs=[frame_pos, frame_quat], device=model.device)
+    if batch and passes.n_attached:
+        wp.launch(kernels.forward_kinematics_attached, dim=(batch, passes.n_attached),
+                  inputs=passes.attached_inputs(), outputs=[frame_pos, frame_quat, points], device=model.device)
     return frame_pos, frame_quat, points
 
 
-def chain_frames(model: KinematicsModel, q: wp.array):
-    """Forward-only FK with one thread per (configuration, frame or point), coalesced."""
-    chains = chain_model(model.manipulators[0], model.device)
-    return _frames_by_threads(kernels.forward_kinematics_chains, chains, chains.n_targets, model, q)
-
-
-def branch_frames(model: KinematicsModel, q: wp.array):
-    """Forward-only FK with one thread per (configuration, branch of the joint tree)."""
-    branches = branch_model(model.manipulators[0], model.device)
-    return _frames_by_threads(kernels.forward_kinematics_branches, branches, branches.n_branches, model, q)
-
-
 def frames(rec: Recorder, model: KinematicsModel, q: wp.array):
-    """Frame poses and model points: the per-output kernel on CUDA without gradients (coalesced writes), else
-    the tree walk (fewest operations; its generated adjoint gives the gradients)."""
+    """Frame poses and model points: the two passes on CUDA without gradients (coalesced), else the tree walk
+    (fewest operations; its generated adjoint gives the gradients)."""
     if rec.differentiable or not wp.get_device(model.device).is_cuda:
         return walk_frames(rec, model, q)
-    return chain_frames(model, q)
+    return two_pass_frames(model, q)
 
 
 def body_poses(rec: Recorder, model: KinematicsModel, frame_pos, frame_quat, s: int = 0):

@@ -114,28 +114,6 @@ def combined_model(manipulators: tuple[Manipulator, ...], device: str) -> Kinema
     return _pack(manipulators, device)
 
 
-@dataclass(frozen=True, eq=False)
-class ChainModel:
-    """Per-target joint chains of one manipulator for ``forward_kinematics_chains`` (frames, then FK points)."""
-
-    chain_start: wp.array  # [targets + 1] int
-    chain_frame: wp.array  # [chain entries] int: moving frames on each target's root path, top-down
-    joint_pre: wp.array  # [F] transform: fixed transform from the moving frame above to the joint
-    joint_type: wp.array
-    joint_axis: wp.array
-    joint_pivot: wp.array
-    joint_dof: wp.array
-    joint_scale: wp.array
-    joint_offset: wp.array
-    target_tail: wp.array  # [targets] transform: from a target's last moving frame to the target
-    n_frames: int
-    n_targets: int
-
-    def inputs(self) -> list:
-        return [self.chain_start, self.chain_frame, self.joint_pre, self.joint_type, self.joint_axis, self.joint_pivot,
-                self.joint_dof, self.joint_scale, self.joint_offset, self.target_tail, self.n_frames]
-
-
 @dataclass
 class _MovingTree:
     """The tree of a manipulator's moving joints: for every frame f its nearest moving frame at or above it
@@ -181,82 +159,57 @@ def _joint_arrays(m: Manipulator, tree: _MovingTree, device: str) -> list:
             _f32(m.joint_scale, wp.float32, device), _f32(m.joint_offset, wp.float32, device)]
 
 
-def _build_chains(m: Manipulator, device: str) -> ChainModel:
-    """For every target: the moving frames on its root path (top-down) and its constant tail transform."""
+@dataclass(frozen=True, eq=False)
+class TwoPassModel:
+    """A manipulator's FK in two passes (``forward_kinematics_moving``, ``forward_kinematics_attached``): its
+    moving frames, each with the moving frames on its root path, then every other target (fixed frames, FK
+    points) with its moving frame and constant tail."""
+
+    moving_frame: wp.array  # [moving] int
+    chain_start: wp.array  # [moving + 1] int
+    chain_frame: wp.array  # [chain entries] int, top-down
+    joint_arrays: list  # joint_pre, type, axis, pivot, dof, scale, offset ([F] each)
+    target_id: wp.array  # [attached] int: a frame (< n_frames) or n_frames + point
+    target_anchor: wp.array  # [attached] int
+    target_tail: wp.array  # [attached] transform
+    n_frames: int
+
+    @property
+    def n_moving(self) -> int:
+        return self.moving_frame.shape[0]
+
+    @property
+    def n_attached(self) -> int:
+        return self.target_id.shape[0]
+
+    def moving_inputs(self) -> list:
+        return [self.moving_frame, self.chain_start, self.chain_frame, *self.joint_arrays]
+
+    def attached_inputs(self) -> list:
+        return [self.target_id, self.target_anchor, self.target_tail, self.n_frames]
+
+
+def _build_two_pass(m: Manipulator, device: str) -> TwoPassModel:
     tree = _moving_tree(m)
-    starts, chains, tails = [0], [], []
-    for f, offset in tree.targets:
-        path, j = [], tree.anchor_of[f]
+    moving = [f for f in range(m.n_frames) if m.joint_type[f] != JOINT_FIXED]
+    starts, chains = [0], []
+    for f in moving:
+        path, j = [], f
         while j >= 0:
             path.append(j)
             j = tree.above[j]
         chains.extend(reversed(path))
         starts.append(len(chains))
-        tails.append(_target_tail(tree, f, offset))
-    return ChainModel(_i32(starts, device), _i32(chains if chains else [0], device), *_joint_arrays(m, tree, device),
-                      _f32(tails, wp.transform, device), m.n_frames, len(tree.targets))
+    attached = [(t, int(tree.anchor_of[f]), _target_tail(tree, f, offset)) for t, (f, offset) in enumerate(tree.targets)
+                if t >= m.n_frames or m.joint_type[f] == JOINT_FIXED]
+    ids, anchors, tails = zip(*attached) if attached else ((), (), ())
+    return TwoPassModel(_i32(moving, device), _i32(starts, device), _i32(chains if chains else [0], device),
+                        _joint_arrays(m, tree, device), _i32(ids, device), _i32(anchors, device),
+                        _f32(np.reshape(tails, (-1, 7)), wp.transform, device), m.n_frames)
 
 
-@dataclass(frozen=True, eq=False)
-class BranchModel:
-    """Root-to-leaf branches of a manipulator's moving-joint tree for ``forward_kinematics_branches``: each
-    branch is a list of steps (a moving frame, or -1 for the fixed root), and each step writes the targets fixed
-    to that frame if the branch owns it (the first branch through a joint owns it)."""
-
-    branch_start: wp.array  # [branches + 1] int
-    step_frame: wp.array  # [steps] int
-    step_target_start: wp.array  # [steps + 1] int
-    target_id: wp.array  # [targets] int: a frame (< n_frames) or n_frames + point
-    target_tail: wp.array  # [targets] transform
-    joint_pre: wp.array
-    joint_type: wp.array
-    joint_axis: wp.array
-    joint_pivot: wp.array
-    joint_dof: wp.array
-    joint_scale: wp.array
-    joint_offset: wp.array
-    n_frames: int
-    n_branches: int
-
-    def inputs(self) -> list:
-        return [self.branch_start, self.step_frame, self.step_target_start, self.target_id, self.target_tail,
-                self.joint_pre, self.joint_type, self.joint_axis, self.joint_pivot, self.joint_dof, self.joint_scale,
-                self.joint_offset, self.n_frames]
-
-
-def _build_branches(m: Manipulator, device: str) -> BranchModel:
-    tree = _moving_tree(m)
-    moving = [f for f in range(m.n_frames) if m.joint_type[f] != JOINT_FIXED]
-    children = {j: [c for c in moving if tree.above[c] == j] for j in [-1, *moving]}
-    attached = {j: [] for j in [-1, *moving]}
-    for t, (f, offset) in enumerate(tree.targets):
-        attached[int(tree.anchor_of[f])].append((t, _target_tail(tree, f, offset)))
-    leaves = [j for j in [-1, *moving] if not children[j] and (j >= 0 or not moving)]
-    branch_start, step_frame, step_targets, target_id, tails, owned = [0], [], [0], [], [], set()
-    for leaf in leaves:
-        path, j = [], leaf
-        while j >= 0:
-            path.append(j)
-            j = tree.above[j]
-        for j in [-1, *reversed(path)]:
-            step_frame.append(j)
-            if j not in owned:
-                owned.add(j)
-                target_id.extend(t for t, _ in attached[j])
-                tails.extend(tail for _, tail in attached[j])
-            step_targets.append(len(target_id))
-        branch_start.append(len(step_frame))
-    return BranchModel(_i32(branch_start, device), _i32(step_frame, device), _i32(step_targets, device),
-                       _i32(target_id, device), _f32(tails, wp.transform, device), *_joint_arrays(m, tree, device),
-                       m.n_frames, len(leaves))
-
-
-def branch_model(m: Manipulator, device: str) -> BranchModel:
-    return m.cached(("branches", device), lambda: _build_branches(m, device))
-
-
-def chain_model(m: Manipulator, device: str) -> ChainModel:
-    return m.cached(("chains", device), lambda: _build_chains(m, device))
+def two_pass_model(m: Manipulator, device: str) -> TwoPassModel:
+    return m.cached(("two-pass", device), lambda: _build_two_pass(m, device))
 
 
 @dataclass(frozen=True, eq=False)

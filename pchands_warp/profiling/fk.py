@@ -11,9 +11,10 @@ from pchands_warp.core.autodiff import Recorder
 from pchands_warp.core.device import init_warp, resolve_device
 from pchands_warp.core.timing import best_of
 from pchands_warp.core.transforms import quat_from_axis_angle, quat_multiply, quat_rotate
-from pchands_warp.kinematics.fk import body_poses, branch_frames, frames
+from pchands_warp.kinematics.fk import body_poses, frames, walk_frames
 from pchands_warp.kinematics.model import kinematics_model
 from pchands_warp.model.manipulator import Manipulator
+from pchands_warp.profiling.bandwidth import PEAK_NOTE, bandwidth, copy_bandwidth
 
 DEFAULT_BATCHES = (1, 100, 10_000, 100_000, 1_000_000)
 NUMPY_MAX_BATCH = 100_000  # the numpy baseline is skipped above this (minutes per call)
@@ -80,8 +81,8 @@ def profile_fk(m: Manipulator, batches=DEFAULT_BATCHES, device: str | None = Non
     """Time one FK call (bodies, 22 anchors, 9 keypoints, outputs allocated) per batch size; yields one row per
     batch, its baselines timed right after it, as soon as it is measured.
 
-    Uses the kernel ``pw.fk`` picks for the device (tree walk on CPU, per-output kernel on CUDA); on CUDA also
-    times the per-branch kernel (README: FK kernels), not yet measured against it on a GPU. torch is first
+    Uses the kernels ``pw.fk`` picks for the device (tree walk on CPU, two passes on CUDA); on CUDA also times
+    the tree walk on the same card (README: FK kernels). torch is first
     imported once the first row of ours is timed, so later rows of ours follow a torch baseline; on a 2-core CPU
     they timed the same as when all of ours ran before any baseline (no competition from torch's idle threads).
     """
@@ -89,6 +90,7 @@ def profile_fk(m: Manipulator, batches=DEFAULT_BATCHES, device: str | None = Non
     device = resolve_device(device)
     model = kinematics_model(m, device)
     pk_factory, pk_built = None, False
+    peak = copy_bandwidth(device)
     for batch in batches:
         q_np = m.sample(batch, seed=seed)
         q = wp.array(q_np.astype(np.float32), dtype=wp.float32, device=device)
@@ -101,15 +103,15 @@ def profile_fk(m: Manipulator, batches=DEFAULT_BATCHES, device: str | None = Non
         seconds = best_of(run, repeats)
         moved = batch * fk_bytes_per_configuration(m)
         row = {"device": device, "batch": batch, "seconds": seconds, "configs_per_s": batch / seconds,
-               "anchors_per_s": 22 * batch / seconds, "gb_per_s": moved / seconds / 1e9}
-        if wp.get_device(device).is_cuda:  # the per-branch kernel, timed beside the per-output one it may replace
+               "anchors_per_s": 22 * batch / seconds, **bandwidth(moved, seconds, peak)}
+        if wp.get_device(device).is_cuda:  # the tree walk (the CPU path, one thread a configuration) beside it
 
-            def run_branches():
+            def run_walk():
                 rec = Recorder(None, device)
-                body_poses(rec, model, *branch_frames(model, q)[:2])
+                body_poses(rec, model, *walk_frames(rec, model, q)[:2])
                 wp.synchronize_device(device)
 
-            row["branches_seconds"] = best_of(run_branches, repeats)
+            row["tree_walk_seconds"] = best_of(run_walk, repeats)
         if baselines:
             if not pk_built:
                 pk_factory, pk_built = _pytorch_kinematics(m, device), True
@@ -128,12 +130,13 @@ def fk_bytes_per_configuration(m: Manipulator) -> int:
 def format_rows(name: str, rows: Iterable[dict]) -> Iterator[str]:
     """The table's lines: the header first, then one line per row as ``rows`` yields it."""
     yield (f"FK of {name}: bodies + 22 anchors + 9 keypoints per configuration (best of repeated launches); "
-           "GB/s = the outputs and inputs one call must move, over its time")
-    yield (f"{'device':>8} {'batch':>9} {'time':>10} {'configs/s':>12} {'anchors/s':>12} {'GB/s':>7} {'vs numpy':>9} "
-           f"{'vs pytorch_kinematics':>22} {'branches kernel':>16}")
+           f"MB = the outputs and inputs one call must move, GB/s = those over its time; {PEAK_NOTE}")
+    yield (f"{'device':>8} {'batch':>9} {'time':>10} {'configs/s':>12} {'anchors/s':>12} {'MB':>8} {'GB/s':>7} "
+           f"{'% peak':>6} {'vs numpy':>9} {'vs pytorch_kinematics':>22} {'vs tree walk':>12}")
     for r in rows:
         vs_np = f"{r['numpy_seconds'] / r['seconds']:.1f}x" if "numpy_seconds" in r else "-"
         vs_pk = f"{r['pytorch_kinematics_seconds'] / r['seconds']:.1f}x" if "pytorch_kinematics_seconds" in r else "-"
-        branches = f"{r['branches_seconds'] * 1e3:.3f}ms" if "branches_seconds" in r else "-"
+        vs_walk = f"{r['tree_walk_seconds'] / r['seconds']:.1f}x" if "tree_walk_seconds" in r else "-"
         yield (f"{r['device']:>8} {r['batch']:>9} {r['seconds'] * 1e3:>8.3f}ms {r['configs_per_s']:>12.3g} "
-               f"{r['anchors_per_s']:>12.3g} {r['gb_per_s']:>7.1f} {vs_np:>9} {vs_pk:>22} {branches:>16}")
+               f"{r['anchors_per_s']:>12.3g} {r['bytes'] / 1e6:>8.1f} {r['gb_per_s']:>7.1f} {100 * r['of_peak']:>6.1f} "
+               f"{vs_np:>9} {vs_pk:>22} {vs_walk:>12}")
