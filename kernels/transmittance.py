@@ -5,10 +5,11 @@ Samples are packed: ray ``r`` owns samples ``offsets[r] : offsets[r + 1]`` in de
 
 - per ray (``ray_weights``, ``volume_weights_backward``): one thread walks a ray, carrying T in a register, and
   a reverse walk carries the adjoint (seed 004 eq. 2.2-2.3). Fewest operations; the CPU path.
-- per sample (``log_transmittance`` ... ``weights_backward_from_prefix``): log T_i = sum_{j<i} log(1 - alpha_j)
-  is a segmented exclusive prefix sum, taken as a device-wide float64 scan (``wp.utils.array_scan``, CUB on CUDA)
-  minus its value at the ray's first sample; the backward is the same scan of the adjoint terms read as a
-  suffix sum. Every thread touches one sample, so loads and stores coalesce; the CUDA path.
+- per ray in a block (``ray_weights_tiled``, ``volume_weights_backward_tiled``, launched with
+  ``wp.launch_tiled``): log T_i = sum_{j<i} log(1 - alpha_j) is a block-wide scan (``wp.tile_scan_inclusive``)
+  over chunks of ``RAY_BLOCK`` samples, carrying each chunk's total; the backward is the same scan of the adjoint
+  terms read as a suffix sum. Neighbouring threads touch neighbouring samples, so loads and stores coalesce, and
+  the sums stay within a ray; the CUDA path (as nerfacc scans packed rays per ray).
 
 The compositing kernels keep transmittance in an output array read back for the next sample, so Warp's
 generated adjoint (which replays the loop in reverse) carries their gradients along the ray.
@@ -20,6 +21,9 @@ FIELD_ADDITIVE = wp.constant(0)
 FIELD_MIXTURE = wp.constant(1)
 PENALTY_NEAR = wp.constant(0)
 PENALTY_FAR = wp.constant(1)
+RAY_BLOCK = 64  # threads per ray of the tiled kernels (fastest of 32-256 on an H200 for 100-sample rays), also
+# the module's block size, so one build serves tiled and plain launches
+wp.set_module_options({"block_dim": RAY_BLOCK})
 LOG_T_FLOOR = wp.constant(-50.0)  # log(1 - alpha) per sample is clamped here: T below e^-50 counts as 0
 
 
@@ -69,94 +73,38 @@ def sample_rays(
     # Data out:
     sample_ray: wp.array(dtype=int),
 ):
-    """sample_ray[i] = r for every sample i of ray r (built once per layout for the per-sample kernels)."""
+    """sample_ray[i] = r for every sample i of ray r (built once per layout for the per-sample compositing)."""
     r = wp.tid()
     for i in range(offsets[r], offsets[r + 1]):
         sample_ray[i] = r
 
 
 @wp.func
-def log_one_minus_alpha(value: float, delta: float, use_alpha: int) -> wp.float64:
+def log_one_minus_alpha(value: float, delta: float, use_alpha: int) -> float:
     """log(1 - alpha_i): -sigma_i delta_i, or log(1 - alpha) for given alphas; clamped at LOG_T_FLOOR."""
     tau = -wp.max(value, 0.0) * wp.max(delta, 0.0)
     if use_alpha != 0:
         tau = wp.log(wp.max(1.0 - wp.clamp(value, 0.0, 1.0), 1.0e-30))
-    return wp.float64(wp.max(tau, LOG_T_FLOOR))
+    return wp.max(tau, LOG_T_FLOOR)
 
 
-@wp.kernel(enable_backward=False)
-def log_transmittance(
-    values: wp.array(dtype=float),
-    delta: wp.array(dtype=float),
-    use_alpha: int,
-    # Data out:
-    tau: wp.array(dtype=wp.float64),
-):
-    i = wp.tid()
-    tau[i] = log_one_minus_alpha(values[i], delta[i], use_alpha)
-
-
-@wp.kernel(enable_backward=False)
-def weights_from_prefix(
-    offsets: wp.array(dtype=int),
-    sample_ray: wp.array(dtype=int),
-    values: wp.array(dtype=float),
-    delta: wp.array(dtype=float),
-    use_alpha: int,
-    min_transmittance: float,
-    prefix: wp.array(dtype=wp.float64),  # exclusive scan of log(1 - alpha) over all samples
-    # Data out:
-    weights: wp.array(dtype=float),
-    transmittance: wp.array(dtype=float),
-):
-    """T_i = exp(prefix_i - prefix_start(ray)): the segmented exclusive sum of log(1 - alpha); w_i = T_i alpha_i."""
-    i = wp.tid()
-    start = offsets[sample_ray[i]]
-    t = float(wp.exp(prefix[i] - prefix[start]))
-    transmittance[i] = t
-    weights[i] = wp.where(t < min_transmittance, 0.0, t * sample_opacity(values[i], delta[i], use_alpha))
-
-
-@wp.kernel(enable_backward=False)
-def weights_backward_terms(
+@wp.func
+def accumulate_sample_gradient(
+    j: int,
+    g_tau: float,
     values: wp.array(dtype=float),
     delta: wp.array(dtype=float),
     use_alpha: int,
     min_transmittance: float,
     transmittance: wp.array(dtype=float),
     grad_weights: wp.array(dtype=float),
-    grad_transmittance: wp.array(dtype=float),
-    # Data out:
-    terms: wp.array(dtype=wp.float64),
-):
-    """u_i = T_i (gT_i + m_i gw_i alpha_i): what sample i contributes to dL/d log(1 - alpha_j) of every j < i."""
-    i = wp.tid()
-    t = transmittance[i]
-    gw = wp.where(t < min_transmittance, 0.0, grad_weights[i])
-    terms[i] = wp.float64(t * (grad_transmittance[i] + gw * sample_opacity(values[i], delta[i], use_alpha)))
-
-
-@wp.kernel(enable_backward=False)
-def weights_backward_from_prefix(
-    offsets: wp.array(dtype=int),
-    sample_ray: wp.array(dtype=int),
-    values: wp.array(dtype=float),
-    delta: wp.array(dtype=float),
-    use_alpha: int,
-    min_transmittance: float,
-    transmittance: wp.array(dtype=float),
-    grad_weights: wp.array(dtype=float),
-    prefix: wp.array(dtype=wp.float64),  # inclusive scan of the backward terms u
-    # Data out (accumulated):
     grad_values: wp.array(dtype=float),
     grad_delta: wp.array(dtype=float),
 ):
-    """dL/dtau_j = sum_{i > j in the ray} u_i (a suffix sum: prefix_end - prefix_j) and dL/dalpha_j = m_j gw_j T_j;
-    tau = -sigma delta (density: dL/dsigma = delta ((1 - alpha) dL/dalpha - dL/dtau)) or log(1 - alpha) (alpha:
-    dL/dalpha - dL/dtau / (1 - alpha)); the clamps pass gradients at their bounds, as in the per-ray backward."""
-    j = wp.tid()
-    end = offsets[sample_ray[j] + 1]
-    g_tau = float(prefix[end - 1] - prefix[j])
+    """Sample j's gradients from g_tau = dL/dtau_j (the suffix sum of the backward terms u after j) and
+    dL/dalpha_j = m_j gw_j T_j; tau = -sigma delta (density: dL/dsigma = delta ((1 - alpha) dL/dalpha - dL/dtau))
+    or log(1 - alpha) (alpha: dL/dalpha - dL/dtau / (1 - alpha)); the clamps pass gradients at their bounds, as
+    in the per-ray backward."""
     t = transmittance[j]
     g_alpha = wp.where(t < min_transmittance, 0.0, grad_weights[j]) * t
     value = values[j]
@@ -211,6 +159,76 @@ def volume_weights_backward(
             grad_values[i] += g_alpha * delta[i] * (1.0 - a)
             grad_delta[i] += g_alpha * values[i] * (1.0 - a)
         i -= 1
+
+
+@wp.kernel(enable_backward=False)
+def ray_weights_tiled(
+    offsets: wp.array(dtype=int),
+    values: wp.array(dtype=float),
+    delta: wp.array(dtype=float),
+    use_alpha: int,
+    min_transmittance: float,
+    # Data out:
+    weights: wp.array(dtype=float),
+    transmittance: wp.array(dtype=float),
+):
+    """One block per ray (``wp.launch_tiled``): log T_i = sum_{j<i} log(1 - alpha_j) (seed 004 eq. 2.3) as a
+    block-wide scan over chunks of ``block_dim`` samples, carrying the chunk totals; neighbouring threads touch
+    neighbouring samples, so loads and stores coalesce, and the sum stays within the ray (float32 suffices)."""
+    r, lane = wp.tid()
+    end = offsets[r + 1]
+    base = offsets[r]
+    carry = float(0.0)
+    while base < end:  # the same trip count for every thread of the block
+        i = base + lane
+        tau = float(0.0)
+        if i < end:
+            tau = log_one_minus_alpha(values[i], delta[i], use_alpha)
+        scan = wp.tile_scan_inclusive(wp.tile(tau))
+        if i < end:
+            t = wp.exp(carry + wp.untile(scan) - tau)
+            transmittance[i] = t
+            weights[i] = wp.where(t < min_transmittance, 0.0, t * sample_opacity(values[i], delta[i], use_alpha))
+        carry += scan[wp.block_dim() - 1]
+        base += wp.block_dim()
+
+
+@wp.kernel(enable_backward=False)
+def volume_weights_backward_tiled(
+    offsets: wp.array(dtype=int),
+    values: wp.array(dtype=float),
+    delta: wp.array(dtype=float),
+    use_alpha: int,
+    min_transmittance: float,
+    transmittance: wp.array(dtype=float),
+    grad_weights: wp.array(dtype=float),
+    grad_transmittance: wp.array(dtype=float),
+    # Data out (accumulated):
+    grad_values: wp.array(dtype=float),
+    grad_delta: wp.array(dtype=float),
+):
+    """One block per ray, chunks back to front: dL/dtau_j = sum_{i > j} u_i with
+    u_i = T_i (gT_i + m_i gw_i alpha_i) (a block-wide scan per chunk plus the later chunks' total), then
+    ``accumulate_sample_gradient``."""
+    r, lane = wp.tid()
+    start = offsets[r]
+    end = offsets[r + 1]
+    base = end - 1 - (end - 1 - start) % wp.block_dim()  # the last chunk's first sample
+    carry = float(0.0)
+    while base >= start and end > start:
+        j = base + lane
+        u = float(0.0)
+        if j < end:
+            t = transmittance[j]
+            gw = wp.where(t < min_transmittance, 0.0, grad_weights[j])
+            u = t * (grad_transmittance[j] + gw * sample_opacity(values[j], delta[j], use_alpha))
+        scan = wp.tile_scan_inclusive(wp.tile(u))
+        total = scan[wp.block_dim() - 1]
+        if j < end:
+            accumulate_sample_gradient(j, carry + total - wp.untile(scan), values, delta, use_alpha,
+                                       min_transmittance, transmittance, grad_weights, grad_values, grad_delta)
+        carry += total
+        base -= wp.block_dim()
 
 
 @wp.kernel

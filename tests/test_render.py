@@ -354,15 +354,17 @@ def test_mesh_extraction_errors_and_empty_field():
         render.extract_mesh(density, 25.0, [-1] * 3, [1] * 3, colors=np.zeros((20, 20, 3)))
 
 
-# ---- both weight methods (per ray, per sample around a scan) ---------------------------------------
+# ---- every weight method (per ray, per ray in blocks) and compositing method ---------------------------------
 
-METHODS = ["ray", "scan"]
+METHODS = list(render.volume.COMPOSITE_METHODS)
+WEIGHT_METHODS = list(render.volume.WEIGHT_METHODS)
+LONG_RAY = 2 * render.volume.RAY_BLOCK + 22  # three chunks of the tiled kernels
 
 
-@pytest.mark.parametrize("method", METHODS)
+@pytest.mark.parametrize("method", WEIGHT_METHODS)
 @pytest.mark.parametrize("min_t", [0.0, 0.3])
 def test_weight_methods_match_reference_on_packed_rays_with_empty_ones(method, min_t):
-    offsets, sigma, delta = packed_rays([5, 0, 1, 8, 0, 3, 40])
+    offsets, sigma, delta = packed_rays([5, 0, 1, 8, 0, 3, 40, LONG_RAY])
     sigma[[2, 7]] = [0.0, 25.0]  # a zero and a saturating density
     w, t = render.volume_weights(sigma, delta, offsets, min_transmittance=min_t, method=method)
     rw, rt = ref_weights(sigma, delta, offsets, min_t=min_t)
@@ -376,10 +378,10 @@ def test_weight_methods_match_reference_on_packed_rays_with_empty_ones(method, m
     np.testing.assert_allclose(ta, rta, atol=1e-6)
 
 
-@pytest.mark.parametrize("method", METHODS)
+@pytest.mark.parametrize("method", WEIGHT_METHODS)
 @pytest.mark.parametrize("min_t", [0.0, 0.3])
 def test_weight_method_gradients_match_finite_differences(method, min_t):
-    offsets, sigma, delta = packed_rays([5, 0, 1, 8, 3])
+    offsets, sigma, delta = packed_rays([5, 0, 1, 8, 3, LONG_RAY])
     sigma[1] = -0.5  # a clamped density: zero gradient
     gw, gt = RNG.normal(size=len(sigma)), RNG.normal(size=len(sigma))
 
@@ -406,7 +408,7 @@ def test_weight_method_gradients_match_finite_differences(method, min_t):
     np.testing.assert_allclose(torch_grads(fa, [alpha])[0], expected[0], atol=2e-4, rtol=1e-3)
 
 
-@pytest.mark.parametrize("method", METHODS)
+@pytest.mark.parametrize("method", WEIGHT_METHODS)
 def test_a_density_of_exactly_zero_still_learns(method):
     """d w / d sigma at sigma = 0 is the one-sided derivative of the formula (delta times the downstream terms),
     as a torch reference gives: a density grid initialised at zero must receive gradients."""

@@ -11,6 +11,7 @@ import warp as wp
 from pchands_warp import render
 from pchands_warp.core.device import init_warp, resolve_device
 from pchands_warp.core.timing import best_of
+from pchands_warp.profiling.bandwidth import PEAK_NOTE, copy_bandwidth
 
 DEFAULT_SHAPES = ((1024, 64), (4096, 128), (16384, 256), (1_000_000, 100))
 NUMPY_MAX_SAMPLES = 5_000_000
@@ -87,6 +88,7 @@ def profile_render(shapes=DEFAULT_SHAPES, device: str | None = None, repeats: in
     init_warp()
     device = resolve_device(device)
     rng = np.random.default_rng(0)
+    peak = copy_bandwidth(device)
     for rays, samples in shapes:
         n = rays * samples
         sigma_np = rng.uniform(0.0, 2.0, (rays, samples)).astype(np.float32)
@@ -110,7 +112,7 @@ def profile_render(shapes=DEFAULT_SHAPES, device: str | None = None, repeats: in
             wp.synchronize_device(device)
 
         row = {"device": device, "rays": rays, "samples": samples, "forward_s": best_of(fwd, repeats),
-               "forward_backward_s": best_of(fwd_bwd, repeats)}
+               "forward_backward_s": best_of(fwd_bwd, repeats), "peak_bytes_per_s": peak}
         if baselines:
             if device.startswith("cuda"):  # the per-ray kernels (the CPU path) on the same card
                 row["per_ray_forward_s"] = best_of(lambda: fwd("ray"), repeats)
@@ -130,10 +132,12 @@ FORWARD_BYTES, FORWARD_BACKWARD_BYTES = 16, 44  # per sample: sigma, delta in an
 
 def format_render_rows(rows: Iterable[dict]) -> Iterator[str]:
     """The table's lines: the header first, then one line per row as ``rows`` yields it."""
-    yield ("Volume-rendering weights (packed rays): samples/s, GB/s of the arrays each pass must move, and our "
-           "speed-up over each baseline (x; per-ray = this project's CPU kernels on the same device)")
+    yield ("Volume-rendering weights (packed rays): samples/s, GB/s of the arrays each pass must move "
+           f"({FORWARD_BYTES} and {FORWARD_BACKWARD_BYTES} bytes a sample), and our speed-up over each baseline (x; "
+           f"per-ray = this project's CPU kernels on the same device); {PEAK_NOTE}")
     yield (f"{'device':>8} {'rays':>9} {'samples':>7} {'fwd':>10} {'fwd+bwd':>10} {'fwd/s':>9} {'fwd+bwd/s':>10} "
-           f"{'GB/s f':>7} {'GB/s f+b':>8} {'vs numpy':>9} {'vs torch fwd':>12} {'vs torch f+b':>12} "
+           f"{'GB/s f':>7} {'% peak':>6} {'GB/s f+b':>8} {'% peak':>6} {'vs numpy':>9} {'vs torch fwd':>12} "
+           f"{'vs torch f+b':>12} "
            f"{'vs nerfacc fwd':>14} {'vs nerfacc f+b':>14} {'vs per-ray f':>12} {'vs per-ray f+b':>14}")
     for r in rows:
         n = r["rays"] * r["samples"]
@@ -141,11 +145,13 @@ def format_render_rows(rows: Iterable[dict]) -> Iterator[str]:
         def ratio(key, ours):
             return f"{r[key] / r[ours]:.1f}x" if key in r else "-"
 
+        forward, both = FORWARD_BYTES * n / r["forward_s"], FORWARD_BACKWARD_BYTES * n / r["forward_backward_s"]
+
         yield (
             f"{r['device']:>8} {r['rays']:>9} {r['samples']:>7} {r['forward_s'] * 1e3:>8.3f}ms "
             f"{r['forward_backward_s'] * 1e3:>8.3f}ms {n / r['forward_s']:>9.3g} {n / r['forward_backward_s']:>10.3g} "
-            f"{FORWARD_BYTES * n / r['forward_s'] / 1e9:>7.1f} "
-            f"{FORWARD_BACKWARD_BYTES * n / r['forward_backward_s'] / 1e9:>8.1f} "
+            f"{forward / 1e9:>7.1f} {100 * forward / r['peak_bytes_per_s']:>6.1f} "
+            f"{both / 1e9:>8.1f} {100 * both / r['peak_bytes_per_s']:>6.1f} "
             f"{ratio('numpy_forward_s', 'forward_s'):>9} {ratio('torch_forward_s', 'forward_s'):>12} "
             f"{ratio('torch_forward_backward_s', 'forward_backward_s'):>12} "
             f"{ratio('nerfacc_forward_s', 'forward_s'):>14} "

@@ -22,7 +22,9 @@ from pchands_warp.render.rays import RayLayout, layout_of
 FIELD_MODES = {"additive": kernels.FIELD_ADDITIVE, "mixture": kernels.FIELD_MIXTURE}
 
 
-WEIGHT_METHODS = ("ray", "scan")
+WEIGHT_METHODS = ("ray", "tile")
+COMPOSITE_METHODS = ("ray", "scan")
+RAY_BLOCK = kernels.RAY_BLOCK  # threads per ray of the "tile" method
 
 
 def _weights_by_ray(rays: RayLayout, s_wp, d_wp, alpha: bool, min_t: float, w, t):
@@ -36,26 +38,20 @@ def _weights_by_ray(rays: RayLayout, s_wp, d_wp, alpha: bool, min_t: float, w, t
     return backward
 
 
-def _weights_by_scan(rays: RayLayout, s_wp, d_wp, alpha: bool, min_t: float, w, t):
-    """One thread per sample around two device-wide float64 scans (coalesced on GPUs); returns the backward."""
-    device, n = rays.device, rays.n
-    tau = wp.empty(n, dtype=wp.float64, device=device)
-    prefix = wp.empty(n, dtype=wp.float64, device=device)
-    wp.launch(kernels.log_transmittance, dim=n, inputs=[s_wp, d_wp, int(alpha)], outputs=[tau], device=device,
-              record_tape=False)
-    wp.utils.array_scan(tau, prefix, inclusive=False)
-    wp.launch(kernels.weights_from_prefix, dim=n, inputs=[rays.offsets, rays.sample_ray, s_wp, d_wp, int(alpha), min_t,
-              prefix], outputs=[w, t], device=device, record_tape=False)
+def _weights_by_tile(rays: RayLayout, s_wp, d_wp, alpha: bool, min_t: float, w, t):
+    """One block of ``RAY_BLOCK`` threads per ray, a block-wide scan per chunk of samples; returns the
+    backward."""
+    def launch(kernel, inputs, outputs):
+        if rays.count:
+            wp.launch_tiled(kernel, dim=[rays.count], inputs=[rays.offsets, *inputs], outputs=outputs,
+                            block_dim=RAY_BLOCK, device=rays.device, record_tape=False)
 
-    def backward(grads):
-        terms = wp.empty(n, dtype=wp.float64, device=device)
-        wp.launch(kernels.weights_backward_terms, dim=n, inputs=[s_wp, d_wp, int(alpha), min_t, t, w.grad, t.grad],
-                  outputs=[terms], device=device, record_tape=False)
-        wp.utils.array_scan(terms, terms, inclusive=True)
-        wp.launch(kernels.weights_backward_from_prefix, dim=n, inputs=[rays.offsets, rays.sample_ray, s_wp, d_wp,
-                  int(alpha), min_t, t, w.grad, terms], outputs=grads, device=device, record_tape=False)
+    launch(kernels.ray_weights_tiled, [s_wp, d_wp, int(alpha), min_t], [w, t])
+    return lambda grads: launch(kernels.volume_weights_backward_tiled,
+                                [s_wp, d_wp, int(alpha), min_t, t, w.grad, t.grad], grads)
 
-    return backward
+
+WEIGHT_RUNS = {"ray": _weights_by_ray, "tile": _weights_by_tile}
 
 
 def volume_weights(sigma, delta, offsets=None, *, alpha: bool = False, min_transmittance: float = 0.0, device=None,
@@ -66,15 +62,15 @@ def volume_weights(sigma, delta, offsets=None, *, alpha: bool = False, min_trans
     (seed 004 eq. 2.2-2.3, 3.1). With ``alpha=True`` the first argument is alpha_i itself and
     T_i = prod_{j<i} (1 - alpha_j); ``delta`` is then unused (pass None). ``min_transmittance > 0`` terminates
     rays early: samples with T_i below it get zero weight. ``method``: "ray" (one thread per ray, the CPU
-    default) or "scan" (one thread per sample around a device-wide scan, the CUDA default); they agree to float32
-    rounding (the scan treats T below e^-50 as 0).
+    default) or "tile" (one block per ray, block-wide scans; the CUDA default); they agree to float32 rounding
+    ("tile" treats T below e^-50 as 0).
     """
     device = device_of(sigma, device)
     if delta is None and not alpha:
         raise ValueError("delta: required unless alpha=True")
     if not 0.0 <= min_transmittance <= 1.0:
         raise ValueError(f"min_transmittance: must lie in [0, 1], got {min_transmittance}")
-    method = method or ("scan" if device.startswith("cuda") else "ray")
+    method = method or ("tile" if device.startswith("cuda") else "ray")
     if method not in WEIGHT_METHODS:
         raise ValueError(f"method: expected one of {WEIGHT_METHODS}, got '{method}'")
     rays = layout_of("sigma", sigma, offsets, device)
@@ -83,7 +79,7 @@ def volume_weights(sigma, delta, offsets=None, *, alpha: bool = False, min_trans
         inputs["delta"] = rays.samples("delta", delta)
         check_non_negative("delta", inputs["delta"])
     common_kind(**inputs)
-    run = _weights_by_scan if method == "scan" else _weights_by_ray
+    run = WEIGHT_RUNS[method]
 
     def op(rec: Recorder, s_wp: wp.array, d_wp: wp.array | None = None):
         d_wp = s_wp if d_wp is None else d_wp
@@ -113,8 +109,8 @@ def composite(weights, values, offsets=None, *, device=None, tape: wp.Tape | Non
     """
     device = device_of(weights, device)
     method = method or ("scan" if device.startswith("cuda") else "ray")
-    if method not in WEIGHT_METHODS:
-        raise ValueError(f"method: expected one of {WEIGHT_METHODS}, got '{method}'")
+    if method not in COMPOSITE_METHODS:
+        raise ValueError(f"method: expected one of {COMPOSITE_METHODS}, got '{method}'")
     rays = layout_of("weights", weights, offsets, device)
     inputs = {"weights": rays.samples("weights", weights), "values": rays.samples("values", values, channels=True)}
     channels = inputs["values"].shape[-1]
