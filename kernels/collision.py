@@ -63,11 +63,34 @@ def store_query(
 
 
 @wp.kernel(enable_backward=False)
+def morton_codes(
+    points: wp.array(dtype=wp.vec3),
+    lower: wp.vec3,
+    cells_per_metre: float,
+    # Data out:
+    codes: wp.array(dtype=int),
+    index: wp.array(dtype=int),
+):
+    """A 30-bit Morton (Z-order) code per point over 1024^3 cells from ``lower`` (points outside fall in the
+    border cells) and its index: sorted by code, neighbouring queries traverse the BVH alike."""
+    p = wp.tid()
+    cell = (points[p] - lower) * cells_per_metre
+    code = int(0)
+    for axis in range(3):
+        c = wp.clamp(int(cell[axis]), 0, 1023)
+        for bit in range(10):
+            code = code | (((c >> bit) & 1) << (3 * bit + axis))
+    codes[p] = code
+    index[p] = p
+
+
+@wp.kernel(enable_backward=False)
 def mesh_signed_distance(
     mesh: wp.uint64,
     sign_method: int,
     points: wp.array(dtype=wp.vec3),
     max_distance: float,
+    order: wp.array(dtype=int),  # the points in query order (empty: as given)
     # Data out:
     distance: wp.array(dtype=float),
     gradient: wp.array(dtype=wp.vec3),
@@ -76,6 +99,8 @@ def mesh_signed_distance(
     barycentric: wp.array(dtype=wp.vec3),
 ):
     p = wp.tid()
+    if order.shape[0] > 0:
+        p = order[p]
     x = points[p]
     if sign_method == SIGN_PARITY:
         store_query(mesh, wp.mesh_query_point(mesh, x, max_distance), x, p, max_distance, distance, gradient, closest,

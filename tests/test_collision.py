@@ -103,6 +103,30 @@ def test_signed_distance_matches_the_exact_reference(make):
     assert (d < 0).any() and (d > 0).any()
 
 
+def test_queries_in_morton_order_match_the_reference_and_the_given_order():
+    """The CUDA path for large batches (``SORTED_QUERY_MIN_POINTS``) sorts the points by Morton code, queries them
+    in that order and writes each result at its own index: forced here on the CPU, with points outside the
+    Morton grid's box (clamped into its border cells) among them."""
+    mesh = torus()
+    points = np.concatenate([RNG.uniform(-0.08, 0.08, (500, 3)), RNG.uniform(-1.0, 1.0, (20, 3))])
+    cm = collision.CollisionMesh(mesh.vertices, mesh.faces)
+    p_wp = wp.array(points.astype(np.float32), dtype=wp.vec3)
+    order = cm.spatial_order(p_wp).numpy()
+    np.testing.assert_array_equal(np.sort(order), np.arange(len(points)))
+    sorted_query, given = cm._query(p_wp, sort=True), cm._query(p_wp, sort=False)
+    for name in ("distance", "gradient", "closest", "face", "barycentric"):
+        np.testing.assert_array_equal(getattr(sorted_query, name).numpy(), getattr(given, name).numpy(), err_msg=name)
+    np.testing.assert_allclose(sorted_query.distance.numpy(), reference_sdf(mesh, points), atol=1e-6)
+    codes = np.array([morton_code(p, cm) for p in points[order]])
+    assert np.all(np.diff(codes) >= 0)
+
+
+def morton_code(point, cm) -> int:
+    cell = np.clip(((point.astype(np.float32) - np.array(cm.order_lower, np.float32)) * np.float32(cm.order_cells))
+                   .astype(int), 0, 1023)  # in float32, as the kernel
+    return sum(((int(cell[axis]) >> bit) & 1) << (3 * bit + axis) for axis in range(3) for bit in range(10))
+
+
 def test_torus_just_inside_and_outside_its_surface():
     """Points 0.19 mm inside and outside: distance to 1e-6 m of the exact value (float32 at this scale), and the
     gradient equals the finite differences of the exact distance, on faces and on edges alike."""

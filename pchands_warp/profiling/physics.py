@@ -12,12 +12,14 @@ from pchands_warp.core.device import init_warp, resolve_device
 from pchands_warp.core.timing import best_of
 from pchands_warp.physics.collision import SIGN_NAMES, CollisionMesh, mesh_topology, sign_method
 from pchands_warp.physics.elastic import TetModel, lame_parameters
+from pchands_warp.profiling.bandwidth import PEAK_NOTE, bandwidth, copy_bandwidth
 
 DEFAULT_TETS = (10_000, 100_000, 1_000_000)
 DEFAULT_POINTS = (1_000, 100_000, 1_000_000, 10_000_000)
 CPU_DEFAULT_POINTS = (1_000, 10_000, 100_000)  # winding-number queries take ~15 us a point on one core
 NUMPY_MAX_TETS = 1_000_000
 TRIMESH_MAX_POINTS = 10_000
+QUERY_BYTES_PER_POINT = 56  # the point in; distance, gradient, closest point, face and barycentrics out
 
 
 def tet_grid(n_tets: int) -> tuple[np.ndarray, np.ndarray]:
@@ -73,6 +75,7 @@ def profile_elastic(sizes=DEFAULT_TETS, device: str | None = None, repeats: int 
     init_warp()
     device = resolve_device(device)
     mu, lam = lame_parameters(1e5, 0.45)
+    peak = copy_bandwidth(device)
     for n in sizes:
         rest, tets = tet_grid(n)
         x = rest + np.random.default_rng(0).normal(scale=0.01 / len(rest) ** (1 / 3), size=rest.shape)
@@ -84,7 +87,7 @@ def profile_elastic(sizes=DEFAULT_TETS, device: str | None = None, repeats: int 
             wp.synchronize_device(device)
 
         row = {"device": device, "what": "energy + gradient", "tets": len(tets), "seconds": best_of(energy, repeats)}
-        row["gb_per_s"] = ENERGY_BYTES_PER_TET * len(tets) / row["seconds"] / 1e9
+        row.update(bandwidth(ENERGY_BYTES_PER_TET * len(tets), row["seconds"], peak))
         if baselines and len(tets) <= NUMPY_MAX_TETS:
             row["baseline"], row["baseline_seconds"] = "numpy", best_of(
                 lambda: numpy_neo_hookean(rest, tets, x, mu, lam), max(1, repeats // 3))
@@ -143,6 +146,7 @@ def profile_collision(sizes=None, device: str | None = None, repeats: int = 10,
     sizes = sizes or (CPU_DEFAULT_POINTS if device == "cpu" else DEFAULT_POINTS)
     mesh = benchmark_mesh()
     collision = CollisionMesh(mesh.vertices, mesh.faces, device)
+    peak = copy_bandwidth(device)
     open3d = _open3d_sdf(mesh) if baselines and device == "cpu" else None
     for n in sizes:
         points = np.random.default_rng(0).uniform(-0.07, 0.07, (n, 3)).astype(np.float32)
@@ -154,6 +158,7 @@ def profile_collision(sizes=None, device: str | None = None, repeats: int = 10,
 
         row = {"device": device, "points": n, "triangles": len(mesh.faces), "sign": collision.sign,
                "seconds": best_of(run, repeats)}
+        row.update(bandwidth(QUERY_BYTES_PER_POINT * n, row["seconds"], peak))
         if baselines and n <= TRIMESH_MAX_POINTS:
             row["trimesh_seconds"] = best_of(lambda: trimesh.proximity.signed_distance(mesh, points), 2)
         if open3d is not None:
@@ -163,12 +168,13 @@ def profile_collision(sizes=None, device: str | None = None, repeats: int = 10,
 
 def format_elastic_rows(rows: Iterable[dict]) -> Iterator[str]:
     """The table's lines: the header first, then one line per row as ``rows`` yields it."""
-    yield ("Stable Neo-Hookean per tet (best of repeats); GB/s = the arrays the energy pass must move; tets: the "
-           "smallest cube lattice of 6 tets per cell holding each requested size")
-    yield f"{'device':>8} {'what':<20} {'tets':>9} {'time':>10} {'tets/s':>10} {'GB/s':>7}  speed-up"
+    yield (f"Stable Neo-Hookean per tet (best of repeats); GB/s = the arrays the energy pass must move "
+           f"({ENERGY_BYTES_PER_TET} bytes a tet); tets: the smallest cube lattice of 6 tets per cell holding each "
+           f"requested size; {PEAK_NOTE}")
+    yield f"{'device':>8} {'what':<20} {'tets':>9} {'time':>10} {'tets/s':>10} {'GB/s':>7} {'% peak':>6}  speed-up"
     for r in rows:
         ratio = f"{r['baseline_seconds'] / r['seconds']:.1f}x vs {r['baseline']}" if "baseline" in r else "-"
-        gbs = f"{r['gb_per_s']:>7.1f}" if "gb_per_s" in r else f"{'-':>7}"
+        gbs = f"{r['gb_per_s']:>7.1f} {100 * r['of_peak']:>6.1f}" if "gb_per_s" in r else f"{'-':>7} {'-':>6}"
         yield (f"{r['device']:>8} {r['what']:<20} {r['tets']:>9} {r['seconds'] * 1e3:>8.3f}ms "
                f"{r['tets'] / r['seconds']:>10.3g} {gbs}  {ratio}")
 
@@ -176,11 +182,13 @@ def format_elastic_rows(rows: Iterable[dict]) -> Iterator[str]:
 def format_collision_rows(rows: Iterable[dict], sign: str = "parity") -> Iterator[str]:
     """The table's lines: the header (naming ``sign``, the rows' sign query: ``benchmark_sign()``) first, then one
     line per row as ``rows`` yields it."""
-    yield f"Signed distance ({sign} sign) to a triangle mesh (best of repeats)"
-    yield (f"{'device':>8} {'points':>9} {'triangles':>9} {'time':>10} {'points/s':>10} {'vs trimesh':>10} "
-           f"{'vs Open3D':>10}")
+    yield (f"Signed distance ({sign} sign) to a triangle mesh (best of repeats); GB/s = the arrays a query must "
+           f"move ({QUERY_BYTES_PER_POINT} bytes a point); {PEAK_NOTE}")
+    yield (f"{'device':>8} {'points':>9} {'triangles':>9} {'time':>10} {'points/s':>10} {'GB/s':>7} {'% peak':>6} "
+           f"{'vs trimesh':>10} {'vs Open3D':>10}")
     for r in rows:
         vs_trimesh = f"{r['trimesh_seconds'] / r['seconds']:.1f}x" if "trimesh_seconds" in r else "-"
         vs_open3d = f"{r['open3d_seconds'] / r['seconds']:.2f}x" if "open3d_seconds" in r else "-"
         yield (f"{r['device']:>8} {r['points']:>9} {r['triangles']:>9} {r['seconds'] * 1e3:>8.3f}ms "
-               f"{r['points'] / r['seconds']:>10.3g} {vs_trimesh:>10} {vs_open3d:>10}")
+               f"{r['points'] / r['seconds']:>10.3g} {r['gb_per_s']:>7.2f} {100 * r['of_peak']:>6.2f} "
+               f"{vs_trimesh:>10} {vs_open3d:>10}")
