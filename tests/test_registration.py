@@ -300,9 +300,43 @@ def test_start_configurations_close_from_rest_within_the_limits():
     assert (np.diff(qs, axis=0) >= -1e-12).all() and (qs[-1] > qs[0]).any()  # each closes further
 
 
+def test_a_batch_of_candidates_gives_each_the_energies_it_has_alone():
+    """The pose search minimises its starts as one batch: every term must give candidate b of a batch exactly
+    what it gives b alone (landmarks, both data terms, self-penetration, limits and prior), and the gradient
+    w.r.t. b's parameters must not depend on the others."""
+    from pchands_warp.optim import rotation_to_6d
+
+    human = load_template("human_hand_right")
+    scan = synthetic_scan(human, seed=3, n_points=2000, partial=True)
+    problem = Problem(human, as_target(scan.target, scan.anchors), Weights(), "cpu")
+    problem.begin(DEFAULT_STAGES[0])
+    objective = problem.objective(DEFAULT_STAGES[0])
+    rng = np.random.default_rng(4)
+    q = np.clip(human.rest_q + rng.uniform(0.0, 0.5, (3, human.manipulator.dof)), human.manipulator.lower,
+                human.manipulator.upper)
+    rotation = np.stack([quat_to_matrix(x / np.linalg.norm(x)) for x in rng.normal(size=(3, 4)) * [0.1, 0.1, 0.1, 1]])
+    batch = {"position": torch.tensor(rng.normal(size=(3, 3)) * 0.5, dtype=torch.float32, requires_grad=True),
+             "rotation": torch.tensor(rotation_to_6d(rotation), dtype=torch.float32, requires_grad=True),
+             "q": torch.tensor(q, dtype=torch.float32, requires_grad=True)}
+    total, energies = objective.evaluate(batch)
+    assert total.shape == (3,) and set(energies) >= {"target_to_surface", "surface_to_target", "landmarks",
+                                                     "self_penetration", "limits", "pose_prior"}
+    total.sum().backward()
+    for b in range(3):
+        alone = {k: v.detach()[b:b + 1].clone().requires_grad_(True) for k, v in batch.items()}
+        total_b, energies_b = objective.evaluate(alone)
+        for name, value in energies.items():
+            np.testing.assert_allclose(value.detach()[b].item(), energies_b[name].detach().item(), rtol=1e-4,
+                                       atol=1e-7, err_msg=name)
+        total_b.sum().backward()
+        for k in batch:
+            np.testing.assert_allclose(batch[k].grad[b].numpy(), alone[k].grad[0].numpy(), rtol=1e-3, atol=1e-5,
+                                       err_msg=k)
+
+
 def test_restart_chains_keeps_each_finger_restart_that_lowers_the_energy():
     """With a fit that does nothing and the energy |q - goal|^2, every finger must end at the start
-    configuration closest to its part of the goal, the others untouched."""
+    configuration closest to its part of the goal, the others untouched; each finger's closures are one batch."""
     allegro = load_template("allegro_hand_right")
     qs, chains = start_configurations(allegro), dof_chains(allegro.manipulator)
     goal = qs[0].copy()
@@ -314,10 +348,10 @@ def test_restart_chains_keeps_each_finger_restart_that_lowers_the_energy():
     fitted = []
 
     def energy(p):
-        return float(((p["q"].detach()[0].numpy() - goal) ** 2).sum())
+        return ((p["q"].detach().numpy() - goal) ** 2).sum(-1)
 
     out = restart_chains(allegro, params, fitted.append, energy)
-    assert len(fitted) == len(chains) * len(qs)
+    assert len(fitted) == len(chains) and all(len(batch["q"]) == len(qs) for batch in fitted)  # one batch a finger
     expected = np.concatenate([qs[k][chain] for chain, k in zip(chains, picks)])
     np.testing.assert_allclose(out["q"].detach()[0].numpy()[np.concatenate(chains)], expected, atol=1e-6)
     assert out["q"].requires_grad and out["q"].is_leaf and params["q"].detach()[0, 0] == qs[0][0] + 0.3

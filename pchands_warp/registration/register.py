@@ -138,15 +138,18 @@ def geman_mcclure(r2: torch.Tensor, sigma: float) -> torch.Tensor:
 
 
 def vertex_normals(vertices: torch.Tensor, faces: torch.Tensor) -> torch.Tensor:
-    """Area-weighted unit vertex normals ``[V, 3]`` of a triangle mesh (torch)."""
-    a, b, c = vertices[faces[:, 0]], vertices[faces[:, 1]], vertices[faces[:, 2]]
-    n = torch.cross(b - a, c - a, dim=1)
-    out = torch.zeros_like(vertices).index_add_(0, faces.reshape(-1), n.repeat_interleave(3, 0))
-    return torch.nn.functional.normalize(out, dim=1)
+    """Area-weighted unit vertex normals ``[..., V, 3]`` of triangle meshes ``[..., V, 3]`` sharing ``faces``
+    (torch)."""
+    a, b, c = (vertices[..., faces[:, k], :] for k in range(3))
+    n = torch.cross(b - a, c - a, dim=-1)
+    out = torch.zeros_like(vertices).index_add_(-2, faces.reshape(-1), n.repeat_interleave(3, -2))
+    return torch.nn.functional.normalize(out, dim=-1)
 
 
 class Problem:
-    """The terms of one template against one target, built once and shared by the stages."""
+    """The terms of one template against one target, built once and shared by the stages. Every term gives
+    one energy per candidate: the parameters may hold a batch of candidate poses (``[B, ...]``, independent
+    problems minimised together: the starts of the pose search), the offsets one candidate."""
 
     def __init__(self, template: Template, target: Target, weights: Weights, device: str,
                  previous: Registration | None = None):
@@ -161,7 +164,7 @@ class Problem:
         self.all_points = self.points = t(target.points)
         self.all_normals = self.normals = None if target.normals is None else t(target.normals)
         self.faces = t(template.faces, torch.long)
-        self.mesh = CollisionMesh(template.surface_nodes, template.faces, device=device, name=template.name)
+        self.meshes = []  # one refitted template mesh per candidate (``mesh``)
         self.lower, self.upper = t(m.lower), t(m.upper)
         self.prior_mean = 0.5 * (self.lower + self.upper)
         self.prior_span = torch.clamp(self.upper - self.lower, min=1e-3)
@@ -215,31 +218,42 @@ class Problem:
         return self._memo[1]
 
     def surface(self, p: dict) -> torch.Tensor:
-        return self.pose(p)[0, : self.template.n_surface]
+        """The posed template surface of every candidate ``[B, V, 3]``."""
+        return self.pose(p)[:, : self.template.n_surface]
+
+    def mesh(self, b: int) -> CollisionMesh:
+        """Candidate ``b``'s template mesh (built at first use; refitted by every query)."""
+        while len(self.meshes) <= b:
+            self.meshes.append(CollisionMesh(self.template.surface_nodes, self.template.faces, device=self.device,
+                                             name=self.template.name))
+        return self.meshes[b]
 
     # -- data terms ----------------------------------------------------------------------------------------------
     def target_to_surface(self, p: dict, sigma: float) -> torch.Tensor:
-        d = self.mesh.signed_distance(self.points, vertices=self.surface(p).contiguous())
-        return geman_mcclure(d * d, sigma).mean().reshape(1)
+        surfaces = self.surface(p)
+        d = torch.stack([self.mesh(b).signed_distance(self.points, vertices=v.contiguous())
+                         for b, v in enumerate(surfaces)])
+        return geman_mcclure(d * d, sigma).mean(1)
 
     def surface_to_target(self, p: dict, sigma: float) -> torch.Tensor:
         v = self.surface(p)
-        index, _ = self.grid.query(v.detach().contiguous())
+        index, _ = self.grid.query(v.detach().reshape(-1, 3).contiguous())  # all candidates in one query
+        index = index.long().reshape(v.shape[:2])
         matched = index >= 0
-        index = index.long()
+        nearest = self.points[index.clamp(min=0)]
         if self.normals is not None:
             n_target = self.normals[index.clamp(min=0)]
-            agree = (vertex_normals(v.detach(), self.faces) * n_target).sum(1) > NORMAL_AGREEMENT
+            agree = (vertex_normals(v.detach(), self.faces) * n_target).sum(-1) > NORMAL_AGREEMENT
             matched = matched & agree
-            r = ((v - self.points[index.clamp(min=0)]) * n_target).sum(1)
+            r = ((v - nearest) * n_target).sum(-1)
             r2 = r * r
         else:
-            r2 = ((v - self.points[index.clamp(min=0)]) ** 2).sum(1)
-        return (geman_mcclure(r2, sigma) * matched).sum().reshape(1) / len(v)
+            r2 = ((v - nearest) ** 2).sum(-1)
+        return (geman_mcclure(r2, sigma) * matched).sum(1) / v.shape[1]
 
     def landmark_term(self, p: dict) -> torch.Tensor:
-        a = self.template.anchors(p["q"], p["position"][0] * CM, rotation_from_6d(p["rotation"])[0])
-        return (((a[0, self.landmark_index] - self.landmarks) / CM) ** 2).sum(1).mean().reshape(1)
+        a = self.template.anchors(p["q"], p["position"] * CM, rotation_from_6d(p["rotation"]))
+        return (((a[:, self.landmark_index] - self.landmarks) / CM) ** 2).sum(-1).mean(-1)
 
     # -- pose regularisers ---------------------------------------------------------------------------------------
     def pose_prior(self, p: dict) -> torch.Tensor:
@@ -310,8 +324,9 @@ def register(template: Template, target, landmarks=None, *, stages=DEFAULT_STAGE
 
     ``init`` warm-starts from an earlier registration (a previous frame: its pose and offsets, and the
     ``temporal`` term against it); otherwise the template is rigidly pre-aligned (``search.initial_poses``), the
-    first stage runs from each of the ``hypotheses`` best alignments (``default_hypotheses``), each finger of
-    the one of lowest energy is restarted (``search.restart_chains``), and every stage runs from there.
+    first stage runs from the ``hypotheses`` best alignments (``default_hypotheses``) at once, as one batch of
+    candidates, each finger of the one of lowest energy is restarted (``search.restart_chains``, its closures
+    again one batch), and every stage runs from there.
     ``stages`` run in order (module docstring). Returns a ``Registration`` (numpy).
     """
     start = time.perf_counter()
@@ -327,43 +342,42 @@ def register(template: Template, target, landmarks=None, *, stages=DEFAULT_STAGE
         offset_values = np.zeros((template.n_nodes, 3))
 
     def leaf(x):
-        return torch.tensor(np.asarray(x, dtype=np.float32)[None], device=device).requires_grad_(True)
+        return torch.tensor(np.asarray(x, dtype=np.float32), device=device).requires_grad_(True)
 
-    def pose_params(position, rotation, q) -> dict:
-        return {"position": leaf(np.asarray(position) / CM), "rotation": leaf(rotation_to_6d(rotation)), "q": leaf(q)}
+    def pose_params(poses) -> dict:
+        """Leaves ``[B, ...]`` of candidate poses ``[(position, rotation, q), ...]``."""
+        return {"position": leaf([np.asarray(position) / CM for position, _, _ in poses]),
+                "rotation": leaf([rotation_to_6d(rotation) for _, rotation, _ in poses]),
+                "q": leaf([q for _, _, q in poses])}
 
     def run(stage: Stage, params: dict):
         deform = stage.offsets and template.deformable
         problem.fixed_offsets = None if not template.deformable else torch.as_tensor(
             offset_values[None], dtype=torch.float32, device=device)
         if deform:
-            params["offsets"] = leaf(offset_values / CM)
+            params["offsets"] = leaf((offset_values / CM)[None])
         else:
             params.pop("offsets", None)
         problem.begin(stage)
         return minimize(problem.objective(stage), params, steps=stage.steps, lr=stage.lr,
                         log_every=max(1, stage.steps // 50), lr_schedule=_cosine(stage.steps), progress=progress)
 
-    history, best = [], None
-    for initial in starts if len(starts) > 1 else []:  # the first stage from every start
-        candidate = pose_params(*initial)
-        result = run(stages[0], candidate)
-        if best is None or float(result.total.sum()) < float(best[1].total.sum()):
-            best = (candidate, result)
-    if best is not None:
-        params = best[0]
-        history.append({"stage": asdict(replace(stages[0], name=f"{stages[0].name} (best of starts)")),
-                        "history": best[1].history, "hypotheses": len(starts)})
-    else:
-        params = pose_params(*starts[0])
+    history = []
+    params = pose_params(starts)
+    if len(starts) > 1:  # the first stage from every start at once, the best kept
+        result = run(stages[0], params)
+        best = int(torch.argmin(result.total))
+        params = {name: value.detach()[best:best + 1].clone().requires_grad_(True) for name, value in params.items()}
+        history.append({"stage": asdict(replace(stages[0], name=f"{stages[0].name} (all starts, mean)")),
+                        "history": result.history, "hypotheses": len(starts), "best": best})
     if init is None:
         restart = replace(stages[0], steps=max(1, stages[0].steps // 3))
         problem.begin(restart)
         objective = problem.objective(restart)
 
-        def energy(p: dict) -> float:
+        def energy(p: dict) -> np.ndarray:
             with torch.no_grad():
-                return float(objective.evaluate(p)[0].sum())
+                return objective.evaluate(p)[0].detach().double().cpu().numpy()
 
         params = restart_chains(template, params, lambda p: run(restart, p), energy)
     for stage in stages:  # the best start's pose stage runs again: Adam restarted from its end

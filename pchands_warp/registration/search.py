@@ -55,20 +55,22 @@ def initial_poses(template: Template, target: Target) -> list[tuple[np.ndarray, 
 
 
 def restart_chains(template: Template, params: dict, fit: Callable[[dict], object],
-                   energy: Callable[[dict], float]) -> dict:
-    """Each finger (``dof_chains``) in turn restarted from every one of ``start_configurations`` with the other
-    joints and the base pose unchanged, refitted by ``fit(candidate)`` (in place) and kept where ``energy`` ends
-    lower than the current fit's: a finger can settle onto its neighbour's points, a basin the whole-hand
-    starts do not leave. ``params`` holds leaf tensors ``q [1, dof]``, base position and rotation."""
-    current, starts = energy(params), start_configurations(template)
+                   energy: Callable[[dict], np.ndarray]) -> dict:
+    """Each finger (``dof_chains``) in turn restarted from all of ``start_configurations`` at once, with the
+    other joints and the base pose unchanged: one batch of candidates, refitted together by ``fit(batch)`` (in
+    place); the candidate of lowest ``energy`` (one value per candidate) is kept where it ends lower than the
+    current fit. A finger can settle onto its neighbour's points, a basin the whole-hand starts do not leave.
+    ``params`` holds leaf tensors ``[1, ...]``: ``q [1, dof]``, base position and rotation."""
+    current, starts = float(energy(params)[0]), start_configurations(template)
     for chain in dof_chains(template.manipulator):
-        for q_start in starts:
-            candidate = {name: value.detach().clone().requires_grad_(True) for name, value in params.items()}
-            with torch.no_grad():
-                candidate["q"][0, chain] = torch.as_tensor(q_start[chain], dtype=candidate["q"].dtype,
-                                                           device=candidate["q"].device)
-            fit(candidate)
-            value = energy(candidate)
-            if value < current:
-                params, current = candidate, value
+        batch = {name: value.detach().repeat(len(starts), *[1] * (value.dim() - 1)).requires_grad_(True)
+                 for name, value in params.items()}
+        with torch.no_grad():
+            batch["q"][:, chain] = torch.as_tensor(starts[:, chain], dtype=batch["q"].dtype, device=batch["q"].device)
+        fit(batch)
+        values = energy(batch)
+        best = int(np.argmin(values))
+        if values[best] < current:
+            params = {name: value.detach()[best:best + 1].clone().requires_grad_(True) for name, value in batch.items()}
+            current = float(values[best])
     return params
