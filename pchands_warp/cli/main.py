@@ -49,20 +49,22 @@ def _native_stderr_silenced(silence: bool):
 
 def configure(verbose: bool) -> None:
     """Process-wide settings, made here and nowhere in the library: Warp's kernel cache and log level (a
-    GPU-optional tool is quiet about a GPU it does not need; ``--verbose`` shows Warp's messages), a
-    non-interactive plotting backend, CoACD's and trimesh's log levels (trimesh warns whenever even surface
-    sampling returns fewer points than asked, which the samplers here expect)."""
+    GPU-optional tool is quiet about a GPU it does not need; ``--verbose`` shows Warp's messages), each CUDA
+    memory pool's release threshold (``keep_device_memory``), a non-interactive plotting backend, CoACD's and
+    trimesh's log levels (trimesh warns whenever even surface sampling returns fewer points than asked, which
+    the samplers here expect)."""
     import logging
 
     import warp as wp
 
-    from pchands_warp.core.device import init_warp, kernel_cache_dir
+    from pchands_warp.core.device import init_warp, keep_device_memory, kernel_cache_dir
 
     wp.config.kernel_cache_dir = str(kernel_cache_dir())
     wp.config.quiet = not verbose
     wp.config.log_level = wp.LOG_INFO if verbose else wp.LOG_ERROR
     with _native_stderr_silenced(not verbose):
         init_warp()
+    keep_device_memory()
     os.environ.setdefault("MPLBACKEND", "Agg")
     logging.getLogger("trimesh").setLevel(logging.INFO if verbose else logging.ERROR)
     try:

@@ -15,6 +15,7 @@ import numpy as np
 import warp as wp
 
 ENV_DEVICE = "PCHANDS_DEVICE"
+POOL_KEEP = 0.25  # of each CUDA device's memory, kept by its pool between calls (``keep_device_memory``)
 ENV_KERNEL_CACHE = "PCHANDS_KERNEL_CACHE"
 
 _initialised = False
@@ -35,6 +36,17 @@ def init_warp() -> None:
     if not _initialised:
         wp.init()
         _initialised = True
+
+
+def keep_device_memory(fraction: float = POOL_KEEP) -> None:
+    """Let each CUDA device's memory pool keep up to ``fraction`` of the device's memory when arrays are freed.
+    Warp's pools otherwise hand freed memory back at every synchronisation, so each call that allocates its
+    outputs maps them afresh (for 1.8 GB of FK outputs that cost more than the kernels on an H200), where torch's
+    caching allocator keeps it. Process-wide: the ``pchands`` command calls it; a Python user may."""
+    init_warp()
+    for device in wp.get_cuda_devices():
+        if wp.is_mempool_enabled(device):
+            wp.set_mempool_release_threshold(device, fraction)
 
 
 def available_devices() -> list[str]:
