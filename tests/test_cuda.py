@@ -45,6 +45,7 @@ def test_render_cpu_and_cuda_agree():
 
     rng = np.random.default_rng(0)
     lengths = rng.integers(0, 40, 300)
+    lengths[::7] = rng.integers(60, 300, len(lengths[::7]))  # rays over several chunks of the tiled kernels
     offsets = np.concatenate([[0], np.cumsum(lengths)])
     sigma, delta = rng.uniform(0, 3, offsets[-1]), rng.uniform(0.01, 0.2, offsets[-1])
     colors = rng.random((offsets[-1], 3))
@@ -71,7 +72,7 @@ def test_render_gradients_cpu_and_cuda_agree():
     from pchands_warp import render
 
     rng = np.random.default_rng(1)
-    sigma, delta = rng.uniform(0, 3, (64, 32)), rng.uniform(0.01, 0.2, (64, 32))
+    sigma, delta = rng.uniform(0, 3, (64, 150)), rng.uniform(0.01, 0.2, (64, 150))
     grads = []
     for dev in ("cpu", "cuda"):
         s = torch.tensor(sigma, dtype=torch.float32, device=dev, requires_grad=True)
@@ -107,6 +108,8 @@ def test_collision_cpu_and_cuda_agree():
         (la, ga), (lb, gb) = cpu.penalty(points, mode), gpu.penalty(points, mode)
         np.testing.assert_allclose(lb, la, rtol=1e-5)
         np.testing.assert_allclose(gb, ga, atol=1e-5)
+    many = np.random.default_rng(3).uniform(-0.07, 0.07, (collision.SORTED_QUERY_MIN_POINTS + 123, 3))
+    np.testing.assert_allclose(gpu.signed_distance(many), cpu.signed_distance(many), atol=1e-6)  # in Morton order
 
 
 def test_elastic_cpu_and_cuda_agree():
@@ -284,3 +287,4 @@ def test_registration_nearest_points_and_fit_on_cuda():
     on_gpu = register(human, scan.target, stages=stages, device="cuda:0")
     assert abs(on_gpu.surface_error_mm - on_cpu.surface_error_mm) < 0.05
     np.testing.assert_allclose(on_gpu.q, on_cpu.q, atol=np.radians(1.0))
+

@@ -4,7 +4,8 @@
 # The kernel cache is $PCHANDS_KERNEL_CACHE if set (a second run with the same folder is the warm run), else a
 # fresh temporary folder (cold: every kernel compiled, Warp's and Newton's). A step's seconds are the command's wall
 # time, compiles included; its figures are what the command prints (best-of timings after a warm-up call).
-# --quick: one size per family, in about 8 minutes on one H100; without it, the full sizes (about 50 minutes).
+# --quick: one size per family, then the parity tests, in about 8 minutes on one H100; without it, the full sizes
+# (about 50 minutes).
 # Writes OUT_DIR/log.txt (every step's output) and OUT_DIR/table.md (card, step, exit status, seconds, figures),
 # each line as it comes.
 set -u
@@ -35,14 +36,15 @@ step() {
 cuda="--device cuda:0"
 if [ "$quick" = 1 ]; then
   step warmup 60 pchands warmup $cuda
-  step tests 240 python -P -m pytest -q -p no:cacheprovider tests/test_cuda.py
   step fk 30 pchands profile fk $cuda --batches 1000000 --no-baselines
   step render 180 pchands profile render $cuda --rays 1000000x100
   step elastic 30 pchands profile elastic $cuda --sizes 100000 --no-baselines
   step collision 30 pchands profile collision $cuda --sizes 10000000 --no-baselines
   step grasp 60 pchands profile grasp $cuda --candidates 1024
-  step register 90 pchands profile register $cuda --frames 1
+  step register 120 pchands profile register $cuda --frames 1
+  step retarget 90 pchands profile retarget $cuda --manipulator allegro_hand_right
   step sim 90 pchands profile sim $cuda --worlds 4096 --steps 200
+  step tests 240 python -P -m pytest -q -p no:cacheprovider --durations=8 tests/test_cuda.py
 else
   step warmup 120 pchands warmup $cuda
   step tests 600 python -P -m pytest -q -p no:cacheprovider tests/test_cuda.py tests/test_primitives.py -k "cuda or Cuda"
