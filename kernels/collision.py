@@ -114,8 +114,8 @@ def mesh_signed_distance(
 def penalty(mode: int, d: float, threshold: float, steepness: float) -> wp.vec2:
     """(value, d value / d d) of one point's penalty on its signed distance d.
 
-    penetration [-d]_+^2; clearance [threshold - d]_+^2 (seed 003 A.2); sigmoid contact -(1 + exp(-k d))^-1
-    (seed 004 eq. 3.8)."""
+    penetration [-d]_+^2; clearance [threshold - d]_+^2 (RoboEdit supp. §A.2); sigmoid contact
+    -(1 + exp(-k d))^-1 (Pokhariya, thesis, eq. 3.8)."""
     if mode == PENALTY_PENETRATION:
         s = wp.min(d, 0.0)
         return wp.vec2(s * s, 2.0 * s)
@@ -367,7 +367,7 @@ def advance_tick(tick: wp.array(dtype=int)):
 
 
 # ---------------------------------------------------------------------------------------------------------------
-# Nearest points (registration, seed 000 §6: template -> target correspondences)
+# Nearest points (registration, Shen et al. 2026: template -> target correspondences)
 
 
 @wp.kernel(enable_backward=False)

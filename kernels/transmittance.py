@@ -4,7 +4,7 @@ Samples are packed: ray ``r`` owns samples ``offsets[r] : offsets[r + 1]`` in de
 ``[R, S]`` layout is the special case ``offsets[r] = r * S``). Two ways to the weights, with the same maths:
 
 - per ray (``ray_weights``, ``volume_weights_backward``): one thread walks a ray, carrying T in a register, and
-  a reverse walk carries the adjoint (seed 004 eq. 2.2-2.3). Fewest operations; the CPU path.
+  a reverse walk carries the adjoint (Pokhariya, thesis, eqs. 2.2-2.3). Fewest operations; the CPU path.
 - per ray in a block (``ray_weights_tiled``, ``volume_weights_backward_tiled``, launched with
   ``wp.launch_tiled``): log T_i = sum_{j<i} log(1 - alpha_j) is a block-wide scan (``wp.tile_scan_inclusive``)
   over chunks of ``RAY_BLOCK`` samples, carrying each chunk's total; the backward is the same scan of the adjoint
@@ -35,7 +35,7 @@ def non_negative(value: float) -> float:
 
 @wp.func
 def sample_opacity(value: float, delta: float, use_alpha: int) -> float:
-    """alpha_i = 1 - exp(-sigma_i * delta_i) (seed 004 eq. 3.1), or a given alpha; clamped into [0, 1]."""
+    """alpha_i = 1 - exp(-sigma_i * delta_i) (Pokhariya, thesis, eq. 3.1), or a given alpha; clamped into [0, 1]."""
     if use_alpha != 0:
         return wp.clamp(value, 0.0, 1.0)
     return 1.0 - wp.exp(-wp.max(value, 0.0) * wp.max(delta, 0.0))
@@ -52,8 +52,8 @@ def ray_weights(
     weights: wp.array(dtype=float),
     transmittance: wp.array(dtype=float),
 ):
-    """T_i = prod_{j<i} (1 - alpha_j) = exp(-sum_{j<i} sigma_j delta_j) (seed 004 eq. 2.3) and w_i = T_i alpha_i
-    (eq. 2.2), T carried in a register along the ray; samples with T_i below ``min_transmittance`` get w_i = 0
+    """T_i = prod_{j<i} (1 - alpha_j) = exp(-sum_{j<i} sigma_j delta_j) (Pokhariya, thesis, eq. 2.3) and w_i = T_i
+    alpha_i (eq. 2.2), T carried in a register along the ray; samples with T_i below ``min_transmittance`` get w_i = 0
     (early termination; 0 disables it)."""
     r = wp.tid()
     i = offsets[r]
@@ -172,7 +172,7 @@ def ray_weights_tiled(
     weights: wp.array(dtype=float),
     transmittance: wp.array(dtype=float),
 ):
-    """One block per ray (``wp.launch_tiled``): log T_i = sum_{j<i} log(1 - alpha_j) (seed 004 eq. 2.3) as a
+    """One block per ray (``wp.launch_tiled``): log T_i = sum_{j<i} log(1 - alpha_j) (Pokhariya, thesis, eq. 2.3) as a
     block-wide scan over chunks of ``block_dim`` samples, carrying the chunk totals; neighbouring threads touch
     neighbouring samples, so loads and stores coalesce, and the sum stays within the ray (float32 suffices)."""
     r, lane = wp.tid()
@@ -276,7 +276,7 @@ def composite_two_fields(
 ):
     """Two density fields sharing one transmittance T_i = exp(-sum_{j<i} (sa_j + sb_j) delta_j).
 
-    additive (seed 004 eq. 3.2): C = sum_i T_i ((1 - e^{-sa_i d_i}) ca_i + (1 - e^{-sb_i d_i}) cb_i);
+    additive (Pokhariya, thesis, eq. 3.2): C = sum_i T_i ((1 - e^{-sa_i d_i}) ca_i + (1 - e^{-sb_i d_i}) cb_i);
     mixture: C = sum_i T_i (1 - e^{-(sa_i + sb_i) d_i}) (sa_i ca_i + sb_i cb_i) / (sa_i + sb_i).
     """
     r = wp.tid()
@@ -326,7 +326,7 @@ def weight_penalty(
     # Data out (zeroed by the caller):
     loss: wp.array(dtype=float),
 ):
-    """loss[r] = sum_i w_i psi(t_i) with psi from ``penalty_profile`` (seed 000 §6 density regularisers)."""
+    """loss[r] = sum_i w_i psi(t_i) with psi from ``penalty_profile`` (density regularisers of Shen et al. 2026)."""
     r = wp.tid()
     for i in range(offsets[r], offsets[r + 1]):
         loss[r] += weights[i] * penalty_profile(mode, t[i], distance, scale)
@@ -365,7 +365,7 @@ def proximity_colors(
     opacity: wp.array(dtype=float),
 ):
     """Colour of each surface point by volume rendering a short ray along -normal, from distance outside to
-    distance inside (seed 000 §6 proximity vertex colours); ``out`` is normalised by the ray's opacity."""
+    distance inside (proximity vertex colours, Shen et al. 2026); ``out`` is normalised by the ray's opacity."""
     v = wp.tid()
     step = 2.0 * distance / float(n_samples)
     for k in range(n_samples):

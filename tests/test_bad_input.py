@@ -127,7 +127,7 @@ def _register_huge_steps_scale(tmp):
     scan = tmp / "scan.npy"
     np.save(scan, np.random.default_rng(0).normal(scale=0.02, size=(50, 3)))
     return ["register", scan, "--template", "allegro_hand_right", "--out", tmp / "reg", "--steps-scale", 1e9,
-            "--device", "cpu"], [scan], "steps_scale: expected a number in (0, 100], got 1000000000.0"
+            "--device", "cpu"], [scan], "--steps-scale: expected a number in (0, 100], got 1000000000.0"
 
 
 def _register_frames_huge_steps_scale(tmp):
@@ -135,7 +135,7 @@ def _register_frames_huge_steps_scale(tmp):
     frames.mkdir()
     np.save(frames / "f0.npy", np.random.default_rng(0).normal(scale=0.02, size=(50, 3)))
     return ["register", frames, "--template", "allegro_hand_right", "--out", tmp / "reg", "--steps-scale", 1e9,
-            "--device", "cpu"], [frames / "f0.npy"], "steps_scale: expected a number in (0, 100]"
+            "--device", "cpu"], [frames / "f0.npy"], "--steps-scale: expected a number in (0, 100]"
 
 
 def _capture_clean_plate_missing(tmp):

@@ -10,7 +10,7 @@ import trimesh
 from scipy import ndimage
 
 from pchands_warp.capture import metrics
-from pchands_warp.capture.fit import FitConfig, Stage
+from pchands_warp.capture.options import FitConfig, Stage
 from pchands_warp.capture.reconstruct import reconstruct, registration_input, select_views, write_reconstruction
 from pchands_warp.capture.rig import load_rig
 from pchands_warp.capture.synth import ClutterBackdrop, hemisphere_directions, manipulator_source, synthesize
@@ -130,7 +130,7 @@ def test_reconstruction_outputs(sphere_rig, tmp_path, clean_plates):
     if clean_plates:  # a learned backdrop needs a longer fit than this for any surface
         mesh = trimesh.load(tmp_path / "out" / "mesh.ply", process=False, force="mesh")
         assert len(mesh.vertices) == len(result.mesh.vertices) > 0 and mesh.visual.vertex_colors.shape[1] == 4
-    with pytest.raises(FileExistsError, match="pass --overwrite"):
+    with pytest.raises(FileExistsError, match="pass overwrite=True"):
         write_reconstruction(result, tmp_path / "out")
 
 

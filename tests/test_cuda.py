@@ -271,8 +271,8 @@ def test_registration_nearest_points_and_fit_on_cuda():
     torch = pytest.importorskip("torch")
     from pchands_warp.physics.nearest import NearestPoints
     from pchands_warp.registration.register import DEFAULT_STAGES, register, with_stages
+    from pchands_warp.registration.stage import load_template
     from pchands_warp.registration.synthetic import synthetic_scan
-    from pchands_warp.registration.template import load_template
 
     rng = np.random.default_rng(0)
     points, queries = rng.random((2000, 3)) * 0.1, rng.random((500, 3)) * 0.1

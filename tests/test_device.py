@@ -19,7 +19,7 @@ def test_missing_device_is_named(monkeypatch):
     monkeypatch.setenv("PCHANDS_DEVICE", "cuda:9")
     with pytest.raises(ValueError, match=r"\$PCHANDS_DEVICE: device 'cuda:9' does not exist here; available: cpu"):
         resolve_device()
-    with pytest.raises(ValueError, match="device argument: device 'tpu'"):
+    with pytest.raises(ValueError, match="device: device 'tpu' does not exist here"):
         resolve_device("tpu")
 
 

@@ -148,7 +148,7 @@ def test_penetration_terms_match_numpy():
     d = np.array([[-0.01, -0.001, 0.0, 0.002, 0.5]])
     np.testing.assert_allclose(energy.penetration(torch.tensor(d)).numpy(), [1e-4 + 1e-6])
     np.testing.assert_allclose(energy.penetration(torch.tensor(d), "sigmoid").numpy(),
-                               [-np.sum(1.0 / (1.0 + np.exp(-20.0 * d)))])  # seed 004 eq. 3.8, k = 20
+                               [-np.sum(1.0 / (1.0 + np.exp(-20.0 * d)))])  # Pokhariya, thesis, eq. 3.8, k = 20
     with pytest.raises(ValueError, match="penetration mode"):
         energy.penetration(torch.tensor(d), "cubic")
 

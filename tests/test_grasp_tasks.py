@@ -11,10 +11,11 @@ import trimesh
 
 import pchands_warp as pw
 from pchands_warp.cli.main import main
+from pchands_warp.grasp.options import GraspChoice
 from pchands_warp.grasp.reach import fit
 from pchands_warp.grasp.target import GraspObject
 from pchands_warp.io.objects import write_object_stage
-from pchands_warp.tasks.carry import GraspChoice, lift, relocate
+from pchands_warp.tasks.carry import lift, relocate
 
 
 @pytest.fixture(scope="module")
@@ -34,7 +35,7 @@ def test_a_gripper_lifts_a_box(tmp_path):
     box = trimesh.creation.box(extents=[0.05, 0.06, 0.09])
     stage = write_object_stage(tmp_path / "box.usda", "box", box, [box], mass=0.25)
     result = lift("franka_gripper", str(stage), worlds=1, grasp=GraspChoice(candidates=16, screen=3, screen_worlds=2,
-                                                                            screen_rounds=1, confirm=2))
+                                                                            screen_rounds=1, confirm=2, batches=1))
     assert result["grasp"] == "synthesised (joint space)"
     assert np.shape(result["screen_score_m"]) == (3, 2)  # 3 grasps screened in 2 jittered worlds each
     assert np.shape(result["confirm_score_m"]) == (2, 8)  # the 2 best of them in the 8 corner worlds
@@ -45,7 +46,7 @@ def test_a_gripper_lifts_a_box(tmp_path):
 def test_relocate_carries_with_a_synthesised_grasp_by_default():
     result = relocate("robotiq_2f85", "tomato_soup_can", worlds=1, grasp=GraspChoice(candidates=16, screen=3,
                                                                                      screen_worlds=2, screen_rounds=1,
-                                                                                     confirm=0))
+                                                                                     confirm=0, batches=1))
     assert result["grasp"] == "synthesised (joint space)"
     assert result["success_rate"] == 1.0 and result["max_distance_m"] <= 0.08, result
 
@@ -55,7 +56,7 @@ def test_an_unseen_object_is_lifted_by_a_gripper_and_a_hand(manipulator, capsule
     capsys.readouterr()
     assert main(["task", "lift", "--manipulator", manipulator, "--object", str(capsule_stage), "--worlds", "1",
                  "--candidates", "24", "--screen", "3", "--screen-worlds", "2", "--screen-rounds", "1",
-                 "--confirm", "0", "--json"]) == 0
+                 "--confirm", "0", "--batches", "1", "--json"]) == 0
     result = json.loads(capsys.readouterr().out.strip().splitlines()[-1])
     assert result["success_rate"] == 1.0, result
 
@@ -207,6 +208,50 @@ def test_another_batch_is_optimised_while_the_kept_grasp_fails_a_world(monkeypat
     assert grasps.seed == 4 and report["grasp_batch"] == 0  # as many worlds, the same mean to the mm: the earlier
 
 
+def test_the_kept_grasp_is_verified_in_more_worlds_while_another_batch_may_follow(monkeypatch):
+    """With more than one batch, ``_screen`` simulates the kept grasp again in ``verify`` worlds of their own seed and
+    judges it over all its worlds; with one batch (the task tests above) it does not. The simulations are faked:
+    grasp 0 lifts the object 10 cm in both screening worlds, grasp 1 9 and 5 cm; verification: 10, 5, 10 cm."""
+    from pchands_warp.sim.runner import Jitter
+    from pchands_warp.tasks import carry
+
+    m = pw.load_manipulator("robotiq_2f85")
+    q = np.repeat(np.clip(np.zeros(m.dof), m.lower, m.upper)[None], 2, axis=0)
+
+    class Grasps(SimpleNamespace):  # what _screen reads of a GraspSet
+        def __len__(self):
+            return len(self.poses)
+
+    grasps = Grasps(poses=np.tile([0.0, 0.0, 0.2, 0.0, 0.0, 0.0, 1.0], (2, 1)),
+                    approach=np.tile([0.0, 0.0, -1.0], (2, 1)), q_pregrasp=q, q_squeeze=q)
+    rises = {4: [0.1, 0.1, 0.09, 0.05], 3: [0.1, 0.05, 0.1]}  # per world count: screening, verification
+    asked = []
+
+    def simulate(stage, trajectories, solver, worlds, jitter, device, start_at_trajectory):
+        assert len(trajectories) == worlds and start_at_trajectory
+        asked.append((worlds, jitter.offsets))
+        com = np.zeros((2, worlds, 1, 3))  # [frames, worlds, objects, xyz]
+        com[1, :, 0, 2] = rises[worlds]
+        return SimpleNamespace(arrays=lambda: {"object_com": com})
+
+    monkeypatch.setattr(carry, "simulate", simulate)
+    up = [(1.0, [0.0, 0.0, 0.1]), (2.0, [0.0, 0.0, 0.1])]
+    choice = GraspChoice(screen=2, screen_worlds=2, screen_rounds=1, confirm=0, batches=2, verify=3)
+    index, report, success, score = carry._screen(m, "tomato_soup_can", grasps, up, carry.lift_outcome, choice,
+                                                  0, "mujoco", "cpu")
+    assert [worlds for worlds, _ in asked] == [4, 3] and index == 0
+    np.testing.assert_array_equal(asked[0][1], Jitter().repeating(2, carry.SCREEN_SEED_OFFSET).offsets)
+    np.testing.assert_array_equal(asked[1][1], Jitter().repeating(3, carry.VERIFY_SEED_OFFSET).offsets)
+    assert report["screen_score_m"] == [[0.1, 0.1], [0.09, 0.05]] and report["verify_score_m"] == [0.1, 0.05, 0.1]
+    assert (report["kept_worlds"], report["kept_worlds_passed"]) == (5, 4)
+    assert success.tolist() == [True, True, True, False, True] and score == pytest.approx([0.1, 0.1, 0.1, 0.05, 0.1])
+    asked.clear()
+    _, report, success, _ = carry._screen(m, "tomato_soup_can", grasps, up, carry.lift_outcome,
+                                          GraspChoice(screen=2, screen_worlds=2, screen_rounds=1, confirm=0, batches=1,
+                                                      verify=3), 0, "mujoco", "cpu")
+    assert [worlds for worlds, _ in asked] == [4] and report["verify_score_m"] == [] and len(success) == 2
+
+
 def test_screening_goes_on_in_rounds_until_a_grasp_passes_in_every_world():
     from pchands_warp.tasks.screening import screen_in_rounds
 
@@ -238,7 +283,7 @@ def test_a_screen_without_worlds_is_refused_before_any_work():
         lift(worlds=1, grasp=GraspChoice(batches=0))
     with pytest.raises(ValueError, match="verify: expected >= 0"):
         lift(worlds=1, grasp=GraspChoice(verify=-1))
-    with pytest.raises(ValueError, match=r"--confirm x 8 corner worlds\) 8000000000: needs about"):
+    with pytest.raises(ValueError, match=r"confirm: grasp confirmation \(confirm x 8 corner worlds\) 8000000000:"):
         lift(worlds=1, grasp=GraspChoice(confirm=10 ** 9, screen=2, screen_rounds=10 ** 9, candidates=10 ** 9))
-    with pytest.raises(ValueError, match=r"--screen-worlds\) 6000000000: needs about"):
+    with pytest.raises(ValueError, match=r"screen_worlds: grasp screen \(screen x screen_worlds\) 6000000000: "):
         lift(worlds=1, grasp=GraspChoice(screen_worlds=10 ** 9))

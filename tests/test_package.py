@@ -115,9 +115,23 @@ def test_cli_import_converts_a_urdf_with_hulls(tmp_path):
     assert again.returncode == 2 and "exists" in again.stderr
 
 
-def test_cli_demo_writes_report(tmp_path):
-    out = run_cli("demo", "--out", str(tmp_path / "demo"), "--samples", "20")
-    assert out.returncode == 0, out.stderr
+DEMO_GRASP = {"candidates": 16, "screen": 0}  # the demo's lift: the best ranked of 16 synthesised grasps
+
+
+def test_cli_demo_writes_report(tmp_path, monkeypatch, capsys):
+    """`pchands demo` in this process (the CLI's own process is run by the tests above); its lift task takes the
+    best ranked of a smaller batch of synthesised grasps (``DEMO_GRASP``) instead of the default 64 screened in
+    simulation: screening and confirmation run in simulation in test_grasp_tasks.py, and a screen is most of the
+    demo's time on the CPU (several MuJoCo Warp runs)."""
+    import functools
+
+    import pchands_warp.tasks as tasks
+    from pchands_warp.cli.main import main
+    from pchands_warp.grasp.options import GraspChoice
+
+    monkeypatch.setattr(tasks, "lift", functools.partial(tasks.lift, grasp=GraspChoice(**DEMO_GRASP)))
+    assert main(["demo", "--out", str(tmp_path / "demo"), "--samples", "20"]) == 0
+    assert "success 100%" in capsys.readouterr().out
     table = (tmp_path / "demo" / "fk_table.md").read_text()
     assert table.count("| yes |") == 17
     for picture in ("anchors.png", "pc1_sweep.png"):

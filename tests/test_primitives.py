@@ -1,5 +1,5 @@
-"""Synergy primitives (seed 001): basis, ProMP (parity with movement_primitives, numpy references), PCA,
-composition, data files, the model, the evaluations, retargeting, the wipe replay and the CLI."""
+"""Synergy primitives (Pham et al., cleaning tasks): basis, ProMP (parity with movement_primitives, numpy references),
+PCA, composition, data files, the model, the evaluations, retargeting, the wipe replay and the CLI."""
 
 import numpy as np
 import pytest
@@ -336,7 +336,7 @@ def test_bad_files_are_refused_naming_file_and_field(tmp_path, case, message):
     assert message in str(err.value) and str(path) in str(err.value)
 
 
-# --- the model and the seed's evaluations -----------------------------------------------------------------------
+# --- the model and the paper's evaluations ----------------------------------------------------------------------
 @pytest.fixture(scope="module")
 def model(bundled):
     return PrimitiveModel.fit(bundled)
@@ -489,7 +489,7 @@ def test_cli_refuses_careless_use_with_one_line(tmp_path, capsys, bundled):
              (["report", str(data), "--out", str(tmp_path / "r")], "data.npz: not a primitives model file"),
              (["wipe", str(tmp_path / "m.pt"), "--task", "bowl", "--via", "half:index_mcp", "--out",
                str(tmp_path / "w")],
-              "--via half:index_mcp: expected PHASE:JOINT=VALUE")]
+              "--via: half:index_mcp: expected PHASE:JOINT=VALUE")]
     for args, message in cases:
         assert main(["primitives", *args]) == 2
         err = capsys.readouterr().err.strip()

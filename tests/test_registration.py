@@ -1,6 +1,6 @@
-"""Registration (seed 000 §6): the nearest-point kernel against brute force, templates (LBS against a numpy
-reference, gradients against finite differences, the USD round trip, the builder), the robust data terms'
-gradients, synthetic ground-truth fits of the human template (partial and full scans) and of a robot hand, the
+"""Registration (Shen et al. 2026, PCHands capture): the nearest-point kernel against brute force, templates (LBS
+against a numpy reference, gradients against finite differences, the USD round trip, the builder), the robust data
+terms' gradients, synthetic ground-truth fits of the human template (partial and full scans) and of a robot hand, the
 outputs and the CLI."""
 
 import json
@@ -19,10 +19,9 @@ from pchands_warp.physics.nearest import NearestPoints
 from pchands_warp.registration import build
 from pchands_warp.registration.register import DEFAULT_STAGES, Problem, Stage, Weights, register, with_stages
 from pchands_warp.registration.search import START_CLOSURES, dof_chains, restart_chains, start_configurations
-from pchands_warp.registration.stage import read_template, write_template
+from pchands_warp.registration.stage import load_template, read_template, write_template
 from pchands_warp.registration.synthetic import synthetic_scan, visible_joints
 from pchands_warp.registration.targets import as_target, frame_paths, load_target
-from pchands_warp.registration.template import load_template
 
 
 @pytest.fixture(scope="module", autouse=True)
@@ -265,8 +264,8 @@ def surface_error(reg, scan) -> float:
     return float(np.abs(CollisionMesh(reg.vertices, reg.faces).signed_distance(scan.clean)).mean())
 
 
-@pytest.mark.parametrize("seed, points, steps, partial, limit", [(1, 3000, 0.5, True, 0.5e-3),
-                                                                  (1, 3000, 0.5, False, 0.3e-3),
+@pytest.mark.parametrize("seed, points, steps, partial, limit", [(1, 3000, 0.3, True, 0.5e-3),
+                                                                  (1, 3000, 0.3, False, 0.3e-3),
                                                                   (0, 8000, 1.0, True, 0.5e-3)])
 def test_human_registration_recovers_pose_and_offsets(human, seed, points, steps, partial, limit):
     """Seed 0's one-sided scan fits a flipped hand almost as well after a short pose stage: it needs the full
@@ -357,12 +356,12 @@ def test_restart_chains_keeps_each_finger_restart_that_lowers_the_energy():
     assert out["q"].requires_grad and out["q"].is_leaf and params["q"].detach()[0, 0] == qs[0][0] + 0.3
 
 
-@pytest.mark.parametrize("name, seed", [("allegro_hand_right", 2), ("shadow_hand_right", 0)])
-def test_robot_registration_recovers_visible_joints(name, seed):
+@pytest.mark.parametrize("name, seed, steps", [("allegro_hand_right", 2, 0.5), ("shadow_hand_right", 0, 0.3)])
+def test_robot_registration_recovers_visible_joints(name, seed, steps):
     """A partial scan of a robot hand closed over up to 60 % of each joint's range."""
     template = load_template(name)
     scan = synthetic_scan(template, seed=seed, n_points=4000, partial=True, flexion=0.6)
-    reg = register(template, scan.target, stages=with_stages(DEFAULT_STAGES, 0.5), device="cpu")
+    reg = register(template, scan.target, stages=with_stages(DEFAULT_STAGES, steps), device="cpu")
     visible = visible_joints(template, scan)
     errors = np.degrees(np.abs(reg.q - scan.q))[visible]
     assert len(visible) >= template.manipulator.dof // 2 and np.median(errors) <= 2.0, errors

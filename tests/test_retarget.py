@@ -1,5 +1,6 @@
-"""Retargeting (seed 002, seed 003 A.2): motion files, ICP maps, self-retargeting, contact labels, the refinement
-terms against numpy references with finite-difference gradients, the refinement, the replay's grip and the CLI."""
+"""Retargeting (Zero-shot dexterity report, RoboEdit supp. §A.2): motion files, ICP maps, self-retargeting, contact
+labels, the refinement terms against numpy references with finite-difference gradients, the refinement, the replay's
+grip and the CLI."""
 
 import json
 
@@ -58,7 +59,7 @@ def own_motion(m, frames=30, seed=0):
     base[:, 5], base[:, 6] = np.sin(0.15 * t[:, 0]), np.cos(0.15 * t[:, 0])
     local = pw.fk(m, q).anchors.astype(np.float64)
     anchors = np.einsum("tij,tpj->tpi", quat_to_matrix(base[:, 3:]), local) + base[:, None, :3]
-    return q, HandMotion(30.0, anchors[:, [3, 7, 11, 15, 19]], base, anchors=anchors)
+    return q, HandMotion(30.0, anchors[:, [3, 7, 11, 15, 19]], base, anchors=anchors, hand=m.name)
 
 
 def box_object(frames, half=(0.03, 0.03, 0.05)):
@@ -98,7 +99,11 @@ def test_motion_round_trip_and_bad_files(tmp_path):
     back = load_motion(path)
     np.testing.assert_allclose(back.anchors, motion.anchors)
     np.testing.assert_allclose(back.wrist_pose, motion.wrist_pose)
-    assert back.object == "mug" and back.fps == 30.0
+    assert back.object == "mug" and back.fps == 30.0 and back.hand == "robotiq_2f85"
+    assert np.load(path)["hand"].dtype.kind == "U" and load_motion(default_motion_path()).hand == "human_hand_right"
+    (tmp_path / "mine.urdf").touch()  # a manipulator file beside the motion: read from the motion's folder
+    motion.hand = "mine.urdf"
+    assert load_motion(motion.save(tmp_path / "mine.npz")).hand == str(tmp_path / "mine.urdf")
     good = {"anchors": motion.anchors, "fps": 30.0, "wrist_pose": motion.wrist_pose}
     bad = {
         "neither": ({"fps": 30.0}, "exactly one of 'keypoints'"),
@@ -111,6 +116,7 @@ def test_motion_round_trip_and_bad_files(tmp_path):
         "quat": ({**good, "wrist_pose": motion.wrist_pose * [1, 1, 1, 2, 2, 2, 2]}, "unit norm"),
         "object": ({**good, "object": "mug"}, "'object' and 'object_pose' come together"),
         "frames": ({**good, "wrist_pose": motion.wrist_pose[:3]}, r"'wrist_pose' must have shape \[5, 7\]"),
+        "hand": ({**good, "hand": np.array([1, 2])}, "'hand' must be one string"),
     }
     for name, (fields, message) in bad.items():
         file = write_npz(tmp_path / f"{name}.npz", **fields)
@@ -174,6 +180,45 @@ def test_self_retargeting_recovers_the_robots_own_motion(name):
     assert 1e3 * r.error.max() <= 1.0
     assert np.degrees(np.abs(r.q - q)).max() <= 1.0
     np.testing.assert_allclose(r.base_pose, motion.wrist_pose)
+
+
+def test_the_motions_hand_field_is_the_source_hand(tmp_path, capsys):
+    """The issue's case: Allegro's own anchors (wrist at the identity) retarget onto Allegro without --human,
+    sub-millimetre, because the file says which hand made them; an explicit hand that disagrees wins, said once."""
+    from pchands_warp.cli.main import main
+
+    m = pw.load_manipulator("allegro_hand_right")
+    q, motion = own_motion(m, frames=6)
+    motion.wrist_pose = np.tile(IDENTITY, (6, 1))
+    motion.anchors = pw.fk(m, q).anchors.astype(np.float64)
+    motion.fingertips = motion.anchors[:, [3, 7, 11, 15, 19]]
+    source = motion.save(tmp_path / "allegro.npz")
+    assert main(["retarget", str(source), "--manipulator", "allegro_hand_right", "--out", str(tmp_path / "a"),
+                 "--json"]) == 0
+    out = capsys.readouterr()
+    kinematic = json.loads(out.out)["kinematic"]
+    assert out.err == ""
+    assert kinematic["fingertip_error_max_mm"] < 1.0 and kinematic["distance_to_human_fingertips_mm"] < 1.0
+    with pytest.warns(UserWarning, match=f"{source}: 'hand' says the motion was made by allegro_hand_right; "
+                      "retargeting from human_hand_right as human= says"):
+        r = retarget(load_motion(source), m, "points", human="human_hand_right")
+    assert 1e3 * np.linalg.norm(r.targets - motion.fingertips, axis=-1).mean() > 5.0  # the human hand's maps
+
+
+def test_a_motion_without_a_hand_field_is_taken_as_human_with_a_notice(tmp_path, capsys):
+    from pchands_warp.cli.main import main
+
+    q, motion = own_motion(pw.load_manipulator("robotiq_2f85"), frames=4)
+    motion.hand = None
+    source = motion.save(tmp_path / "old.npz")
+    assert "hand" not in np.load(source).files and load_motion(source).hand is None
+    with pytest.warns(UserWarning, match=f"{source}: no 'hand' field; taken as made by human_hand_right"):
+        retarget(load_motion(source), "robotiq_2f85", "ik")
+    assert main(["retarget", str(source), "--manipulator", "robotiq_2f85", "--method", "ik", "--out",
+                 str(tmp_path / "o"), "--json"]) == 0
+    err = capsys.readouterr().err.strip().splitlines()
+    assert err == [f"pchands retarget: {source}: no 'hand' field; taken as made by human_hand_right (pass --human "
+                   "to say)"]
 
 
 def test_point_space_targets_are_reachable_where_the_human_fingertips_are_not():
@@ -323,7 +368,8 @@ def demo():
     motion = load_motion(default_motion_path())
     keep = slice(50, None, 3)
     short = HandMotion(motion.fps / 3, motion.fingertips[keep], motion.wrist_pose[keep], motion.anchors[keep],
-                       object=motion.object, object_pose=motion.object_pose[keep], source=motion.source)
+                       object=motion.object, object_pose=motion.object_pose[keep], source=motion.source,
+                       hand=motion.hand)
     obj = ObjectGeometry.load(short.object, short.object_pose)
     human = rc.fingertip_contacts(obj, short.fingertips, enter=0.02)
     human.active[:] = rc.label_contacts(human.distance, 0.02, min_frames=3)

@@ -155,8 +155,8 @@ def test_task_command_runs_wipe_and_prints_one_json_object(capsys):
 
 def test_relocate_carries_the_bottle_to_its_target():
     """The scripted side grasp (relocate's synthesised default is tried in test_grasp_tasks.py)."""
+    from pchands_warp.grasp.options import GraspChoice
     from pchands_warp.tasks import relocate
-    from pchands_warp.tasks.carry import GraspChoice
 
     result = relocate(worlds=1, grasp=GraspChoice("scripted"))
     assert result["grasp"] == "scripted"

@@ -20,7 +20,7 @@ import numpy as np
 import trimesh
 
 from pchands_warp.capture import metrics
-from pchands_warp.capture.fit import FitConfig, Stage
+from pchands_warp.capture.options import FitConfig, Stage
 from pchands_warp.capture.reconstruct import reconstruct, registration_input, write_reconstruction
 from pchands_warp.capture.rig import load_rig
 from pchands_warp.capture.synth import manipulator_source, relaxed_pose, synthesize, template_source
@@ -42,7 +42,8 @@ def _mm(value) -> str:
 
 def template_registration(config: FitConfig, size: int, out: Path, device) -> str:
     """Capture the human template's skin at the relaxed pose (20 + 4 views), reconstruct it, register the template
-    to the mesh, and score the registered surface against the true one (seed 000 §6: capture, then registration)."""
+    to the mesh, and score the registered surface against the true one (Shen et al. 2026: capture, then
+    registration)."""
     template = load_template("human_hand_right")
     q = relaxed_pose(template.manipulator)
     rig = synthesize(template_source(template), q, out / "template_rig", views=20, held_out=4, size=size,

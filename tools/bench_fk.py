@@ -6,14 +6,15 @@
 import argparse
 
 from pchands_warp.io.library import load_manipulator
-from pchands_warp.profiling.fk import DEFAULT_BATCHES, format_rows, profile_fk
+from pchands_warp.profiling.fk import format_rows, profile_fk
+from pchands_warp.profiling.options import FKProfile
 
 
 def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
     parser.add_argument("--manipulator", nargs="+", default=["shadow_hand_right", "allegro_hand_right", "robotiq_2f85"])
     parser.add_argument("--device", action="append")
-    parser.add_argument("--batches", type=int, nargs="+", default=list(DEFAULT_BATCHES))
+    parser.add_argument("--batches", type=int, nargs="+", default=list(FKProfile.batches))
     args = parser.parse_args()
     for name in args.manipulator:
         for device in args.device or [None]:

@@ -1,4 +1,5 @@
-"""Registration accuracy on synthetic ground truth (seed 000 §6) and each regulariser's effect.
+"""Registration accuracy on synthetic ground truth (Shen et al. 2026, volumetric registration) and each regulariser's
+effect.
 
     python tools/bench_registration.py accuracy --seeds 0 1 2 3 [--full] [--points 8000]
     python tools/bench_registration.py ablation --seed 1 [--points 8000]
@@ -21,8 +22,8 @@ import torch
 
 from pchands_warp.physics.collision import CollisionMesh
 from pchands_warp.registration.register import DEFAULT_STAGES, Weights, register, with_stages
+from pchands_warp.registration.stage import load_template
 from pchands_warp.registration.synthetic import synthetic_scan, visible_joints
-from pchands_warp.registration.template import load_template
 
 REGULARISERS = ("arap_volume", "neo_hookean", "arap_surface", "laplacian", "offset_norm", "self_penetration",
                 "pose_prior")

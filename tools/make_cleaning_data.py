@@ -2,8 +2,8 @@
 
     python tools/make_cleaning_data.py [--participants 6] [--seed 1] [--out PATH]
 
-Seed 001's glove recordings are not public, so this tool makes a stand-in with the same layout: the 13 cleaning
-tasks of seed 001 (``pchands_warp.primitives.data.TASKS``; the first five are its training library) × 6
+The glove recordings of Pham et al. (cleaning tasks) are not public, so this tool makes a stand-in with the same layout:
+the 13 cleaning tasks of the paper (``pchands_warp.primitives.data.TASKS``; the first five are its training library) × 6
 participants × 3 segments (one cleaning stroke each), 20 finger joints in the order of
 ``load_manipulator("human_hand_right").joint_names`` (radians), sampled at 50 Hz. How a segment is made:
 
@@ -15,7 +15,7 @@ participants × 3 segments (one cleaning stroke each), 20 finger joints in the o
    aₖ(φ) = a₀ + Σₕ Aₕ sin 2πh(φ + θₕ), h = 1…4, plus a stroke of every joint of its own outside the directions
    (random Fourier coefficients with σ 0.06, 0.045, 0.03, 0.03 rad per harmonic), so that
    q(φ) = q_rest + Σₖ aₖ(φ) Dₖ + own(φ). The five library tasks set a₀, A₁, A₂ and θ by hand
-   (``LIBRARY_PATTERNS``: which fingers the seed's task descriptions use) and carry 3rd and 4th harmonics of
+   (``LIBRARY_PATTERNS``: which fingers the paper's task descriptions use) and carry 3rd and 4th harmonics of
    30 % and 20 % of A₁ with random phases; each of the eight held-out tasks is a convex mixture of library strokes
    (a dominant one, weights in ``HELD_OUT``) plus a small pattern and a joint stroke of its own.
 3. Participants differ by an overall amplitude factor (log-normal, σ 0.15), a factor per task and direction
@@ -26,8 +26,8 @@ participants × 3 segments (one cleaning stroke each), 20 finger joints in the o
    φ(τ) = τ + β sin(2πτ) / 2π, β ~ U(−0.15, 0.15); sensor noise N(0, 0.01 rad) is added to every sample and the
    angles are clipped to the human hand's joint limits.
 
-The spreads were chosen so that the seed's questions have answers of the seed's kind: PCA on the library needs
-5 / 7 / 10 components for 80 / 90 / 95 % of the variance at 20 DOF and 3 / 5 / 7 at 15 DOF (the seed: 5 / 7 / 9
+The spreads were chosen so that the paper's questions have answers of the paper's kind: PCA on the library needs
+5 / 7 / 10 components for 80 / 90 / 95 % of the variance at 20 DOF and 3 / 5 / 7 at 15 DOF (the paper: 5 / 7 / 9
 and 3 / 5 / 7; generator seeds 2 and 3 give the same counts for 90 %), and the reconstruction error stops
 improving near 15 bases. Stored as float16 angles in a compressed ``.npz`` (0.54 MB); float16 keeps
 1e-3 rad, a tenth of the sensor noise.

@@ -15,7 +15,7 @@ A grasp-and-lift by the project's human hand (``human_hand_right``, 20 dof), mad
    moves with the hand.
 
 The file holds the 22 anchors ``[T, 22, 3]`` and the wrist (``eef_link``) pose per frame, in the world, with the
-object and its pose (``pchands_warp.retarget.motion`` documents the format).
+object and its pose, and ``hand`` = ``human_hand_right`` (``pchands_warp.retarget.motion`` documents the format).
 """
 
 from __future__ import annotations
@@ -111,7 +111,8 @@ def generate(obj: str = "tomato_soup_can", fps: float = 30.0) -> HandMotion:
     object_pose = np.tile([0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 1.0], (len(base), 1))
     held = np.arange(len(base)) >= len(base) - sum(round(t * fps) for name, t in PHASES[-2:])  # lift and hold
     object_pose[held, 2] = base[held, 2] - grasp[2]
-    return HandMotion(fps, anchors[:, [3, 7, 11, 15, 19]], base, anchors=anchors, object=obj, object_pose=object_pose)
+    return HandMotion(fps, anchors[:, [3, 7, 11, 15, 19]], base, anchors=anchors, object=obj, object_pose=object_pose,
+                      hand=HAND)
 
 
 def main(argv=None) -> int:

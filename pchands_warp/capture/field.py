@@ -10,10 +10,10 @@ from __future__ import annotations
 
 import numpy as np
 
+from pchands_warp.capture.options import INITIAL_RAW_DENSITY
+from pchands_warp.core.errors import InputError
 from pchands_warp.render import sample_grid
 from pchands_warp.render.grid import box_spacing
-
-INITIAL_RAW_DENSITY = -7.0  # softplus(-7) ~ 1e-3 per density unit: a faint, almost transparent start
 
 
 class DensityField:
@@ -119,5 +119,5 @@ class DensityField:
 def grid_shape(lower: np.ndarray, upper: np.ndarray, voxel: float) -> tuple[int, int, int]:
     """Nodes per axis so that neighbours are at most ``voxel`` apart (at least 2)."""
     if not voxel > 0:
-        raise ValueError(f"voxel: expected a positive size in metres, got {voxel}")
+        raise InputError(f"expected a positive size in metres, got {voxel}", parameter="voxel")
     return tuple(int(max(2, np.ceil((hi - lo) / voxel - 1e-9) + 1)) for lo, hi in zip(lower, upper))

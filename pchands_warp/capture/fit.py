@@ -1,9 +1,9 @@
-"""Fitting a density field to calibrated views, mask-free (seed 000 §6): photometric loss through the
-transmittance kernels (``render.volume_weights`` / ``render.composite``, seed 004 eq. 2.2-2.3), the seed's
-density regularisers (``render.near_field_penalty``, ``render.far_background_penalty``), two priors for a surface
-over fog (``render.opacity_entropy``, ``render.distortion_penalty``), Adam on the voxel grids and the backdrop
-texture, occupancy-based empty-space skipping, and coarse-to-fine stages whose boxes shrink to the occupied region
-(the tighter foreground box).
+"""Fitting a density field to calibrated views, mask-free (Shen et al. 2026, PCHands capture): photometric loss through
+the transmittance kernels (``render.volume_weights`` / ``render.composite``, Pokhariya, thesis, eqs. 2.2-2.3), the
+density regularisers of Shen et al. (``render.near_field_penalty``, ``render.far_background_penalty``), two priors
+for a surface over fog (``render.opacity_entropy``, ``render.distortion_penalty``), Adam on the voxel grids and the
+backdrop texture, occupancy-based empty-space skipping, and coarse-to-fine stages whose boxes shrink to the occupied
+region (the tighter foreground box).
 
 Every ray ends on the backdrop, C = sum_i w_i c_i + T_N c_bg. Where the rig has clean plates (each camera's image
 of the empty rig), c_bg is the ray's pixel in its view's plate. Otherwise the backdrop is learned, from every ray
@@ -21,61 +21,13 @@ import numpy as np
 
 from pchands_warp import render
 from pchands_warp.capture.background import Backdrop, backdrop_size
-from pchands_warp.capture.field import INITIAL_RAW_DENSITY, DensityField
+from pchands_warp.capture.field import DensityField
+from pchands_warp.capture.options import FitConfig
 from pchands_warp.capture.rays import RaySampler, view_rays
+from pchands_warp.core.errors import InputError
 from pchands_warp.core.limits import check_fit_rays
 
 MIN_TRANSMITTANCE = 1e-3  # samples behind this much transmittance are dropped before the differentiable pass
-
-
-@dataclass(frozen=True)
-class Stage:
-    """One coarse-to-fine stage: nodes along the capture box's longest side (the voxel size), iterations."""
-
-    voxels: int
-    iterations: int
-
-
-@dataclass(frozen=True)
-class FitConfig:
-    """What a fit does; the defaults are the CPU setting (a few minutes on 2 cores)."""
-
-    stages: tuple[Stage, ...] = (Stage(48, 400), Stage(96, 1000))
-    rays: int = 4096  # per iteration, drawn from all training pixels
-    lr: float = 0.5  # Adam, on raw grid values
-    lr_decay: float = 0.1  # the learning rates' factor over each stage (exponential)
-    backdrop_lr: float = 0.5  # each texel is seen by few rays of a batch
-    backdrop_size: tuple[int, int] | None = None  # longitude x latitude texels (None: from the rig, background.py)
-    samples_per_voxel: float = 2.0
-    initial_raw_density: float = INITIAL_RAW_DENSITY  # the starting fog (softplus(-3) ~ 0.05 per voxel carves more)
-    near_weight: float = 1e-3  # OMT-style near-field penalty (0: off)
-    near_fraction: float = 0.7  # near = this x the nearest camera's distance to the capture centre
-    far_weight: float = 1e-4  # far-background penalty (0: off)
-    opacity_weight: float = 1e-2  # mean ray opacity: what the backdrop can explain stays empty (0: off)
-    tv_weight: float = 0.0  # total variation of the raw density grid (squared neighbour differences)
-    entropy_weight: float = 1e-2  # mean binary entropy of the ray opacities: a ray is clear or opaque (0: off)
-    distortion_weight: float = 1e-2  # Mip-NeRF 360 distortion, t in capture-box diagonals (0: off)
-    far_fraction: float = 1.3  # far = this x the farthest camera's distance
-    far_scale: float = 0.05  # exponential scale, x the farthest camera's distance
-    occupancy_alpha: float = 1e-4  # cells below this opacity per sample (a tenth of the start) are skipped
-    warmup: int = 100  # first-stage iterations before any cell is skipped
-    occupancy_every: int = 50
-    crop_alpha: float = 0.05  # the next stage's box holds the nodes above this opacity per voxel
-    crop_margin: float = 3.0  # voxels of the finished stage around them
-    seed: int = 0
-
-    def __post_init__(self):
-        if not self.stages or any(s.voxels < 4 or s.iterations < 1 for s in self.stages):
-            raise ValueError("stages: expected at least one stage of >= 4 voxels and >= 1 iteration")
-        if self.rays < 1 or self.samples_per_voxel <= 0 or self.lr <= 0:
-            raise ValueError("rays, samples_per_voxel and lr must be positive")
-        if self.backdrop_lr <= 0 or (self.backdrop_size is not None and min(self.backdrop_size) < 1):
-            raise ValueError("backdrop_lr: expected > 0, backdrop_size: expected None or two positive counts")
-        weights = (self.near_weight, self.far_weight, self.opacity_weight, self.tv_weight, self.entropy_weight,
-                   self.distortion_weight)
-        if min(weights) < 0:
-            raise ValueError("near_weight, far_weight, opacity_weight, tv_weight, entropy_weight, distortion_weight: "
-                             "expected >= 0")
 
 
 @dataclass
@@ -100,9 +52,10 @@ class Renderer:
     def update_occupancy(self, alpha: float) -> None:
         self.occupancy = self.field.occupancy(self.step, alpha)
 
-    def __call__(self, origins, directions, background=None, jitter: bool = False):
+    def __call__(self, origins, directions, background=None, jitter=None):
         """``(rgb [R, 3], opacity [R], samples, weights [N])`` of the rays in front of ``background [R, 3]``
-        (black where None); weights None without samples."""
+        (black where None); weights None without samples; ``jitter``: a ``torch.Generator`` for the samples'
+        offsets (``RaySampler.sample``), None for mid-step samples."""
         import torch
 
         if background is None:
@@ -158,9 +111,9 @@ def fit_field(cameras, images, lower, upper, backdrop_center=None, backdrop_radi
 
     config = config or FitConfig()
     if len(cameras) != len(images) or not cameras:
-        raise ValueError(f"images: expected one image per camera ({len(cameras)}), got {len(images)}")
+        raise InputError(f"expected one image per camera ({len(cameras)}), got {len(images)}",
+                         parameter="images")
     generator = torch.Generator(device=device).manual_seed(config.seed)
-    torch.manual_seed(config.seed)
     origins, directions = view_rays(cameras, device)
     target = pixel_colors(images, device)
     longest = float(np.max(np.asarray(upper) - np.asarray(lower)))
@@ -170,7 +123,8 @@ def fit_field(cameras, images, lower, upper, backdrop_center=None, backdrop_radi
     backdrop = plates = None
     if clean_plates is not None:
         if len(clean_plates) != len(cameras):
-            raise ValueError(f"clean_plates: expected one per camera ({len(cameras)}), got {len(clean_plates)}")
+            raise InputError(f"expected one per camera ({len(cameras)}), got {len(clean_plates)}",
+                             parameter="clean_plates")
         plates = pixel_colors(clean_plates, device)
     else:
         size = config.backdrop_size or backdrop_size(cameras, backdrop_center, backdrop_radius)
@@ -187,7 +141,8 @@ def fit_field(cameras, images, lower, upper, backdrop_center=None, backdrop_radi
             lo, hi = box if box is not None else (field.lower, field.upper)
             field = field.resampled(lo, hi, voxel)
         step = voxel / config.samples_per_voxel
-        check_fit_rays(config.rays, int(np.ceil(np.linalg.norm(field.upper - field.lower) / step)), device, "rays")
+        check_fit_rays(config.rays, int(np.ceil(np.linalg.norm(field.upper - field.lower) / step)), device, "rays",
+                       "rays")
         renderer = Renderer(field, step, device)
         groups = [{"params": field.parameters, "lr": config.lr}]
         if backdrop is not None:
@@ -199,7 +154,7 @@ def fit_field(cameras, images, lower, upper, backdrop_center=None, backdrop_radi
                 renderer.update_occupancy(config.occupancy_alpha)
             batch = torch.randint(0, origins.shape[0], (config.rays,), device=device, generator=generator)
             background = plates[batch] if backdrop is None else backdrop.color(backdrop_uv[batch])
-            color, opacity, samples, weights = renderer(origins[batch], directions[batch], background, jitter=True)
+            color, opacity, samples, weights = renderer(origins[batch], directions[batch], background, jitter=generator)
             mse = torch.mean((color - target[batch]) ** 2)
             loss = mse + config.opacity_weight * opacity.mean()
             if config.entropy_weight:

@@ -9,6 +9,8 @@ from __future__ import annotations
 
 import numpy as np
 
+from pchands_warp.core.errors import InputError
+
 SSIM_SIGMA = 1.5
 SSIM_TRUNCATE = 3.5  # window radius int(3.5 * 1.5 + 0.5) = 5: 11 taps
 SSIM_K1, SSIM_K2 = 0.01, 0.03
@@ -17,7 +19,7 @@ SSIM_K1, SSIM_K2 = 0.01, 0.03
 def _images(a, b) -> tuple[np.ndarray, np.ndarray]:
     a, b = np.asarray(a, dtype=np.float64), np.asarray(b, dtype=np.float64)
     if a.shape != b.shape or a.ndim not in (2, 3):
-        raise ValueError(f"images: expected two [H, W] or [H, W, C] images of one shape, got {list(a.shape)} and "
+        raise InputError(f"images: expected two [H, W] or [H, W, C] images of one shape, got {list(a.shape)} and "
                          f"{list(b.shape)}")
     return (a[..., None], b[..., None]) if a.ndim == 2 else (a, b)
 
@@ -29,7 +31,7 @@ def psnr(image, reference, mask=None) -> float:
     if mask is not None:
         mask = np.asarray(mask, dtype=bool)
         if mask.shape != a.shape[:2]:
-            raise ValueError(f"mask: expected shape {list(a.shape[:2])}, got {list(mask.shape)}")
+            raise InputError(f"expected shape {list(a.shape[:2])}, got {list(mask.shape)}", parameter="mask")
         error = error[mask]
     mse = float(error.mean()) if error.size else 0.0
     return float("inf") if mse == 0 else float(-10.0 * np.log10(mse))
@@ -55,7 +57,7 @@ def ssim(image, reference) -> float:
     a, b = _images(image, reference)
     radius = int(SSIM_TRUNCATE * SSIM_SIGMA + 0.5)
     if min(a.shape[:2]) < 2 * radius + 1:
-        raise ValueError(f"images: SSIM needs at least {2 * radius + 1} x {2 * radius + 1} pixels, "
+        raise InputError(f"images: SSIM needs at least {2 * radius + 1} x {2 * radius + 1} pixels, "
                          f"got {a.shape[1]} x {a.shape[0]}")
     c1, c2 = SSIM_K1 ** 2, SSIM_K2 ** 2
     mu_a, mu_b = _gaussian_filter(a), _gaussian_filter(b)

@@ -75,17 +75,19 @@ class RaySampler:
         return self._offsets[:rays + 1], self._offsets_wp[:rays + 1]
 
     def sample(self, origins, directions, step: float, occupancy=None, occupancy_lower=None,
-               occupancy_cell=None, jitter: bool = False) -> PackedSamples:
+               occupancy_cell=None, jitter=None) -> PackedSamples:
         """Samples of rays ``origins, directions [R, 3]`` inside the box every ``step`` metres, dropping those in
         cells where ``occupancy [cx, cy, cz]`` (bool, cells of ``occupancy_cell`` metres from
-        ``occupancy_lower``) is False."""
+        ``occupancy_lower``) is False; with ``jitter`` (a ``torch.Generator``) each ray's samples shift by a random
+        fraction of a step drawn from it, else they sit mid-step."""
         import torch
 
         t_in, t_out = box_intervals(origins, directions, self.lower, self.upper)
         rays = origins.shape[0]
         longest = float(np.linalg.norm(self.upper - self.lower))
         steps = max(1, int(np.ceil(longest / step)))
-        shift = torch.rand(rays, device=origins.device) if jitter else torch.full((rays,), 0.5, device=origins.device)
+        shift = (torch.rand(rays, device=origins.device, generator=jitter) if jitter is not None
+                 else torch.full((rays,), 0.5, device=origins.device))
         keep_ray, keep_t = [], []
         chunk = max(1, MAX_CANDIDATES // steps)
         k = torch.arange(steps, device=origins.device, dtype=torch.float32)

@@ -1,5 +1,5 @@
-"""From a rig folder to a coloured hand mesh (seed 000 §6): fit the density field on the training views,
-extract the surface by marching cubes at an iso-density inside the final (tight) box, keep its largest
+"""From a rig folder to a coloured hand mesh (Shen et al. 2026, PCHands capture): fit the density field on the training
+views, extract the surface by marching cubes at an iso-density inside the final (tight) box, keep its largest
 component, colour the vertices by proximity volume rendering, and score held-out views and the true surface."""
 
 from __future__ import annotations
@@ -13,9 +13,11 @@ import numpy as np
 
 from pchands_warp import render
 from pchands_warp.capture import metrics
-from pchands_warp.capture.fit import FitConfig, FitResult, Renderer, fit_field, pixel_colors
+from pchands_warp.capture.fit import FitResult, Renderer, fit_field, pixel_colors
+from pchands_warp.capture.options import FitConfig
 from pchands_warp.capture.rays import view_rays
 from pchands_warp.capture.rig import Rig, RigView, load_rig, write_image
+from pchands_warp.core.errors import InputError
 from pchands_warp.model.sampling import farthest_point_indices
 
 ISO_OPTICAL_DEPTH = 1.0  # the surface: sigma x final voxel size = 1 (an opacity of 63 % per voxel)
@@ -49,7 +51,7 @@ def select_views(views: list[RigView], count: int | None) -> list[RigView]:
     if count is None or count >= len(views):
         return list(views)
     if count < 1:
-        raise ValueError(f"views: expected at least 1 training view, got {count}")
+        raise InputError(f"expected at least 1 training view, got {count}", parameter="views")
     centers = np.array([v.camera.center for v in views])
     return [views[i] for i in sorted(farthest_point_indices(centers, count))]
 
@@ -74,7 +76,7 @@ def view_background(fit: FitResult, rig: Rig, view: RigView):
     if fit.backdrop is None:
         plate = rig.clean_plate(view)
         if plate is None:
-            raise ValueError(f"{rig.folder}: camera '{view.name}' has no clean_plate, and the fit used clean plates")
+            raise InputError(f"{rig.folder}: camera '{view.name}' has no clean_plate, and the fit used clean plates")
         return pixel_colors([plate], fit.field.density.device)
     origins, directions = view_rays([view.camera], fit.field.density.device)
     with torch.no_grad():
@@ -161,7 +163,7 @@ def uses_clean_plates(rig: Rig, train: list[RigView], clean_plates: bool) -> boo
     if len(missing) == len(views):
         return False
     if missing:
-        raise ValueError(f"{rig.folder}: cameras {', '.join(missing)} have no clean_plate while others do (give "
+        raise InputError(f"{rig.folder}: cameras {', '.join(missing)} have no clean_plate while others do (give "
                          f"every camera one, or learn the backdrop)")
     return True
 
@@ -179,7 +181,7 @@ def reconstruct(rig: Rig | str | Path, config: FitConfig | None = None, views: i
     device = resolve_device(device)
     train = select_views(rig.split("train"), views)
     if not train:
-        raise ValueError(f"{rig.folder}: the rig has no training views")
+        raise InputError(f"{rig.folder}: the rig has no training views")
     plates = [rig.clean_plate(v) for v in train] if uses_clean_plates(rig, train, clean_plates) else None
     started = time.perf_counter()
     fit = fit_field([v.camera for v in train], [rig.image(v) for v in train], rig.lower, rig.upper,
@@ -218,7 +220,7 @@ def _render_pair(renderer: Renderer, fit: FitResult, rig: Rig, view: RigView):
 
 
 def registration_input(result: Reconstruction):
-    """The mesh that registration fits the hand template to (seed 000 §6, "then registration"): the
+    """The mesh that registration fits the hand template to (Shen et al. 2026, "then registration"): the
     reconstruction's largest component in the rig's world frame, metres, faces outwards, vertex colours."""
     return result.mesh
 

@@ -31,6 +31,7 @@ from pathlib import Path
 
 import numpy as np
 
+from pchands_warp.core.errors import FileFormatError
 from pchands_warp.render.raycast import Camera
 
 FORMAT = "pchands_warp.capture_rig/1"
@@ -104,7 +105,7 @@ def read_image(path: Path, camera: Camera, what: str) -> np.ndarray:
     with Image.open(path) as img:
         pixels = np.asarray(img.convert("RGB"), dtype=np.float32) / 255.0
     if pixels.shape[:2] != (camera.height, camera.width):
-        raise ValueError(f"{path}: {what} is {pixels.shape[1]} x {pixels.shape[0]} pixels, the calibration says "
+        raise FileFormatError(f"{path}: {what} is {pixels.shape[1]} x {pixels.shape[0]} pixels, the calibration says "
                          f"{camera.width} x {camera.height}")
     return pixels
 
@@ -121,31 +122,31 @@ def _vector(where: str, value, n: int = 3) -> np.ndarray:
     try:
         v = np.asarray(value, dtype=np.float64)
     except (TypeError, ValueError):
-        raise ValueError(f"{where}: expected {n} numbers, got {value!r}") from None
+        raise FileFormatError(f"{where}: expected {n} numbers, got {value!r}") from None
     if v.shape != (n,) or not np.all(np.isfinite(v)):
-        raise ValueError(f"{where}: expected {n} finite numbers, got {value!r}")
+        raise FileFormatError(f"{where}: expected {n} finite numbers, got {value!r}")
     return v
 
 
 def _view(path: Path, k: int, entry) -> RigView:
     where = f"{path}: cameras[{k}]"
     if not isinstance(entry, dict):
-        raise ValueError(f"{where}: expected an object")
+        raise FileFormatError(f"{where}: expected an object")
     missing = [key for key in ("name", "image", "width", "height", "K", "world_to_camera") if key not in entry]
     if missing:
-        raise ValueError(f"{where}: missing {', '.join(missing)}")
+        raise FileFormatError(f"{where}: missing {', '.join(missing)}")
     for key in ("mask", "clean_plate"):
         if entry.get(key) is not None and not isinstance(entry[key], str):
-            raise ValueError(f"{where}.{key}: expected a path relative to the rig folder, got {entry[key]!r}")
+            raise FileFormatError(f"{where}.{key}: expected a path relative to the rig folder, got {entry[key]!r}")
     split = entry.get("split", "train")
     if split not in SPLITS:
-        raise ValueError(f"{where}.split: expected one of {SPLITS}, got {split!r}")
+        raise FileFormatError(f"{where}.split: expected one of {SPLITS}, got {split!r}")
     try:
         camera = Camera(np.asarray(entry["K"], dtype=np.float64), np.asarray(entry["world_to_camera"],
                                                                               dtype=np.float64),
                         int(entry["width"]), int(entry["height"]))
     except (TypeError, ValueError) as err:
-        raise ValueError(f"{where}: {err}") from None
+        raise FileFormatError(f"{where}: {err}") from err
     return RigView(str(entry["name"]), camera, str(entry["image"]), split, entry.get("mask"), entry.get("clean_plate"))
 
 
@@ -158,33 +159,34 @@ def load_rig(folder) -> Rig:
     try:
         data = json.loads(path.read_text())
     except json.JSONDecodeError as err:
-        raise ValueError(f"{path}: not valid JSON ({err})") from None
+        raise FileFormatError(f"{path}: not valid JSON ({err})") from err
     if not isinstance(data, dict) or data.get("format") != FORMAT:
-        raise ValueError(f"{path}: expected \"format\": \"{FORMAT}\"")
+        raise FileFormatError(f"{path}: expected \"format\": \"{FORMAT}\"")
     bounds = data.get("bounds")
     if not isinstance(bounds, dict):
-        raise ValueError(f"{path}: bounds: expected {{\"lower\": [x, y, z], \"upper\": [x, y, z]}}")
+        raise FileFormatError(f"{path}: bounds: expected {{\"lower\": [x, y, z], \"upper\": [x, y, z]}}")
     lower, upper = _vector(f"{path}: bounds.lower", bounds.get("lower")), _vector(f"{path}: bounds.upper",
                                                                                    bounds.get("upper"))
     if np.any(upper <= lower):
-        raise ValueError(f"{path}: bounds: upper {upper.tolist()} must exceed lower {lower.tolist()} on every axis")
+        raise FileFormatError(f"{path}: bounds: upper {upper.tolist()} must exceed lower {lower.tolist()} on every "
+                              "axis")
     cameras = data.get("cameras")
     if not isinstance(cameras, list) or not cameras:
-        raise ValueError(f"{path}: cameras: expected a non-empty list")
+        raise FileFormatError(f"{path}: cameras: expected a non-empty list")
     views = tuple(_view(path, k, entry) for k, entry in enumerate(cameras))
     names = [v.name for v in views]
     if len(set(names)) != len(names):
-        raise ValueError(f"{path}: cameras: names must be unique")
+        raise FileFormatError(f"{path}: cameras: names must be unique")
     center = radius = None
     if data.get("background") is not None:
         back = data["background"]
         if not isinstance(back, dict):
-            raise ValueError(f"{path}: background: expected {{\"center\": [x, y, z], \"radius\": r}}")
+            raise FileFormatError(f"{path}: background: expected {{\"center\": [x, y, z], \"radius\": r}}")
         center = _vector(f"{path}: background.center", back.get("center"))
         radius = float(_vector(f"{path}: background.radius", [back.get("radius")], 1)[0])
         far = max(np.linalg.norm(v.camera.center - center) for v in views)
         if radius <= far:
-            raise ValueError(f"{path}: background.radius {radius:g} m must enclose every camera (the farthest is "
+            raise FileFormatError(f"{path}: background.radius {radius:g} m must enclose every camera (the farthest is "
                              f"{far:.3g} m from its centre)")
     return Rig(folder, views, lower, upper, center, radius, data.get("true_mesh"))
 

@@ -16,7 +16,9 @@ import numpy as np
 import trimesh
 
 from pchands_warp.capture.background import sphere_exit
+from pchands_warp.capture.options import SynthOptions
 from pchands_warp.capture.rig import CAMERAS_FILE, RigView, rig_json, write_image
+from pchands_warp.core.errors import InputError
 from pchands_warp.core.limits import check_images
 from pchands_warp.core.transforms import quat_rotate
 from pchands_warp.io.files import check_output_dir, save_all
@@ -51,8 +53,8 @@ def template_source(template) -> HandSource:
     def source(q) -> list:
         q = np.asarray(q, dtype=np.float64)
         if q.shape != (template.manipulator.dof,):
-            raise ValueError(f"q: expected [{template.manipulator.dof}] joint values of '{template.name}', got shape "
-                             f"{list(q.shape)}")
+            raise InputError(f"expected [{template.manipulator.dof}] joint values of '{template.name}', got shape "
+                             f"{list(q.shape)}", parameter="q")
         vertices, faces = template.surface(q)
         return [trimesh.Trimesh(np.asarray(vertices, dtype=np.float64), faces, vertex_colors=_rgba(palette),
                                 process=False)]
@@ -70,14 +72,15 @@ def manipulator_source(manipulator, object_name: str | None = None) -> HandSourc
 
     m = as_manipulator(manipulator)
     if not m.collision_shapes:
-        raise ValueError(f"manipulator '{m.name}' has no collision shapes to render")
+        raise InputError(f"manipulator '{m.name}' has no collision shapes to render")
     shapes = [(m.body_index(s.body), *shape_mesh(s)) for s in m.collision_shapes]
     held = object_visual_mesh(object_name) if object_name is not None else None
 
     def source(q) -> list:
         q = np.asarray(q, dtype=np.float64)
         if q.shape != (m.dof,):
-            raise ValueError(f"q: expected [{m.dof}] joint values of '{m.name}', got shape {list(q.shape)}")
+            raise InputError(f"expected [{m.dof}] joint values of '{m.name}', got shape {list(q.shape)}",
+                             parameter="q")
         pose = fk(m, q[None])
         meshes = []
         for body, vertices, faces in shapes:
@@ -101,7 +104,7 @@ def _rgba(rgb: np.ndarray) -> np.ndarray:
 def hemisphere_directions(n: int, elevations=ELEVATIONS, azimuth_offset: float = 0.0) -> np.ndarray:
     """``n`` unit vectors spread evenly (a Fibonacci spiral, equal areas) over the band of elevations."""
     if n < 1:
-        raise ValueError(f"views: expected at least 1 camera, got {n}")
+        raise InputError(f"views: expected at least 1 camera, got {n}")
     z = np.sin(elevations[0]) + (np.arange(n) + 0.5) / n * (np.sin(elevations[1]) - np.sin(elevations[0]))
     azimuth = azimuth_offset + np.arange(n) * np.pi * (3.0 - np.sqrt(5.0))
     r = np.sqrt(1.0 - z * z)
@@ -155,8 +158,9 @@ class ClutterBackdrop:
         return colors.reshape(camera.height, camera.width, supersample * supersample, 3).mean(axis=2)
 
 
-def synthesize(source: HandSource, q, out, views: int = 20, held_out: int = 4, size: int = 128,
-               supersample: int = 3, seed: int = 0, overwrite: bool = False, device: str | None = None,
+def synthesize(source: HandSource, q, out, views: int = SynthOptions.views, held_out: int = SynthOptions.held_out,
+               size: int = SynthOptions.size, supersample: int = SynthOptions.supersample,
+               seed: int = SynthOptions.seed, overwrite: bool = False, device: str | None = None,
                progress: bool = False) -> Path:
     """Render ``source(q)`` from ``views`` training cameras and ``held_out`` test cameras (between them on the
     same band) into the rig folder ``out``: images and masks (PNG), ``cameras.json`` and ``true_mesh.ply``
@@ -165,7 +169,7 @@ def synthesize(source: HandSource, q, out, views: int = 20, held_out: int = 4, s
     from tqdm import tqdm
 
     if held_out < 0 or size < 8 or supersample < 1:
-        raise ValueError(f"held_out >= 0, size >= 8 and supersample >= 1 expected, got {held_out}, {size}, "
+        raise InputError(f"held_out >= 0, size >= 8 and supersample >= 1 expected, got {held_out}, {size}, "
                          f"{supersample}")
     check_images(views + held_out, size, size, "views + held_out")
     out = check_output_dir(out, overwrite=overwrite)

@@ -4,55 +4,59 @@ from __future__ import annotations
 
 import json
 
-from pchands_warp.cli.common import add_device, add_overwrite, positive_int
-
-FIT_RAYS = 4096  # FitConfig.rays (kept here so that --help does not import torch)
+from pchands_warp.cli.common import add_device, add_fields, add_overwrite, from_args, positive_int, spelled
+from pchands_warp.core.errors import InputError
 
 
 def cmd_synth(args) -> int:
-    import numpy as np
-
+    from pchands_warp.capture.options import SynthOptions
     from pchands_warp.capture.synth import manipulator_source, relaxed_pose, synthesize
+    from pchands_warp.cli.kinematics import read_configurations
     from pchands_warp.io.library import load_manipulator
 
+    options = from_args(SynthOptions, args)
     m = load_manipulator(args.manipulator)
     if args.q:
-        q = np.load(args.q)
+        q = read_configurations(args.q)
         q = q.reshape(-1) if q.ndim == 2 and q.shape[0] == 1 else q
     else:
         q = relaxed_pose(m)
-    out = synthesize(manipulator_source(m, args.object), q, args.out, views=args.views, held_out=args.held_out,
-                     size=args.size, supersample=args.supersample, seed=args.seed, overwrite=args.overwrite,
-                     device=args.device, progress=True)
-    print(f"wrote {out} ({args.views} training + {args.held_out} held-out views of {m.name}"
-          f"{' with ' + args.object if args.object else ''}, {args.size} x {args.size} px)")
+    out = synthesize(manipulator_source(m, args.object), q, args.out, views=options.views,
+                     held_out=options.held_out, size=options.size, supersample=options.supersample,
+                     seed=options.seed, overwrite=args.overwrite, device=args.device, progress=True)
+    print(f"wrote {out} ({options.views} training + {options.held_out} held-out views of {m.name}"
+          f"{' with ' + args.object if args.object else ''}, {options.size} x {options.size} px)")
     return 0
 
 
 def add_fit_options(p) -> None:
     """The fit's options, shared by `capture reconstruct` and `profile capture`."""
+    from pchands_warp.capture.options import FitConfig
+
+    stages = FitConfig.stages
     p.add_argument("--views", type=positive_int, help="use this many training views, spread over the rig")
     p.add_argument("--voxels", type=positive_int, nargs="+", help="nodes along the capture box per stage "
-                   "(default 48 96)")
-    p.add_argument("--iterations", type=positive_int, nargs="+", help="iterations per stage (default 400 1000)")
-    p.add_argument("--rays", type=positive_int, default=FIT_RAYS, help=f"rays per iteration (default {FIT_RAYS})")
+                   f"(default {spelled(tuple(s.voxels for s in stages))})")
+    p.add_argument("--iterations", type=positive_int, nargs="+", help="iterations per stage "
+                   f"(default {spelled(tuple(s.iterations for s in stages))})")
+    add_fields(p, FitConfig, ["rays"])
     p.add_argument("--no-near-field", action="store_true", help="switch the near-field regulariser off")
     p.add_argument("--learn-backdrop", action="store_true", help="learn the backdrop even where the rig has clean "
                    "plates")
-    p.add_argument("--seed", type=int, default=0, help="ray-batch seed")
+    add_fields(p, FitConfig, ["seed"])
 
 
 def fit_config(args):
     """A ``FitConfig`` from ``add_fit_options``' arguments (stages from --voxels and --iterations)."""
-    from pchands_warp.capture.fit import FitConfig, Stage
+    from pchands_warp.capture.options import FitConfig, Stage
 
     defaults = FitConfig()
     voxels = args.voxels or [s.voxels for s in defaults.stages]
     iterations = args.iterations or [s.iterations for s in defaults.stages]
     if len(iterations) != len(voxels):
-        raise ValueError(f"--iterations: expected one count per stage ({len(voxels)}), got {len(iterations)}")
-    return FitConfig(stages=tuple(Stage(v, k) for v, k in zip(voxels, iterations)), rays=args.rays,
-                     near_weight=0.0 if args.no_near_field else defaults.near_weight, seed=args.seed)
+        raise InputError(f"--iterations: expected one count per stage ({len(voxels)}), got {len(iterations)}")
+    return from_args(FitConfig, args, ["rays", "seed"], stages=tuple(Stage(v, k) for v, k in zip(voxels, iterations)),
+                     near_weight=0.0 if args.no_near_field else defaults.near_weight)
 
 
 def cmd_reconstruct(args) -> int:
@@ -71,17 +75,15 @@ def cmd_reconstruct(args) -> int:
 
 
 def add_commands(sub) -> None:
+    from pchands_warp.capture.options import SynthOptions
+
     p = sub.add_parser("capture", help="synthetic multi-view captures and density-field reconstruction")
     commands = p.add_subparsers(dest="capture_command", required=True)
     s = commands.add_parser("synth", help="render a posed, coloured hand from a rig of calibrated cameras")
     s.add_argument("--manipulator", required=True, help="a bundled manipulator name or a URDF/MJCF/USD file")
     s.add_argument("--object", help="a bundled object name or object stage, held between the anchors")
     s.add_argument("--q", help="joint values [dof] (.npy); default: 30 %% of the way to the upper limits")
-    s.add_argument("--views", type=positive_int, default=20, help="training cameras (default 20)")
-    s.add_argument("--held-out", type=int, default=4, help="held-out cameras for the metrics (default 4)")
-    s.add_argument("--size", type=positive_int, default=128, help="image width = height in pixels (default 128)")
-    s.add_argument("--supersample", type=positive_int, default=3, help="rays per pixel side (default 3)")
-    s.add_argument("--seed", type=int, default=0, help="backdrop clutter seed")
+    add_fields(s, SynthOptions)
     s.add_argument("--out", required=True, help="the rig folder to write")
     add_device(s)
     add_overwrite(s)

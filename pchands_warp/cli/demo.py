@@ -9,6 +9,7 @@ import numpy as np
 
 from pchands_warp.io.library import bundled_manipulators, load_manipulator
 from pchands_warp.kinematics.fk import fk_many
+from pchands_warp.model.anchors import aperture
 
 
 def fk_report(out_dir, samples: int = 1000, seed: int = 0, device: str | None = None) -> dict[str, Path]:
@@ -29,9 +30,9 @@ def fk_report(out_dir, samples: int = 1000, seed: int = 0, device: str | None = 
             "|---|---|---|---|---|---|---|"]
     for m, r in zip(manipulators, results):
         extent = 1e3 * np.ptp(r.anchors.reshape(-1, 3), axis=0).max()
-        aperture = 1e3 * np.linalg.norm(r.anchors[:, [7, 11, 15, 19]] - r.anchors[:, None, 3], axis=-1).mean()
+        tips = 1e3 * aperture(r.anchors).mean()
         rows.append(f"| {m.name} | {m.n_fingers} | {m.dof} | {m.n_bodies} | {'yes' if m.has_anchors else 'no'} | "
-                    f"{extent:.1f} | {aperture:.1f} |")
+                    f"{extent:.1f} | {tips:.1f} |")
     total = samples * len(manipulators)
     rows.append("")
     rows.append(f"{total} configurations of {len(manipulators)} manipulators in one launch: {elapsed * 1e3:.1f} ms "

@@ -4,7 +4,7 @@ from __future__ import annotations
 
 from pathlib import Path
 
-from pchands_warp.cli.common import add_device, add_overwrite, non_negative_int, positive_int
+from pchands_warp.cli.common import add_device, add_fields, add_overwrite, from_args, positive_int
 
 
 def grasp_table(grasps, count: int = 5) -> str:
@@ -20,30 +20,32 @@ def grasp_table(grasps, count: int = 5) -> str:
     return "\n".join(rows)
 
 
-def space_for(args, manipulator, device: str):
-    """The synergy space of ``--synergy`` (with ``--synergies``), or None for joint space."""
+def space_for(args, manipulator, device: str, synergies: int):
+    """The synergy space of ``--synergy`` (its first ``synergies``), or None for joint space."""
     if not args.synergy:
         return None
     from pchands_warp.grasp.synergy_space import SynergySpace
     from pchands_warp.synergy.model import SynergyModel
 
-    return SynergySpace(SynergyModel.load(args.synergy), manipulator, k=args.synergies, device=device)
+    return SynergySpace(SynergyModel.load(args.synergy), manipulator, k=synergies, device=device)
 
 
 def cmd_grasp(args) -> int:
     from pchands_warp.core.device import resolve_device
+    from pchands_warp.grasp.options import SynthesisOptions
     from pchands_warp.grasp.report import grasp_figure, grasp_stage
     from pchands_warp.grasp.synthesis import synthesize
     from pchands_warp.io.files import check_output_dir, save_all, write_png, write_stage
     from pchands_warp.io.library import as_manipulator
     from pchands_warp.io.objects import object_stage_path
 
+    options = from_args(SynthesisOptions, args)
     m = as_manipulator(args.manipulator)
     obj_path = object_stage_path(args.object)
     out = check_output_dir(args.out, inputs=[args.synergy, obj_path, m.source], overwrite=args.overwrite)
     device = resolve_device(args.device)
-    grasps = synthesize(m, args.object, candidates=args.candidates, steps=args.steps, seed=args.seed, device=device,
-                        space=space_for(args, m, device), progress=True)
+    grasps = synthesize(m, args.object, candidates=options.candidates, steps=options.steps, seed=options.seed,
+                        device=device, space=space_for(args, m, device, options.synergies), progress=True)
     stage = grasp_stage(m, args.object, grasps, args.show)
     fig = grasp_figure(grasps, m)
     written = save_all({out / "grasps.npz": grasps.save, out / "grasps.usda": lambda tmp: write_stage(stage, tmp),
@@ -55,16 +57,17 @@ def cmd_grasp(args) -> int:
 
 
 def add_commands(sub) -> None:
+    from pchands_warp.grasp.options import SynthesisOptions
+
     p = sub.add_parser("grasp", help="optimise grasps of a manipulator on an object; writes grasps.npz/.usda/.png")
     p.add_argument("manipulator", help="bundled name, or a manipulator stage / URDF / MJCF file")
     p.add_argument("object", help="bundled object name, or an object stage (pchands scene import-object)")
     p.add_argument("--out", type=Path, required=True, help="output folder")
-    p.add_argument("--candidates", type=positive_int, default=64, help="grasps optimised in one batch (default 64)")
-    p.add_argument("--steps", type=non_negative_int, default=200, help="Adam steps (default 200)")
+    add_fields(p, SynthesisOptions, ["candidates", "steps"])
     p.add_argument("--synergy", type=Path, help="a synergy model (.pt): optimise its latent s instead of q")
-    p.add_argument("--synergies", type=positive_int, default=3, help="--synergy: how many synergies (default 3)")
+    add_fields(p, SynthesisOptions, ["synergies"])
     p.add_argument("--show", type=positive_int, default=4, help="best grasps in the USD stage (default 4)")
-    p.add_argument("--seed", type=int, default=0)
+    add_fields(p, SynthesisOptions, ["seed"])
     add_device(p)
     add_overwrite(p)
     p.set_defaults(run=cmd_grasp)

@@ -6,7 +6,8 @@ from pathlib import Path
 
 import numpy as np
 
-from pchands_warp.cli.common import add_device, add_overwrite, non_negative_int
+from pchands_warp.cli.common import add_device, add_fields, add_overwrite, from_args
+from pchands_warp.core.errors import FileFormatError, InputError
 
 
 def cmd_manipulators(args) -> int:
@@ -23,13 +24,16 @@ def read_configurations(path) -> np.ndarray:
     """``[B, dof]`` configurations from a ``.npy`` file (no pickles), with errors naming the file."""
     path = Path(path)
     if path.suffix.lower() != ".npy":
-        raise ValueError(f"--q {path}: expected a .npy file of configurations [B, dof]")
+        raise InputError(f"--q {path}: expected a .npy file of configurations [B, dof]")
     try:
         q = np.load(path, allow_pickle=False)
-    except (OSError, ValueError) as err:
-        raise ValueError(f"--q {path}: not a readable .npy array ({err})") from None
+    except (OSError, ValueError, EOFError) as err:
+        raise FileFormatError(f"--q {path}: not a readable .npy array ({err})") from err
+    if not isinstance(q, np.ndarray):
+        q.close()
+        raise FileFormatError(f"--q {path}: expected a .npy array, got an .npz archive")
     if not np.issubdtype(q.dtype, np.number):
-        raise ValueError(f"--q {path}: expected numbers, got an array of {q.dtype}")
+        raise FileFormatError(f"--q {path}: expected numbers, got an array of {q.dtype}")
     return q
 
 
@@ -38,14 +42,16 @@ def cmd_fk(args) -> int:
     from pchands_warp.io.files import check_output, save_npz_atomically
     from pchands_warp.io.library import load_manipulator
     from pchands_warp.kinematics.fk import fk
+    from pchands_warp.model.options import SampleOptions
 
+    sampling = from_args(SampleOptions, args)
     m = load_manipulator(args.manipulator, root=args.root)
     out = check_output(args.out, ".npz", inputs=[m.source, args.q], overwrite=args.overwrite)
     if args.q:
         q = read_configurations(args.q)
     else:
-        check_batch(m, args.samples, args.device, what="--samples")
-        q = m.sample(args.samples, seed=args.seed, method=args.method)
+        check_batch(m, sampling.samples, args.device, what="--samples")
+        q = m.sample(sampling.samples, seed=sampling.seed, method=sampling.method)
     result = fk(m, q, device=args.device)
     arrays = {"q": q, "body_pos": result.body_pos, "body_quat": result.body_quat, "body_names": np.array(m.body_names)}
     if m.has_anchors:
@@ -66,6 +72,8 @@ def cmd_import(args) -> int:
 
 
 def add_commands(sub) -> None:
+    from pchands_warp.model.options import SampleOptions
+
     p = sub.add_parser("manipulators", help="list the bundled manipulators")
     p.set_defaults(run=cmd_manipulators)
 
@@ -73,9 +81,7 @@ def add_commands(sub) -> None:
     p.add_argument("manipulator", help="bundled name, or a URDF / MJCF / USD file")
     p.add_argument("--root", help="keep only the subtree below this link (e.g. eef_link)")
     p.add_argument("--q", help=".npy file of configurations [B, dof] (default: sample)")
-    p.add_argument("--samples", type=non_negative_int, default=1000, help="configurations to sample (default 1000)")
-    p.add_argument("--method", choices=["uniform", "fps"], default="uniform")
-    p.add_argument("--seed", type=int, default=0)
+    add_fields(p, SampleOptions)
     p.add_argument("--out", default="fk.npz", help=".npz file (default fk.npz)")
     add_device(p)
     add_overwrite(p)

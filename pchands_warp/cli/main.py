@@ -1,7 +1,14 @@
 """The `pchands` command: subcommands from the cli modules, process-wide configuration, exit codes.
 
-Exit codes: 0 success; 1 problems found (``scene show``) or a bug (with its traceback); 2 a user error, one line
-naming the file or option and what was expected (``--verbose`` adds the traceback); 3 a simulation diverged.
+Exit codes: 0 success; 1 problems found (``scene show``), or a bug: any exception that is not a user error,
+printed with its traceback and a last line ``pchands <command>: internal error (a bug): <type>: <message>``;
+2 a user error, one line ``pchands <command>: <message>`` naming the file or option and what was expected
+(``--verbose`` adds the traceback); 3 a simulation diverged.
+
+A user error is an ``InputError`` (``pchands_warp.core.errors``: what the user gave is wrong; a message naming a
+function parameter is worded with the command's flag for it, ``--screen-worlds`` for ``screen_worlds``) or what
+the operating system refuses about a file (``OSError``), a damaged archive (``zipfile.BadZipFile``, ``EOFError``).
+A plain ``ValueError`` is a bug like any other exception.
 """
 
 from __future__ import annotations
@@ -26,8 +33,9 @@ from pchands_warp.cli import (
     synergy,
     warmup,
 )
+from pchands_warp.core.errors import InputError
 
-USER_ERRORS = (ValueError, OSError, zipfile.BadZipFile, EOFError)  # bad input, and files the OS will not write
+USER_ERRORS = (InputError, OSError, zipfile.BadZipFile, EOFError)  # bad input, and files the OS will not use
 
 
 @contextlib.contextmanager
@@ -86,18 +94,49 @@ def build_parser() -> argparse.ArgumentParser:
     return parser
 
 
+def command_flags(parser: argparse.ArgumentParser, args: argparse.Namespace) -> dict[str, str]:
+    """Each ``dest`` of the (sub)command ``args`` ran, and of the options above it, mapped to its first long option
+    (``screen_worlds`` -> ``--screen-worlds``; the innermost command's where two share a dest): how an
+    ``InputError``'s parameter is worded."""
+    flags: dict[str, str] = {}
+    while parser is not None:
+        level: dict[str, str] = {}
+        chosen = None
+        for action in parser._actions:
+            long = [o for o in action.option_strings if o.startswith("--")]
+            if long:
+                level.setdefault(action.dest, long[0])
+            if isinstance(action, argparse._SubParsersAction):
+                chosen = action.choices.get(getattr(args, action.dest, None) or "")
+        flags.update(level)
+        parser = chosen
+    return flags
+
+
+def user_message(err: BaseException, flags: dict[str, str]) -> str:
+    """One line for a user error: an ``InputError`` worded with the command's flags, an OS error's file."""
+    if isinstance(err, InputError):
+        return err.worded(flags)
+    if isinstance(err, OSError) and err.filename:
+        return f"{err.filename}: {err.strerror or err}"
+    return str(err) or type(err).__name__
+
+
 def main(argv: list[str] | None = None) -> int:
-    args = build_parser().parse_args(argv)
+    parser = build_parser()
+    args = parser.parse_args(argv)
     configure(args.verbose)
     try:
         return args.run(args)
     except USER_ERRORS as err:
         if args.verbose:
             traceback.print_exc()
-        message = str(err) if not isinstance(err, OSError) or not err.filename else \
-            f"{err.filename}: {err.strerror or err}"
-        print(f"pchands {args.command}: {message}", file=sys.stderr)
+        print(f"pchands {args.command}: {user_message(err, command_flags(parser, args))}", file=sys.stderr)
         return 2
+    except Exception as err:  # a bug: its traceback, then one line saying so
+        traceback.print_exc()
+        print(f"pchands {args.command}: internal error (a bug): {type(err).__name__}: {err}", file=sys.stderr)
+        return 1
 
 
 if __name__ == "__main__":

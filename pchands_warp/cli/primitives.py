@@ -1,4 +1,4 @@
-"""The `pchands primitives` commands: fit, report and wipe (seed 001 cleaning primitives)."""
+"""The `pchands primitives` commands: fit, report and wipe (cleaning primitives after Pham et al., cleaning tasks)."""
 
 from __future__ import annotations
 
@@ -7,7 +7,8 @@ from pathlib import Path
 
 import numpy as np
 
-from pchands_warp.cli.common import add_device, add_overwrite, non_negative_int, positive_int
+from pchands_warp.cli.common import add_device, add_fields, add_overwrite, from_args, positive_int
+from pchands_warp.core.errors import InputError
 
 BUNDLED = "bundled"
 REPORT_FILES = ("report.md", "report.json", "variance.png", "error_vs_bases.png", "primitives.png", "composition.png")
@@ -42,7 +43,7 @@ def _load_data(spec: str | None, model=None):
         spec = model.meta["data_source"]
     data = load_cleaning_data(_data_path(spec))
     if model is not None and data.digest() != model.meta["data_digest"]:
-        raise ValueError(f"{spec}: not the data the model was fitted on (contents differ); pass that data with --data")
+        raise InputError(f"{spec}: not the data the model was fitted on (contents differ); pass that data with --data")
     return data
 
 
@@ -84,20 +85,22 @@ def cmd_wipe(args) -> int:
     from pchands_warp.io.files import save_text_atomically
     from pchands_warp.primitives.execute import force_at_phases, parse_via, replay
     from pchands_warp.primitives.model import PrimitiveModel
+    from pchands_warp.primitives.options import WipeReplayOptions
     from pchands_warp.primitives.report import wipe_figure
 
+    options = from_args(WipeReplayOptions, args)
     via = [parse_via(v) for v in args.via]
     runs = ["nominal", "conditioned"] if via else ["nominal"]
     outputs = [args.out / f"{r}.{s}" for r in runs for s in ("npz", "usda")] + [args.out / "wipe.json",
                                                                                 args.out / "force.png"]
     _check_outputs(outputs, {args.model.resolve()}, args.overwrite)
     model = PrimitiveModel.load(args.model)
-    model.condition_joints(model.promp(args.task), via, args.via_std)  # a bad task or via point fails before any run
+    model.condition_joints(model.promp(args.task), via, options.via_std)  # a bad task or via point fails before any run
     results = {}
     for run in runs:
-        results[run] = replay(model, args.task, args.hand, via=via if run == "conditioned" else (),
-                              via_std=args.via_std,
-                              time_scale=args.time_scale, samples=args.samples, seed=args.seed, gain=args.gain,
+        results[run] = replay(model, args.task, options.hand, via=via if run == "conditioned" else (),
+                              via_std=options.via_std, time_scale=options.time_scale, samples=options.samples,
+                              seed=options.seed, gain=options.gain,
                               out=args.out / run, overwrite=args.overwrite, device=args.device, progress=True)
         r = results[run]
         forces = ", ".join(f"{k} {v:.1f}" for k, v in r["mean_normal_force_n"].items())
@@ -107,7 +110,7 @@ def cmd_wipe(args) -> int:
               f"{max(r['tracking_rms_rad_per_world']):.3f} rad")
         if r["worlds"] > 1:
             force = np.array(r["mean_normal_force_per_world_n"])
-            print(f"  over the {r['worlds']} worlds (mean, then {args.samples} ProMP draws): contact fraction "
+            print(f"  over the {r['worlds']} worlds (mean, then {options.samples} ProMP draws): contact fraction "
                   f"{min(r['contact_fraction_per_world']):.2f}–{max(r['contact_fraction_per_world']):.2f}, mean normal "
                   f"force {force.mean():.2f} ± {force.std():.2f} N")
     if via:
@@ -126,9 +129,10 @@ def cmd_wipe(args) -> int:
 
 
 def add_commands(sub) -> None:
-    from pchands_warp.primitives.execute import GAIN
+    from pchands_warp.primitives.options import WipeReplayOptions
 
-    prim = sub.add_parser("primitives", help="cleaning motions as PCA + ProMP synergy primitives (seed 001)")
+    prim = sub.add_parser("primitives", help="cleaning motions as PCA + ProMP synergy primitives (Pham et al., "
+                          "cleaning tasks)")
     prim_sub = prim.add_subparsers(dest="primitives_command", required=True)
     p = prim_sub.add_parser("fit", help="PCA on the library tasks, one ProMP per task on the PC scores -> model.pt")
     p.add_argument("data", help="a .npz / .csv of demonstrations, a folder of them, or 'bundled' (the synthetic set)")
@@ -140,10 +144,10 @@ def add_commands(sub) -> None:
     p.add_argument("--width", type=float, help="basis standard deviation (phase units; default the 0.7-overlap width)")
     p.add_argument("--ridge", type=float, help="ridge of the per-demonstration weights (default 1e-6)")
     p.add_argument("--phases", type=positive_int, default=100, help="samples per time-normalised segment")
-    p.add_argument("--library", nargs="+", help="the expert tasks (default: the seed's five training tasks)")
+    p.add_argument("--library", nargs="+", help="the expert tasks (default: Pham et al.'s five training tasks)")
     add_overwrite(p)
     p.set_defaults(run=cmd_fit)
-    p = prim_sub.add_parser("report", help="the seed's tables in form and their figures (Markdown, JSON, PNG)")
+    p = prim_sub.add_parser("report", help="Pham et al.'s tables in form and their figures (Markdown, JSON, PNG)")
     p.add_argument("model", type=Path)
     p.add_argument("--out", type=Path, default=Path("out/primitives"))
     p.add_argument("--data", help="the data the model was fitted on (default: where it was read from)")
@@ -154,13 +158,7 @@ def add_commands(sub) -> None:
     p.add_argument("--task", required=True)
     p.add_argument("--via", action="append", default=[], metavar="PHASE:JOINT=VALUE",
                    help="via point (phase in [0, 1], a joint of the model, radians); repeatable")
-    p.add_argument("--via-std", type=float, default=0.01, help="via-point standard deviation (rad)")
-    p.add_argument("--hand", choices=["shadow_hand_right", "human_hand_right"], default="shadow_hand_right")
-    p.add_argument("--time-scale", type=float, default=1.0, help="> 1 wipes slower")
-    p.add_argument("--samples", type=non_negative_int, default=0,
-                   help="also replay this many ProMP draws, one world each")
-    p.add_argument("--seed", type=int, default=0)
-    p.add_argument("--gain", type=float, default=GAIN, help="calibration gain of the finger strokes")
+    add_fields(p, WipeReplayOptions, ["via_std", "hand", "time_scale", "samples", "seed", "gain"])
     p.add_argument("--out", type=Path, default=Path("out/primitives_wipe"))
     add_device(p)
     add_overwrite(p)

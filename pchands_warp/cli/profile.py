@@ -5,8 +5,9 @@ from __future__ import annotations
 from collections.abc import Iterator
 
 from pchands_warp.cli.capture import add_fit_options
-from pchands_warp.cli.common import add_device, positive_int, shape
+from pchands_warp.cli.common import add_device, add_fields, from_args, positive_int
 from pchands_warp.cli.warmup import add_module_options
+from pchands_warp.core.errors import InputError
 
 
 def cmd_profile(args) -> int:
@@ -18,17 +19,19 @@ def cmd_profile(args) -> int:
 
 def _fk(args, device) -> Iterator[str]:
     from pchands_warp.io.library import load_manipulator
-    from pchands_warp.profiling.fk import DEFAULT_BATCHES, format_rows, profile_fk
+    from pchands_warp.profiling.fk import format_rows, profile_fk
+    from pchands_warp.profiling.options import FKProfile
 
     m = load_manipulator(args.manipulator)
-    return format_rows(m.name, profile_fk(m, batches=args.batches or DEFAULT_BATCHES, device=device,
+    return format_rows(m.name, profile_fk(m, batches=from_args(FKProfile, args).batches, device=device,
                                           repeats=args.repeats, baselines=not args.no_baselines))
 
 
 def _render(args, device) -> Iterator[str]:
-    from pchands_warp.profiling.render import DEFAULT_SHAPES, format_render_rows, profile_render
+    from pchands_warp.profiling.options import RenderProfile
+    from pchands_warp.profiling.render import format_render_rows, profile_render
 
-    return format_render_rows(profile_render(args.rays or DEFAULT_SHAPES, device=device, repeats=args.repeats,
+    return format_render_rows(profile_render(from_args(RenderProfile, args).rays, device=device, repeats=args.repeats,
                                              baselines=not args.no_baselines))
 
 
@@ -47,11 +50,12 @@ def _collision(args, device) -> Iterator[str]:
 
 
 def _sim(args, device) -> Iterator[str]:
-    from pchands_warp.profiling.sim import DEFAULT_WORLDS, format_sim_rows, profile_sim
+    from pchands_warp.profiling.options import SimProfile
+    from pchands_warp.profiling.sim import format_sim_rows, profile_sim
 
-    return format_sim_rows(r for solver in args.solver or ["mujoco"]
-                           for r in profile_sim(args.worlds or DEFAULT_WORLDS, device=device, solver=solver,
-                                                steps=args.steps))
+    options = from_args(SimProfile, args)
+    return format_sim_rows(r for solver in options.solvers
+                           for r in profile_sim(options.worlds, device=device, solver=solver, steps=options.steps))
 
 
 def _synergy(args, device) -> Iterator[str]:
@@ -78,17 +82,21 @@ def _capture(args, device) -> Iterator[str]:
 
 
 def _grasp(args, device) -> Iterator[str]:
-    from pchands_warp.profiling.grasp import DEFAULT_CANDIDATES, format_grasp_rows, profile_grasp
+    from pchands_warp.profiling.grasp import format_grasp_rows, profile_grasp
+    from pchands_warp.profiling.options import GraspProfile
 
-    return format_grasp_rows(profile_grasp(args.manipulator, args.object, args.candidates or DEFAULT_CANDIDATES,
-                                           args.steps, device))
+    options = from_args(GraspProfile, args)
+    return format_grasp_rows(profile_grasp(options.manipulator, options.object, options.candidates, options.steps,
+                                           device))
 
 
 def _retarget(args, device) -> Iterator[str]:
+    from pchands_warp.profiling.options import RetargetProfile
     from pchands_warp.profiling.retarget import format_retarget_rows, profile_retarget
 
-    return format_retarget_rows(profile_retarget(args.manipulator, args.frames, args.steps, device or "cpu",
-                                                 not args.no_baselines))
+    options = from_args(RetargetProfile, args)
+    return format_retarget_rows(profile_retarget(options.manipulators, options.frames, options.steps,
+                                                 device or "cpu", not args.no_baselines))
 
 
 def _register(args, device) -> Iterator[str]:
@@ -109,7 +117,7 @@ def cmd_profile_compile(args) -> int:
     from pchands_warp.core.kernel_build import cold_builds
 
     if args.arch and args.device:
-        raise ValueError("--arch and --device: give one (--arch builds CUDA code without a device)")
+        raise InputError("--arch and --device: give one (--arch builds CUDA code without a device)")
     warnings.filterwarnings("ignore", message=".*-march=native.*")  # a timing build is never shipped
     targets = [{"arch": args.arch}] if args.arch else [{"device": d} for d in args.device or [None]]
     runs = [cold_builds(modules=args.modules, workers=args.workers, **target) for target in targets]  # checked here
@@ -132,39 +140,32 @@ def _family(sub, name: str, help: str, run, repeats: int | None = 20, baselines:
 
 
 def add_commands(sub) -> None:
-    from pchands_warp.sim.runner import SOLVERS
+    from pchands_warp.profiling.options import FKProfile, GraspProfile, RenderProfile, RetargetProfile, SimProfile
 
     profile = sub.add_parser("profile", help="kernel throughput against baselines run in the same process")
     families = profile.add_subparsers(dest="family", required=True)
     p = _family(families, "fk", "FK of one manipulator per batch size, against numpy and pytorch_kinematics", _fk)
     p.add_argument("--manipulator", default="shadow_hand_right")
-    p.add_argument("--batches", type=positive_int, nargs="+", help="batch sizes (default 1 100 10000 100000 1000000)")
+    add_fields(p, FKProfile)
     p = _family(families, "render", "volume weights on packed rays, against numpy, torch and nerfacc", _render, 10)
-    p.add_argument("--rays", type=shape, nargs="+", help="RAYSxSAMPLES shapes, e.g. 4096x128 1000000x100")
+    add_fields(p, RenderProfile)
     p = _family(families, "elastic", "Neo-Hookean energy + gradient on a tet lattice, against numpy", _elastic, 10)
     p.add_argument("--sizes", type=positive_int, nargs="+", help="tet counts (the lattice rounds up to 6 n^3)")
     p = _family(families, "collision", "signed distance to a 50k-triangle mesh, against trimesh", _collision, 10)
     p.add_argument("--sizes", type=positive_int, nargs="+", help="query point counts")
     p = _family(families, "sim", "env-steps/s of simulate against a bare Newton loop", _sim, None, False)
-    p.add_argument("--worlds", type=positive_int, nargs="+", help="world counts (default 1 16)")
-    p.add_argument("--solver", action="append", choices=SOLVERS, help="repeatable (default mujoco)")
-    p.add_argument("--steps", type=positive_int, default=200, help="timed steps per row (default 200)")
+    add_fields(p, SimProfile, flags={"solvers": "--solver"})
     p = _family(families, "primitives", "PCA + ProMP library fits and composition, against movement_primitives",
                 _primitives, 5, False)
     p.add_argument("--data", help="demonstrations (default: the bundled synthetic set)")
     p = _family(families, "grasp", "grasp candidates optimised per second, against one at a time", _grasp, None,
                 False)
-    p.add_argument("--manipulator", default="allegro_hand_right")
-    p.add_argument("--object", default="tomato_soup_can")
-    p.add_argument("--candidates", type=positive_int, nargs="+", help="batch sizes (default 16 64 256)")
-    p.add_argument("--steps", type=positive_int, default=200, help="Adam steps per run (default 200)")
+    add_fields(p, GraspProfile)
 
 
     p = _family(families, "retarget", "retargeting and refinement of a demonstration, against dex-retargeting",
                 _retarget, None)
-    p.add_argument("--manipulator", nargs="+", default=["allegro_hand_right", "leap_hand_right"])
-    p.add_argument("--frames", type=positive_int, default=300, help="frames of the (looped) demonstration")
-    p.add_argument("--steps", type=int, default=100, help="refinement steps (0: no refinement row)")
+    add_fields(p, RetargetProfile, flags={"manipulators": "--manipulator"})
     p = _family(families, "synergy", "anchor data set and encode/decode throughput", _synergy, None, False)
     p.add_argument("--model", help="a model file for the encode/decode rows")
     p.add_argument("--samples", type=positive_int, default=10_000, help="configurations per manipulator")

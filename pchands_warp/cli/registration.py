@@ -7,6 +7,7 @@ import sys
 from pathlib import Path
 
 from pchands_warp.cli.common import add_device, add_overwrite, non_negative_int
+from pchands_warp.core.errors import InputError
 
 RAY_LOCAL = "local"
 
@@ -33,11 +34,11 @@ def cmd_register(args) -> int:
     if target.is_dir() or target.suffix.lower() == ".txt":
         return _batch(args, target)
     if args.sequence or args.ray is not None:
-        raise ValueError(f"{target}: --sequence and --ray take a folder of frames or a .txt sequence file")
+        raise InputError(f"{target}: --sequence and --ray take a folder of frames or a .txt sequence file")
     from pchands_warp.registration.outputs import save_registration, summary
     from pchands_warp.registration.register import DEFAULT_STAGES, register, with_stages
+    from pchands_warp.registration.stage import load_template
     from pchands_warp.registration.targets import load_landmarks
-    from pchands_warp.registration.template import load_template
 
     template = load_template(args.template)
     landmarks = load_landmarks(args.landmarks) if args.landmarks else None
@@ -58,7 +59,7 @@ def _batch(args, source: Path) -> int:
     from pchands_warp.registration.outputs import summary_json
 
     if args.landmarks:
-        raise ValueError("--landmarks: with several frames, put each frame's landmarks beside it as "
+        raise InputError("--landmarks: with several frames, put each frame's landmarks beside it as "
                          "<frame stem>.landmarks.npy")
     use_ray = args.ray is not None
     report = register_frames(source, args.template, args.out, sequence=args.sequence, use_ray=use_ray,
@@ -77,8 +78,8 @@ def _batch(args, source: Path) -> int:
 
 
 def add_commands(sub) -> None:
-    p = sub.add_parser("register", help="register a hand template to a scan (seed 000 §6), or to every frame of "
-                       "a capture")
+    p = sub.add_parser("register", help="register a hand template to a scan (Shen et al. 2026, PCHands capture), or "
+                       "to every frame of a capture")
     p.add_argument("target", help="a scan (.ply/.obj/.stl mesh or cloud, .npy [N, 3] or [N, 6]), or a folder of "
                    "frames / a .txt sequence file (one frame path a line)")
     p.add_argument("--template", default="human_hand_right", help="a bundled template or manipulator name, or a "

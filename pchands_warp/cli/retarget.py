@@ -1,28 +1,35 @@
-"""`pchands retarget MOTION --manipulator M --out DIR`: a human demonstration onto a manipulator (seed 002), refined
-(seed 003 A.2) and replayed in Newton."""
+"""`pchands retarget MOTION --manipulator M --out DIR`: a human demonstration onto a manipulator (Zero-shot dexterity
+report §0.2), refined (RoboEdit supp. §A.2) and replayed in Newton."""
 
 from __future__ import annotations
 
 import json
+import sys
+from dataclasses import replace
 from pathlib import Path
 
-from pchands_warp.cli.common import add_device, add_overwrite, positive_int
-
-DEFAULT_STEPS = 300
+from pchands_warp.cli.common import add_device, add_fields, add_overwrite, from_args
 
 
 def cmd_retarget(args) -> int:
     from pchands_warp.io.files import check_output_dir
-    from pchands_warp.retarget.motion import load_motion, motion_path
+    from pchands_warp.retarget.motion import load_motion, motion_path, source_hand
+    from pchands_warp.retarget.options import RetargetOptions
     from pchands_warp.retarget.pipeline import run
     from pchands_warp.retarget.report import OUTPUTS, write_outputs
 
+    options = from_args(RetargetOptions, args)
     source = motion_path(args.motion)
     check_output_dir(args.out, [source], args.overwrite)
     motion = load_motion(source)
-    result = run(motion, args.manipulator, args.method, human=args.human,
-                 refine_steps=args.steps if args.refine else None, sim=args.sim, contact_enter=args.contact_threshold,
-                 grip=args.grip, device=args.device or "cpu", progress=not args.json)
+    human, notice = source_hand(motion, args.human, "--human")
+    if notice is not None:
+        print(f"pchands retarget: {notice}", file=sys.stderr)
+    motion = replace(motion, hand=human)  # settled and said here: the library has nothing left to warn about
+    result = run(motion, args.manipulator, options.method, human=human,
+                 refine_steps=options.steps if args.refine else None, sim=args.sim,
+                 contact_enter=args.contact_threshold, grip=args.grip, device=args.device or "cpu",
+                 progress=not args.json)
     write_outputs(result, args.out, args.overwrite, [source])
     m = result.metrics
     if args.json:
@@ -48,23 +55,22 @@ def cmd_retarget(args) -> int:
 
 def add_commands(sub) -> None:
     from pchands_warp.retarget.contacts import CONTACT_ENTER
-    from pchands_warp.retarget.motion import DEMONSTRATION
-    from pchands_warp.retarget.pointspace import HUMAN
+    from pchands_warp.retarget.motion import DEMONSTRATION, HUMAN
+    from pchands_warp.retarget.options import RetargetOptions
     from pchands_warp.retarget.replay import GRIP
-    from pchands_warp.retarget.solve import METHODS
 
-    p = sub.add_parser("retarget", help="a hand motion onto a manipulator: point-space (seed 002) or IK, refined "
-                       "against the object (seed 003 A.2), replayed in Newton")
+    p = sub.add_parser("retarget", help="a hand motion onto a manipulator: point-space (Zero-shot dexterity report) or "
+                       "IK, refined against the object (RoboEdit supp. §A.2), replayed in Newton")
     p.add_argument("motion", help=f"a motion .npz (keypoints or anchors; see pchands_warp.retarget.motion) or a "
                    f"bundled demonstration name (e.g. {DEMONSTRATION})")
     p.add_argument("--manipulator", required=True, help="a bundled manipulator name or a URDF/MJCF/USD file")
     p.add_argument("--out", type=Path, required=True, help="output folder")
-    p.add_argument("--method", choices=METHODS, default="points",
-                   help="points: per-finger ICP maps then IK (seed 002); ik: IK to the human fingertips")
-    p.add_argument("--human", default=HUMAN, help="the hand model whose fingertip clouds stand for the demonstrator "
-                   "(the manipulator itself for self-retargeting)")
+    add_fields(p, RetargetOptions, ["method"])
+    p.add_argument("--human", help="the hand that made the motion, whose fingertip clouds stand for the "
+                   "demonstrator (the manipulator itself for self-retargeting); default: the motion's 'hand' field, "
+                   f"else {HUMAN} with a notice")
     p.add_argument("--refine", action="store_true", help="refine over the whole window (needs the motion's object)")
-    p.add_argument("--steps", type=positive_int, default=DEFAULT_STEPS, help="refinement steps (Adam)")
+    add_fields(p, RetargetOptions, ["steps"])
     p.add_argument("--sim", action="store_true", help="replay in Newton with the object and report success")
     p.add_argument("--contact-threshold", type=float, default=CONTACT_ENTER,
                    help="τ: a fingertip enters contact at this distance from the object (m)")

@@ -5,7 +5,8 @@ from __future__ import annotations
 import json
 from pathlib import Path
 
-from pchands_warp.cli.common import add_device, add_overwrite, floats, non_negative_int, positive_int
+from pchands_warp.cli.common import add_device, add_fields, add_overwrite, floats, from_args
+from pchands_warp.core.errors import InputError
 
 
 def _placed(spec: str):
@@ -52,39 +53,48 @@ def cmd_scene_import_object(args) -> int:
 
 
 def cmd_sim(args) -> int:
+    from pchands_warp.sim.options import SimOptions
     from pchands_warp.sim.record import result_paths
     from pchands_warp.sim.runner import SimulationDiverged, simulate
     from pchands_warp.sim.stage import open_scene
     from pchands_warp.sim.trajectory import load_trajectory
 
+    options = from_args(SimOptions, args)
     scene = open_scene(args.scene)
     trajectory = load_trajectory(args.trajectory, scene.manipulator, base0=scene.base0)
     write = {"overwrite": args.overwrite, "inputs": [scene.source, args.trajectory]}
     result_paths(args.out, **write)  # before the run: a bad output name fails now, not after the simulation
     try:
-        record = simulate(scene, trajectory, solver=args.solver, worlds=args.worlds, seed=args.seed, dt=args.dt,
-                          device=args.device, progress=True)
+        record = simulate(scene, trajectory, solver=options.solver, worlds=options.worlds, seed=options.seed,
+                          dt=options.dt, device=args.device, progress=True)
     except SimulationDiverged as err:
         written = err.record.write(args.out, **write)
         print(f"pchands sim: {err}; recorded so far -> {', '.join(map(str, written))}")
         return 3
     written = record.write(args.out, **write)
-    print(f"{len(record)} frames, {args.worlds} world(s), solver {record.solver} -> {', '.join(map(str, written))}")
+    print(f"{len(record)} frames, {options.worlds} world(s), solver {record.solver} -> {', '.join(map(str, written))}")
     return 0
 
 
+GRASP_OPTIONS = ("method", "candidates", "screen", "screen_worlds", "screen_rounds", "confirm", "batches", "verify")
+GRASP_FLAGS = {"method": "--grasp", "verify": "--verify-worlds"}
+
+
 def _grasp_choice(args):
-    from pchands_warp.tasks.carry import GraspChoice
+    from pchands_warp.grasp.options import GraspChoice
 
     synergy = None
     if args.synergy:
         from pchands_warp.synergy.model import SynergyModel
 
         synergy = SynergyModel.load(args.synergy)
-    return GraspChoice(args.grasp, candidates=args.candidates, screen=args.screen, screen_worlds=args.screen_worlds,
-                       screen_rounds=args.screen_rounds, confirm=args.confirm, batches=args.batches,
-                       verify=args.verify_worlds, synergy=synergy,
-                       synergies=args.synergies)
+    return from_args(GraspChoice, args, [*GRASP_OPTIONS, "synergies"], synergy=synergy)
+
+
+def _task_options(args):
+    from pchands_warp.sim.options import TaskOptions
+
+    return from_args(TaskOptions, args)
 
 
 def cmd_task(args) -> int:
@@ -92,9 +102,10 @@ def cmd_task(args) -> int:
 
     if args.matrix:
         return _matrix(args)
+    task = _task_options(args)
     extra = {"grasp": _grasp_choice(args)} if args.name in ("lift", "relocate") else {}
-    result = run_task(args.name, manipulator=args.manipulator, obj=args.object, worlds=args.worlds, seed=args.seed,
-                      solver=args.solver, device=args.device, progress=not args.json, out=args.out,
+    result = run_task(args.name, manipulator=args.manipulator, obj=args.object, worlds=task.worlds, seed=task.seed,
+                      solver=task.solver, device=args.device, progress=not args.json, out=args.out,
                       overwrite=args.overwrite, **extra)
     print(json.dumps(result) if args.json else "\n".join(f"{k}: {v}" for k, v in result.items()))
     return 0
@@ -107,14 +118,15 @@ def _matrix(args) -> int:
     from pchands_warp.tasks.matrix import success_matrix
 
     if args.name != "lift":
-        raise ValueError(f"--matrix runs the lift task, not {args.name}")
+        raise InputError(f"--matrix runs the lift task, not {args.name}")
     if not args.out:
-        raise ValueError("--matrix needs --out DIR (matrix.json and matrix.png)")
+        raise InputError("--matrix needs --out DIR (matrix.json and matrix.png)")
     if args.manipulator or args.object:
-        raise ValueError("--matrix takes --manipulators and --objects (lists), not --manipulator / --object")
+        raise InputError("--matrix takes --manipulators and --objects (lists), not --manipulator / --object")
+    task = _task_options(args)
     out = check_output_dir(args.out, inputs=[args.synergy], overwrite=args.overwrite)
     matrix = success_matrix(args.manipulators or bundled_manipulators(), args.objects or bundled_objects(),
-                            worlds=args.worlds, seed=args.seed, solver=args.solver, device=args.device,
+                            worlds=task.worlds, seed=task.seed, solver=task.solver, device=args.device,
                             grasp=_grasp_choice(args), out=out, progress=not args.json)
     if args.json:
         print(json.dumps(matrix))
@@ -130,9 +142,9 @@ def _matrix(args) -> int:
 
 
 def add_commands(sub) -> None:
-    from pchands_warp.sim.runner import SOLVERS
+    from pchands_warp.grasp.options import GraspChoice
+    from pchands_warp.sim.options import SimOptions, TaskOptions
     from pchands_warp.tasks import TASKS
-    from pchands_warp.tasks.carry import GRASP_METHODS
 
     scene = sub.add_parser("scene", help="compose, inspect and validate USD scenes")
     scene_sub = scene.add_subparsers(dest="scene_command", required=True)
@@ -162,10 +174,7 @@ def add_commands(sub) -> None:
     p.add_argument("scene", help="scene file or bundled scene name")
     p.add_argument("--trajectory", required=True, help=".npz with time [T], joint_targets [T, dof], base_poses [T, 7]")
     p.add_argument("--out", required=True, help="result path without suffix (RESULT.npz, RESULT.usda)")
-    p.add_argument("--solver", choices=SOLVERS, default="mujoco")
-    p.add_argument("--worlds", type=positive_int, default=1)
-    p.add_argument("--seed", type=int, default=0)
-    p.add_argument("--dt", type=float, default=0.002, help="physics step in s (default 0.002; control runs at 50 Hz)")
+    add_fields(p, SimOptions)
     add_device(p)
     add_overwrite(p)
     p.set_defaults(run=cmd_sim)
@@ -174,38 +183,16 @@ def add_commands(sub) -> None:
     p.add_argument("name", choices=TASKS)
     p.add_argument("--manipulator", help="bundled name or manipulator stage")
     p.add_argument("--object", help="bundled object name or object stage")
-    p.add_argument("--worlds", type=positive_int, default=16)
-    p.add_argument("--seed", type=int, default=0)
-    p.add_argument("--solver", choices=SOLVERS, default="mujoco")
+    add_fields(p, TaskOptions)
     add_device(p)
     p.add_argument("--out", help="also write the simulation result (RESULT.npz, RESULT.usda); with --matrix, the "
                    "folder for matrix.json and matrix.png")
     add_overwrite(p)
     p.add_argument("--json", action="store_true", help="print one JSON object")
     g = p.add_argument_group("grasps (lift, relocate)")
-    g.add_argument("--grasp", choices=GRASP_METHODS, default=GRASP_METHODS[0],
-                   help="synthesised (optimised for the pair; the default) or scripted (per-style plan)")
-    g.add_argument("--candidates", type=positive_int, default=64, help="grasps optimised (default 64)")
-    g.add_argument("--screen", type=non_negative_int, default=6,
-                   help="simulate the N best-ranked grasps first and keep the one that passes the task in the most "
-                        "worlds (default 6; 0 or 1: take the best-ranked)")
-    g.add_argument("--screen-worlds", type=positive_int, default=3,
-                   help="--screen: jittered worlds per grasp (default 3)")
-    g.add_argument("--screen-rounds", type=positive_int, default=3,
-                   help="--screen: while no screened grasp passes in all its worlds, screen the next N, up to this "
-                        "many rounds (default 3)")
-    g.add_argument("--confirm", type=non_negative_int, default=3,
-                   help="--screen: simulate the N best screened grasps again in the 8 corners of the jitter box "
-                        "and keep the best over all their worlds (default 3; 0 or 1: keep the screen's pick)")
-    g.add_argument("--batches", type=positive_int, default=5,
-                   help="--screen: while the kept grasp fails any of its screening, confirmation and verification "
-                        "worlds, optimise and screen another batch of candidates (the next seed), up to N batches, "
-                        "and keep the grasp that passes in the most of its worlds (default 5)")
-    g.add_argument("--verify-worlds", type=non_negative_int, default=8,
-                   help="--batches > 1: simulate the kept grasp in N more jittered worlds before taking it "
-                        "(default 8)")
+    add_fields(g, GraspChoice, GRASP_OPTIONS, GRASP_FLAGS)
     g.add_argument("--synergy", help="a synergy model (.pt): optimise grasps in its latent space")
-    g.add_argument("--synergies", type=positive_int, default=3, help="--synergy: how many synergies (default 3)")
+    add_fields(g, GraspChoice, ["synergies"])
     g = p.add_argument_group("success matrix (lift)")
     g.add_argument("--matrix", action="store_true", help="every manipulator x object pair: matrix.json + matrix.png")
     g.add_argument("--manipulators", nargs="+", help="--matrix rows (default: every bundled manipulator)")

@@ -5,19 +5,24 @@ from __future__ import annotations
 import json
 from pathlib import Path
 
-from pchands_warp.cli.common import add_device, add_overwrite, positive_int
+from pchands_warp.cli.common import add_device, add_fields, add_overwrite, from_args, positive_int
+from pchands_warp.core.errors import InputError
 
 
 def cmd_fit(args) -> int:
     from pchands_warp.io.files import check_output
     from pchands_warp.io.library import bundled_manipulators
     from pchands_warp.synergy.model import SynergyModel
+    from pchands_warp.synergy.options import SynergyFitOptions
 
+    options = from_args(SynergyFitOptions, args)
     out = check_output(args.out, ".pt", overwrite=args.overwrite)
-    model = SynergyModel.fit(args.manipulators or bundled_manipulators(), samples_per_manipulator=args.samples,
-                             seed=args.seed, epochs=args.epochs, align_rounds=args.align_rounds, progress=True)
+    model = SynergyModel.fit(args.manipulators or bundled_manipulators(),
+                             samples_per_manipulator=options.samples_per_manipulator, seed=options.seed,
+                             epochs=options.epochs, align_rounds=options.align_rounds, progress=True)
     model.save(out, overwrite=args.overwrite)
-    print(f"{len(model.names)} manipulators x {args.samples} configurations; alignment residual per round (mm): "
+    print(f"{len(model.names)} manipulators x {options.samples_per_manipulator} configurations; alignment residual "
+          "per round (mm): "
           f"{[round(r, 2) for r in model.history['alignment_residual_mm']]} -> {out}")
     return 0
 
@@ -52,7 +57,7 @@ def cmd_sweep(args) -> int:
     out = check_output_dir(args.out, inputs=[args.model], overwrite=args.overwrite)
     names = args.manipulators or model.names
     if not 1 <= args.pc <= len(model.pca_variance):
-        raise ValueError(f"--pc: expected 1 … {len(model.pca_variance)}, got {args.pc}")
+        raise InputError(f"--pc: expected 1 … {len(model.pca_variance)}, got {args.pc}")
     png = sweep_figure(model, out / f"pc{args.pc}_sweep.png", names=names, pc=args.pc)
     usd = sweep_stage(model, out / f"pc{args.pc}_sweep.usda", names=names, pc=args.pc)
     print(f"wrote {png} and {usd}")
@@ -60,15 +65,15 @@ def cmd_sweep(args) -> int:
 
 
 def add_commands(sub) -> None:
+    from pchands_warp.synergy.options import SynergyFitOptions
+
     synergy = sub.add_parser("synergy", help="PCHands postural synergies: fit, report, sweep")
     syn_sub = synergy.add_subparsers(dest="synergy_command", required=True)
     p = syn_sub.add_parser("fit", help="anchors -> CVAE -> PCA with end-effector alignment; writes a .pt model")
     p.add_argument("--out", type=Path, required=True, help=".pt file")
     p.add_argument("--manipulators", nargs="+", help="default: every bundled manipulator")
-    p.add_argument("--samples", type=positive_int, default=10_000, help="configurations per manipulator")
-    p.add_argument("--epochs", type=positive_int, default=30)
-    p.add_argument("--align-rounds", type=int, default=2)
-    p.add_argument("--seed", type=int, default=0)
+    add_fields(p, SynergyFitOptions, ["samples_per_manipulator", "epochs", "align_rounds", "seed"],
+               {"samples_per_manipulator": "--samples"})
     add_overwrite(p)
     p.set_defaults(run=cmd_fit)
     p = syn_sub.add_parser("report", help="PC1 vs aperture, reconstruction, recovery, transfer; tables and pictures")

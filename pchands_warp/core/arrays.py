@@ -11,6 +11,8 @@ from __future__ import annotations
 import numpy as np
 import warp as wp
 
+from pchands_warp.core.errors import InputError
+
 FLOAT_DTYPES = {wp.float32: 1, wp.vec2: 2, wp.vec3: 3, wp.vec4: 4, wp.quat: 4, wp.transform: 7, wp.mat33: 9}
 
 
@@ -28,7 +30,7 @@ def common_kind(**arrays) -> str:
     kinds = {name: kind_of(x) for name, x in arrays.items() if x is not None}
     if len(set(kinds.values())) > 1:
         listed = ", ".join(f"{n} ({k})" for n, k in kinds.items())
-        raise ValueError(f"inputs mix array kinds: {listed}; pass all numpy, all torch or all Warp")
+        raise InputError(f"inputs mix array kinds: {listed}; pass all numpy, all torch or all Warp")
     return next(iter(kinds.values()), "numpy")
 
 
@@ -43,34 +45,29 @@ def shape_of(x) -> tuple[int, ...]:
 def check_shape(name: str, x, expected: tuple) -> tuple[int, ...]:
     """Check ``x`` against ``expected`` (ints, or strings naming free axes); returns the shape.
 
-    Raises ValueError naming the array, the expected and the actual shape.
+    Raises InputError naming the array, the expected and the actual shape.
     """
     shape = shape_of(x)
     if len(shape) != len(expected) or any(isinstance(e, int) and e != s for e, s in zip(expected, shape)):
         want = ", ".join(str(e) for e in expected)
-        raise ValueError(f"{name}: expected shape [{want}], got {list(shape)}")
+        raise InputError(f"expected shape [{want}], got {list(shape)}", parameter=name)
     return shape
 
 
-def is_host(x) -> bool:
-    kind = kind_of(x)
-    return kind == "numpy" or (kind == "torch" and x.device.type == "cpu")
-
-
 def check_finite(name: str, x) -> None:
-    """Raise ValueError naming ``name`` if a host array holds NaN or inf (device arrays are trusted)."""
+    """Raise InputError naming ``name`` if a host array holds NaN or inf (device arrays are trusted)."""
     kind = kind_of(x)
     if kind == "torch" and x.device.type == "cpu":
         import torch
 
         if x.is_floating_point() and not bool(torch.isfinite(x).all()):
-            raise ValueError(f"{name}: contains NaN or infinite values")
+            raise InputError("contains NaN or infinite values", parameter=name)
     elif kind == "numpy":
         values = np.asarray(x)
         if not np.issubdtype(values.dtype, np.number) and values.dtype != np.bool_:
-            raise ValueError(f"{name}: expected numbers, got an array of {values.dtype}")
+            raise InputError(f"expected numbers, got an array of {values.dtype}", parameter=name)
         if np.issubdtype(values.dtype, np.floating) and not np.all(np.isfinite(values)):
-            raise ValueError(f"{name}: contains NaN or infinite values")
+            raise InputError("contains NaN or infinite values", parameter=name)
 
 
 def as_numbers(name: str, x, dtype=np.float64) -> np.ndarray:
@@ -78,16 +75,16 @@ def as_numbers(name: str, x, dtype=np.float64) -> np.ndarray:
     try:
         return np.asarray(x, dtype=dtype)
     except (TypeError, ValueError) as err:
-        raise ValueError(f"{name}: expected an array of numbers ({err})") from None
+        raise InputError(f"expected an array of numbers ({err})", parameter=name) from None
 
 
 def check_non_negative(name: str, x) -> None:
-    """Raise ValueError naming ``name`` if a host array holds a negative value (device arrays are trusted)."""
+    """Raise InputError naming ``name`` if a host array holds a negative value (device arrays are trusted)."""
     kind = kind_of(x)
     if kind == "numpy" and np.size(x) and np.min(np.asarray(x)) < 0:
-        raise ValueError(f"{name}: must be >= 0, got {np.min(np.asarray(x))}")
+        raise InputError(f"must be >= 0, got {np.min(np.asarray(x))}", parameter=name)
     if kind == "torch" and x.device.type == "cpu" and x.numel() and bool((x < 0).any()):
-        raise ValueError(f"{name}: must be >= 0, got {float(x.min())}")
+        raise InputError(f"must be >= 0, got {float(x.min())}", parameter=name)
 
 
 def check_indices(name: str, x, upper: int) -> None:
@@ -97,15 +94,16 @@ def check_indices(name: str, x, upper: int) -> None:
     if kind == "numpy":
         values = np.asarray(x)
         if values.size and not np.issubdtype(values.dtype, np.integer):
-            raise ValueError(f"{name}: expected integer indices, got {values.dtype} values")
+            raise InputError(f"expected integer indices, got {values.dtype} values", parameter=name)
         if values.size and (values.min() < 0 or values.max() >= upper):
-            raise ValueError(f"{name}: indices must lie in [0, {upper}), got [{values.min()}, {values.max()}]")
+            raise InputError(f"indices must lie in [0, {upper}), got [{values.min()}, {values.max()}]",
+                             parameter=name)
     elif kind == "torch" and x.device.type == "cpu" and x.numel():
         if x.is_floating_point():
-            raise ValueError(f"{name}: expected integer indices, got {x.dtype}")
+            raise InputError(f"expected integer indices, got {x.dtype}", parameter=name)
         low, high = int(x.min()), int(x.max())
         if low < 0 or high >= upper:
-            raise ValueError(f"{name}: indices must lie in [0, {upper}), got [{low}, {high}]")
+            raise InputError(f"indices must lie in [0, {upper}), got [{low}, {high}]", parameter=name)
 
 
 def to_warp(name: str, x, dtype, device: str, requires_grad: bool = False) -> wp.array:
@@ -121,12 +119,12 @@ def to_warp(name: str, x, dtype, device: str, requires_grad: bool = False) -> wp
     integer = dtype in (wp.int32, wp.vec4i)
     if kind == "warp":
         if str(x.device) != device:
-            raise ValueError(f"{name}: array is on {x.device}, the call runs on {device}")
+            raise InputError(f"array is on {x.device}, the call runs on {device}", parameter=name)
         if x.dtype == dtype:
             return x
         if width > 1 and x.dtype == wp.float32 and x.ndim >= 2 and x.shape[-1] == width and x.is_contiguous:
             return x.view(dtype).reshape(x.shape[:-1])
-        raise ValueError(f"{name}: expected a Warp array of {dtype.__name__}, got {x.dtype.__name__}")
+        raise InputError(f"expected a Warp array of {dtype.__name__}, got {x.dtype.__name__}", parameter=name)
     if kind == "torch":
         import torch
 
@@ -136,7 +134,7 @@ def to_warp(name: str, x, dtype, device: str, requires_grad: bool = False) -> wp
         elif t.dtype != torch.float32:
             t = t.to(torch.float32)
         if str(wp.device_from_torch(t.device)) != device:
-            raise ValueError(f"{name}: tensor is on {t.device}, the call runs on {device}")
+            raise InputError(f"tensor is on {t.device}, the call runs on {device}", parameter=name)
         t = t.contiguous()
         if dtype == wp.vec4i:
             return wp.from_torch(t, dtype=wp.vec4i, requires_grad=False)

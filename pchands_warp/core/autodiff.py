@@ -19,6 +19,7 @@ from contextlib import contextmanager, nullcontext
 import warp as wp
 
 from pchands_warp.core.arrays import check_finite, common_kind, export, to_warp
+from pchands_warp.core.errors import InputError
 
 
 class Recorder:
@@ -154,7 +155,7 @@ def apply(op: Op, inputs: dict, dtypes: dict, device: str, tape: wp.Tape | None 
     differentiate = kind == "warp" and any(a.requires_grad for a in arrays)
     if differentiate and tape is None:
         names = [n for n, a in zip(inputs, arrays) if a.requires_grad]
-        raise ValueError(f"{', '.join(names)}: Warp arrays with requires_grad need the tape that records this "
+        raise InputError(f"{', '.join(names)}: Warp arrays with requires_grad need the tape that records this "
                          "call: pass tape=<your wp.Tape>")
     with torch_stream(device) if kind == "torch" else nullcontext():
         outputs = op(Recorder(tape if differentiate else None, device), *arrays)

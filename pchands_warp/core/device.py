@@ -14,6 +14,8 @@ from pathlib import Path
 import numpy as np
 import warp as wp
 
+from pchands_warp.core.errors import DeviceError
+
 ENV_DEVICE = "PCHANDS_DEVICE"
 POOL_KEEP = 0.25  # of each CUDA device's memory, kept by its pool between calls (``keep_device_memory``)
 ENV_KERNEL_CACHE = "PCHANDS_KERNEL_CACHE"
@@ -57,7 +59,7 @@ def available_devices() -> list[str]:
 def resolve_device(device: str | None = None) -> str:
     """Device to run on: ``device`` if given, else ``$PCHANDS_DEVICE``, else ``cuda:0`` when present, else ``cpu``.
 
-    Raises ValueError naming the requested device and the ones that exist.
+    Raises DeviceError naming the requested device and the ones that exist.
     """
     init_warp()
     requested = device or os.environ.get(ENV_DEVICE) or None
@@ -65,9 +67,10 @@ def resolve_device(device: str | None = None) -> str:
         return "cuda:0" if wp.is_cuda_available() else "cpu"
     name = "cuda:0" if requested == "cuda" else str(requested)
     if name not in available_devices():
-        source = "device argument" if device else f"${ENV_DEVICE}"
-        raise ValueError(f"{source}: device '{requested}' does not exist here; "
-                         f"available: {', '.join(available_devices())}")
+        available = f"available: {', '.join(available_devices())}"
+        if device:
+            raise DeviceError(f"device '{requested}' does not exist here; {available}", parameter="device")
+        raise DeviceError(f"${ENV_DEVICE}: device '{requested}' does not exist here; {available}")
     return name
 
 

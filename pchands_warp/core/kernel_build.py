@@ -19,6 +19,7 @@ from dataclasses import asdict, dataclass
 import warp as wp
 
 from pchands_warp.core.device import init_warp, resolve_device
+from pchands_warp.core.errors import InputError
 
 KERNEL_MODULES = ("fk", "collision", "transmittance", "elasticity", "elasticity_hessian")
 
@@ -39,7 +40,7 @@ class ModuleBuild:
 def kernel_module(name: str):
     """The Python module ``pchands_warp.kernels.<name>``; an unknown name is an error listing the known ones."""
     if name not in KERNEL_MODULES:
-        raise ValueError(f"modules: unknown kernel module '{name}'; expected one of {', '.join(KERNEL_MODULES)}")
+        raise InputError(f"modules: unknown kernel module '{name}'; expected one of {', '.join(KERNEL_MODULES)}")
     return importlib.import_module(f"pchands_warp.kernels.{name}")
 
 
@@ -88,8 +89,8 @@ def cold_builds(device: str | None = None, arch: int | None = None, modules: Ite
     if arch is not None:
         supported = cuda_architectures()
         if arch not in supported:
-            raise ValueError(f"arch: expected a CUDA compute capability Warp's compiler builds for "
-                             f"({', '.join(map(str, supported))}), got {arch}")
+            raise InputError(f"expected a CUDA compute capability Warp's compiler builds for "
+                             f"({', '.join(map(str, supported))}), got {arch}", parameter="arch")
         target, options = f"sm_{arch}", {"arch": [arch]}
     else:
         target = resolve_device(device)

@@ -10,8 +10,8 @@
   force part of E_fc would have no gradient w.r.t. the contact points; n(x) = normalise(R n_c + t(x)), with t the
   point's drift along the face since the query, keeps the face normal's value and turns it as on a convex surface
   of radius R (the object's half width) when the point slides, so contacts move round the object to oppose.
-- ``penetration``: sum_p [-d_p]_+^2 over the link-surface points (seed 003 A.2), or the sigmoid contact loss of
-  seed 004 eq. 3.8, -sum_p (1 + exp(-k d_p))^-1, which pushes every point outwards (a soft penetration term).
+- ``penetration``: sum_p [-d_p]_+^2 over the link-surface points (RoboEdit supp. §A.2), or the sigmoid contact loss of
+  Pokhariya, thesis, eq. 3.8, -sum_p (1 + exp(-k d_p))^-1, which pushes every point outwards (a soft penetration term).
 - the table (``optim.below_plane``), self-collision (``physics.self_collision``) and joint limits
   (``optim.joint_limits``) come from the composition module as they are.
 """
@@ -20,6 +20,7 @@ from __future__ import annotations
 
 import torch
 
+from pchands_warp.core.errors import InputError
 from pchands_warp.physics.collision import DEFAULT_STEEPNESS
 
 CONTACT_EPS = 1e-3  # m: below this the contact attraction is quadratic
@@ -54,9 +55,9 @@ def sliding_normals(points: torch.Tensor, closest: torch.Tensor, normals: torch.
 
 def penetration(d: torch.Tensor, mode: str = "hinge", steepness: float = DEFAULT_STEEPNESS) -> torch.Tensor:
     """Penetration of points with signed distances ``d [B, P]``: sum_p [-d_p]_+^2 ("hinge") or the sigmoid
-    contact loss -sum_p (1 + exp(-k d_p))^-1 (seed 004 eq. 3.8, "sigmoid")."""
+    contact loss -sum_p (1 + exp(-k d_p))^-1 (Pokhariya, thesis, eq. 3.8, "sigmoid")."""
     if mode == "hinge":
         return (torch.relu(-d) ** 2).sum(dim=-1)
     if mode == "sigmoid":
         return -torch.sigmoid(steepness * d).sum(dim=-1)
-    raise ValueError(f"penetration mode: expected one of {PENETRATION_MODES}, got '{mode}'")
+    raise InputError(f"penetration mode: expected one of {PENETRATION_MODES}, got '{mode}'")

@@ -17,6 +17,8 @@ from dataclasses import asdict, dataclass, field
 import numpy as np
 import torch
 
+from pchands_warp.core.device import resolve_device
+from pchands_warp.core.errors import InputError
 from pchands_warp.grasp.energy import contact_distance, force_closure, penetration, sliding_normals
 from pchands_warp.grasp.scripted import closing_configuration, grasps_as_hand, opening_configuration, palm_frame
 from pchands_warp.grasp.target import GraspObject, Surface
@@ -61,7 +63,7 @@ class Weights:
 
 @dataclass(frozen=True)
 class Contacts:
-    """The anchors that should touch the object: distinct points (grippers repeat anchors, seed 000 §2) of the
+    """The anchors that should touch the object: distinct points (grippers repeat anchors, Puang et al. 2025) of the
     fingers, with attraction weights (tips 1, phalanges ``PHALANX_WEIGHT``) and force weights for the closure
     term (tips only: the thumb 1, each other finger 1 / (fingers - 1), so the thumb opposes them together)."""
 
@@ -73,7 +75,7 @@ class Contacts:
 def contact_set(m: Manipulator) -> Contacts:
     """The ``Contacts`` of ``m`` (see the class)."""
     if not m.has_anchors:
-        raise ValueError(f"{m.name}: grasp synthesis needs the 22 anchors (links A_00 … A_21)")
+        raise InputError(f"{m.name}: grasp synthesis needs the 22 anchors (links A_00 … A_21)")
     seen, anchors = set(), []
     for i in range(PALM[0]):
         frame, offset = m.rigid_point(int(m.anchor_frame[i]), m.anchor_offset[i])
@@ -94,7 +96,8 @@ class JointSpace:
     name = "joint"
     key = "q_unit"
 
-    def __init__(self, m: Manipulator, device: str = "cpu"):
+    def __init__(self, m: Manipulator, device: str | None = None):
+        device = resolve_device(device)
         self.manipulator = m
         self.lower = torch.tensor(m.lower, dtype=torch.float32, device=device)
         self.span = torch.tensor(m.upper - m.lower, dtype=torch.float32, device=device)

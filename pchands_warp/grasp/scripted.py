@@ -2,7 +2,7 @@
 
 - ``grasps_as_hand``: whether a manipulator grasps like a hand (wraps the object) or like a gripper.
 - ``closing_configuration``: per joint, the value (lower, middle or upper limit) that shrinks the grip aperture
-  (mean thumb-tip to fingertip distance, seed 000 §4) most, found by coordinate descent over the batched FK.
+  (mean thumb-tip to fingertip distance, Puang et al. 2025) most, found by coordinate descent over the batched FK.
 - ``GraspFrame``: in the end-effector frame, the grasp point (mean fingertip at the closing configuration), the
   approach axis (palm centre towards the grasp point) and the spread axis (index tip to little tip; for grippers,
   whose tips repeat, the thumb-to-finger closing direction), orthogonalised against the approach.
@@ -16,6 +16,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from pchands_warp.core.errors import InputError
 from pchands_warp.core.transforms import quat_from_matrix
 from pchands_warp.kinematics.fk import fk
 from pchands_warp.model.anchors import FINGER_BASES, FINGERTIPS, INDEX_TIP, LITTLE_TIP, PALM, THUMB_TIP, aperture
@@ -45,7 +46,7 @@ def opening_configuration(m: Manipulator, sweeps: int = 2) -> np.ndarray:
 
 def _aperture_extreme(m: Manipulator, sweeps: int, widest: bool) -> np.ndarray:
     if not m.has_anchors:
-        raise ValueError(f"{m.name}: a scripted grasp needs the 22 anchors (links A_00 … A_21)")
+        raise InputError(f"{m.name}: a scripted grasp needs the 22 anchors (links A_00 … A_21)")
     q = open_configuration(m)
     for _ in range(sweeps):
         for d in range(m.dof):
@@ -85,7 +86,7 @@ def grasp_frame(m: Manipulator) -> GraspFrame:
 
 @dataclass
 class PalmFrame:
-    """A hand's palm in the end-effector frame, at its open configuration (seed 000 anchor schema)."""
+    """A hand's palm in the end-effector frame, at its open configuration (Puang et al. 2025, anchor schema)."""
 
     knuckles: np.ndarray  # [3] mean of the finger base anchors (index, middle, ring, little)
     normal: np.ndarray  # [3] unit, out of the palm side (the side the fingers close towards)

@@ -1,11 +1,12 @@
-"""Grasps in a synergy model's latent space (seed 000 §3–§4): parameters s instead of joint angles.
+"""Grasps in a synergy model's latent space (Puang et al. 2025, PCHands synergy space): parameters s instead of joint
+angles.
 
 s decodes to anchors differentiably (inverse PCA, the CVAE decoder, the manipulator's aligned frame undone), and
 the anchors to joint angles through one damped-least-squares IK step linearised at the current IK solution q_c:
 
     q(s) = q_c + (J^T W J + lambda^2 I)^-1 J^T W (a(s) - x(q_c)),
 
-with J the anchor Jacobian at q_c and W the anchor weights of seed 000 §2 (``ANCHOR_WEIGHTS``), the same system
+with J the anchor Jacobian at q_c and W the anchor weights of Puang et al. 2025 (``ANCHOR_WEIGHTS``), the same system
 ``kinematics.ik`` iterates. Its value is the next IK iterate and its derivative dq/ds is that of the IK solution
 to first order, so every term, the hull ones included, sees the configuration the hand can reach and passes its
 gradient to s. After each optimiser step ``refresh`` moves q_c to the new iterate (within the limits), so the IK
@@ -19,13 +20,15 @@ import copy
 import numpy as np
 import torch
 
+from pchands_warp.core.device import resolve_device
+from pchands_warp.core.errors import InputError
 from pchands_warp.core.transforms import quat_to_matrix
+from pchands_warp.grasp.options import SynthesisOptions
 from pchands_warp.kinematics.fk import points_and_jacobian
 from pchands_warp.kinematics.ik import solve_anchors
 from pchands_warp.model.anchors import ANCHOR_WEIGHTS
 from pchands_warp.model.manipulator import Manipulator
 
-DEFAULT_SYNERGIES = 3
 DAMPING = 0.01  # lambda of the damped least squares (as kinematics.ik)
 
 
@@ -35,11 +38,12 @@ class SynergySpace:
     name = "synergy"
     key = "s"
 
-    def __init__(self, model, manipulator, k: int = DEFAULT_SYNERGIES, device: str = "cpu"):
+    def __init__(self, model, manipulator, k: int = SynthesisOptions.synergies, device: str | None = None):
+        device = resolve_device(device)
         self.model, self.index = model, model.index(manipulator)
         self.manipulator: Manipulator = model.manipulators[self.index]
         if not 1 <= k <= model.pca_components.shape[0]:
-            raise ValueError(f"k: expected 1 … {model.pca_components.shape[0]} synergies, got {k}")
+            raise InputError(f"expected 1 … {model.pca_components.shape[0]} synergies, got {k}", parameter="k")
         self.k, self.device = k, device
         self._net = copy.deepcopy(model.net).to(device)  # the model's own stays where it is
         f32 = lambda x: torch.tensor(np.asarray(x), dtype=torch.float32, device=device)  # noqa: E731

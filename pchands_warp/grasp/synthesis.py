@@ -23,13 +23,16 @@ clear first, then by total energy. For each it also plans the execution the task
 from __future__ import annotations
 
 import time
+import zipfile
 from dataclasses import dataclass, field
 from pathlib import Path
 
 import numpy as np
 import torch
 
+from pchands_warp.core.errors import FileFormatError, InputError
 from pchands_warp.core.limits import check_grasp_candidates
+from pchands_warp.grasp.options import SynthesisOptions
 from pchands_warp.grasp.problem import TERMS, GraspProblem, JointSpace, Weights
 from pchands_warp.grasp.scripted import grasps_as_hand
 from pchands_warp.grasp.target import GraspObject
@@ -37,7 +40,7 @@ from pchands_warp.io.files import save_npz_atomically
 from pchands_warp.io.library import as_manipulator
 from pchands_warp.optim import minimize, rotation_from_6d
 
-STEPS, LEARNING_RATE = 200, 0.02
+LEARNING_RATE = 0.02
 # fractions of the way from the optimised towards the open hand, in order of preference (module docstring)
 PREGRASP_OPENINGS = {"gripper": (1.0, 0.75, 0.5, 0.3), "hand": (0.3, 0.5, 0.75, 1.0)}
 APPROACH_DISTANCE = 0.08  # m: the hand moves onto the grasp along its approach direction over this distance
@@ -111,11 +114,17 @@ class GraspSet:
         path = Path(path)
         if not path.is_file():
             raise FileNotFoundError(f"{path}: no such grasps file")
-        with np.load(path, allow_pickle=False) as data:
+        try:
+            data = np.load(path, allow_pickle=False)
+        except (ValueError, EOFError, zipfile.BadZipFile) as err:
+            raise FileFormatError(f"{path}: not a readable .npz ({type(err).__name__}: {err})") from err
+        if isinstance(data, np.ndarray):
+            raise FileFormatError(f"{path}: expected an .npz archive of grasps, got a .npy array")
+        with data:
             missing = [f for f in ("poses", "q", "q_pregrasp", "q_squeeze", "approach", "total", "terms")
                        if f not in data.files]
             if missing:
-                raise ValueError(f"{path}: not a grasps file (missing {', '.join(missing)})")
+                raise FileFormatError(f"{path}: not a grasps file (missing {', '.join(missing)})")
             terms = [str(t) for t in data["terms"]]
             return cls(str(data["manipulator"]), str(data["object"]), str(data["space"]), data["poses"], data["q"],
                        data["q_pregrasp"], data["q_squeeze"], data["approach"], data["approach_clear"],
@@ -130,21 +139,22 @@ def _schedule(steps: int):
     return lambda step: 0.1 + 0.9 * 0.5 * (1.0 + np.cos(np.pi * step / max(steps, 1)))
 
 
-def synthesize(manipulator, obj, candidates: int = 64, steps: int = STEPS, lr: float = LEARNING_RATE, seed: int = 0,
-               device: str = "cpu", space=None, weights: Weights | None = None, penetration_mode: str = "hinge",
-               progress: bool = False, cuda_graph: bool | None = None) -> GraspSet:
+def synthesize(manipulator, obj, candidates: int = SynthesisOptions.candidates, steps: int = SynthesisOptions.steps,
+               lr: float = LEARNING_RATE, seed: int = SynthesisOptions.seed, device: str = "cpu", space=None,
+               weights: Weights | None = None, penetration_mode: str = "hinge", progress: bool = False,
+               cuda_graph: bool | None = None) -> GraspSet:
     """Optimise ``candidates`` grasps of ``manipulator`` (a ``Manipulator`` or a name) on ``obj`` (a bundled
     object name or an object-stage path) and rank them (module docstring). ``space`` is a ``JointSpace``
     (default) or a ``SynergySpace`` over the same manipulator. ``cuda_graph`` replays one captured Adam step
     (``optim.minimize``); by default it does on CUDA in joint space (the synergy space re-linearises between
     steps, which a replayed graph cannot)."""
     if candidates < 1 or steps < 0:
-        raise ValueError(f"candidates must be >= 1 and steps >= 0, got {candidates} and {steps}")
+        raise InputError(f"candidates must be >= 1 and steps >= 0, got {candidates} and {steps}")
     m = as_manipulator(manipulator)
     start = time.perf_counter()
     problem = GraspProblem(m, GraspObject(obj, device), space or JointSpace(m, device), weights or Weights(),
                            penetration_mode)
-    check_grasp_candidates(candidates, problem.n_hull, device, "candidates")
+    check_grasp_candidates(candidates, problem.n_hull, device, "candidates", "candidates")
     params = problem.initial(candidates, seed)
     joint = isinstance(problem.space, JointSpace)
     if cuda_graph is None:

@@ -18,6 +18,8 @@ import trimesh
 import warp as wp
 
 from pchands_warp.core.autodiff import torch_stream
+from pchands_warp.core.device import resolve_device
+from pchands_warp.core.errors import InputError
 from pchands_warp.io.objects import ObjectInfo, collision_parts, object_info
 from pchands_warp.physics.collision import FAR, CollisionMesh
 
@@ -37,7 +39,8 @@ class GraspObject:
     """An object stage (bundled name or path) standing with its bottom centre at the world origin, as the tasks
     place it, and the table top at ``table_height``."""
 
-    def __init__(self, obj, device: str = "cpu", table_height: float = 0.0):
+    def __init__(self, obj, device: str | None = None, table_height: float = 0.0):
+        device = resolve_device(device)
         self.info: ObjectInfo = object_info(obj)
         self.source = obj
         self.device, self.table_height = device, float(table_height)
@@ -72,7 +75,7 @@ class GraspObject:
         ``d = max_distance`` and no gradient (cheap queries for terms that vanish beyond a margin; a point deeper
         than that inside the object is not seen either)."""
         if not max_distance > 0:
-            raise ValueError(f"max_distance: must be positive, got {max_distance}")
+            raise InputError(f"must be positive, got {max_distance}", parameter="max_distance")
         flat = wp.from_torch(points.detach().reshape(-1, 3).contiguous().float(), dtype=wp.vec3)
         best_d = best_n = best_c = None
         for mesh in self.meshes:

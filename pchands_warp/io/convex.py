@@ -10,6 +10,7 @@ from pathlib import Path
 
 import numpy as np
 
+from pchands_warp.core.errors import FileFormatError, InputError
 from pchands_warp.model.manipulator import CollisionShape, Manipulator
 
 HULL_EXCESS_LIMIT = 1.5  # a hull more than 1.5x the volume of a closed mesh is too coarse: use CoACD parts
@@ -21,14 +22,14 @@ def _coacd(mesh, threshold: float, max_parts: int) -> list[tuple[np.ndarray, np.
     try:
         import coacd
     except ImportError:
-        raise ValueError("this mesh needs a convex decomposition, and CoACD is not installed: "
+        raise InputError("this mesh needs a convex decomposition, and CoACD is not installed: "
                          "pip install 'pchands_warp[convert]'") from None
 
     try:
         parts = coacd.run_coacd(coacd.Mesh(mesh.vertices, mesh.faces), threshold=threshold,
                                 max_convex_hull=max_parts, seed=0)
     except Exception as err:  # CoACD raises bare RuntimeErrors on degenerate input
-        raise ValueError(f"CoACD could not decompose the mesh ({type(err).__name__}: {err})") from None
+        raise InputError(f"CoACD could not decompose the mesh ({type(err).__name__}: {err})") from None
     return [(np.asarray(v), np.asarray(f)) for v, f in parts]
 
 
@@ -39,11 +40,11 @@ def convex_parts(vertices, faces, cache_dir: Path | None = None, threshold: floa
 
     mesh = trimesh.Trimesh(np.asarray(vertices, dtype=np.float64), np.asarray(faces), process=True)
     if len(mesh.faces) == 0:
-        raise ValueError("the mesh holds no triangles")
+        raise InputError("the mesh holds no triangles")
     try:
         hull = mesh.convex_hull
     except Exception as err:  # Qhull refuses flat or degenerate point sets
-        raise ValueError(f"the mesh has no convex hull (flat or degenerate: {err})") from None
+        raise InputError(f"the mesh has no convex hull (flat or degenerate: {err})") from None
     if not (mesh.is_watertight and mesh.volume > 0 and hull.volume > HULL_EXCESS_LIMIT * mesh.volume):
         return [(np.asarray(hull.vertices), np.asarray(hull.faces))]
     cache = None
@@ -70,9 +71,9 @@ def read_mesh(path, what: str):
     try:
         mesh = trimesh.load(path, force="mesh")
     except Exception as err:  # trimesh raises many kinds on malformed files
-        raise ValueError(f"{path}: {what} could not be read as a mesh ({type(err).__name__}: {err})") from None
+        raise FileFormatError(f"{path}: {what} could not be read as a mesh ({type(err).__name__}: {err})") from err
     if len(getattr(mesh, "faces", ())) == 0:
-        raise ValueError(f"{path}: {what} holds no triangles")
+        raise FileFormatError(f"{path}: {what} holds no triangles")
     return mesh
 
 

@@ -18,7 +18,7 @@ from pathlib import Path
 
 import numpy as np
 
-from pchands_warp.core.errors import OutputError
+from pchands_warp.core.errors import OutputError, OutputExistsError
 
 __all__ = ["OutputError", "atomic_path", "atomic_paths", "check_output", "check_output_dir", "save_all",
            "save_npz_atomically", "write_npz", "write_png"]
@@ -29,9 +29,6 @@ def _same_file(a: Path, b: Path) -> bool:
         return a.exists() and b.exists() and os.path.samefile(a, b)
     except OSError:
         return False
-
-
-OVERWRITE = "--overwrite (overwrite=True)"
 
 
 def check_output(path, suffixes: str | tuple[str, ...], inputs: Iterable = (), overwrite: bool = False) -> Path:
@@ -46,7 +43,7 @@ def check_output(path, suffixes: str | tuple[str, ...], inputs: Iterable = (), o
     if path.is_dir():
         raise OutputError(f"{path}: is a folder, not a file")
     if path.exists() and not overwrite:
-        raise FileExistsError(f"{path}: exists; pass {OVERWRITE} to replace it")
+        raise OutputExistsError(path)
     return path
 
 
@@ -60,7 +57,7 @@ def check_output_dir(path, inputs: Iterable = (), overwrite: bool = False) -> Pa
         if source is not None and Path(source).resolve().is_relative_to(path.resolve()) and path.exists():
             raise OutputError(f"{path}: holds an input of this run ({source}); choose another output folder")
     if path.is_dir() and any(path.iterdir()) and not overwrite:
-        raise FileExistsError(f"{path}: exists and is not empty; pass {OVERWRITE} to replace its results")
+        raise OutputExistsError(path, "exists and is not empty", "replace its results")
     return path
 
 

@@ -5,6 +5,7 @@ from __future__ import annotations
 from importlib import resources
 from pathlib import Path
 
+from pchands_warp.core.errors import InputError
 from pchands_warp.model.manipulator import Manipulator
 
 LOADERS = {".urdf": "urdf", ".xml": "mjcf", ".mjcf": "mjcf", ".usd": "usd", ".usda": "usd", ".usdc": "usd"}
@@ -55,7 +56,7 @@ def load_manipulator(path_or_name, root: str | None = None, allow_outside: bool 
     path = bundled_or_path(path_or_name, "manipulators", "manipulator")
     kind = LOADERS.get(path.suffix.lower())
     if kind is None:
-        raise ValueError(f"{path}: unknown manipulator format '{path.suffix}' (expected one of {sorted(LOADERS)})")
+        raise InputError(f"{path}: unknown manipulator format '{path.suffix}' (expected one of {sorted(LOADERS)})")
     if kind == "urdf":
         from pchands_warp.io.urdf import load_urdf
 

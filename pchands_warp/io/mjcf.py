@@ -59,7 +59,7 @@ def load_mjcf(path, root: str | None = None, allow_outside: bool = False) -> Man
         spec.compiler.boundinertia = max(spec.compiler.boundinertia, 1e-12)
         model = spec.compile()
     except ValueError as err:
-        raise ManipulatorFileError(path, "MJCF", str(err).strip()) from None
+        raise ManipulatorFileError(path, "MJCF", str(err).strip()) from err
     for field in FINITE_FIELDS:
         values = np.asarray(getattr(model, field))
         if not np.all(np.isfinite(values)):

@@ -6,7 +6,7 @@ from __future__ import annotations
 import xml.etree.ElementTree as ET
 from pathlib import Path
 
-from pchands_warp.core.errors import ManipulatorFileError
+from pchands_warp.core.errors import ManipulatorFileError, OutsideFolderError
 
 
 def read_xml(path: Path) -> ET.Element:
@@ -14,9 +14,9 @@ def read_xml(path: Path) -> ET.Element:
     try:
         return ET.parse(path).getroot()
     except ET.ParseError as err:
-        raise ManipulatorFileError(path, "XML", str(err)) from None
+        raise ManipulatorFileError(path, "XML", str(err)) from err
     except OSError as err:
-        raise ManipulatorFileError(path, "file", err.strerror or str(err)) from None
+        raise ManipulatorFileError(path, "file", err.strerror or str(err)) from err
 
 
 def inside_model_folder(path: Path, where: str, reference: str, resolved: Path, allow_outside: bool) -> Path:
@@ -24,6 +24,5 @@ def inside_model_folder(path: Path, where: str, reference: str, resolved: Path, 
     unless ``allow_outside``)."""
     folder = path.parent.resolve()
     if not allow_outside and not resolved.is_relative_to(folder):
-        raise ManipulatorFileError(path, where, f"'{reference}' points outside the model's folder {folder}; pass "
-                                   "allow_outside=True (pchands import --allow-outside) to read it")
+        raise OutsideFolderError(path, where, reference, folder)
     return resolved

@@ -17,6 +17,7 @@ import numpy as np
 import trimesh
 from pxr import Usd, UsdGeom, UsdPhysics
 
+from pchands_warp.core.errors import FileFormatError, InputError
 from pchands_warp.io.convex import convex_parts, read_mesh
 from pchands_warp.io.files import check_output, save_stage_atomically
 from pchands_warp.io.library import bundled_names, bundled_or_path
@@ -25,6 +26,7 @@ from pchands_warp.io.stage import (
     define_mesh,
     friction_material,
     new_stage,
+    open_stage,
     set_custom,
     valid_identifier,
     write_mass,
@@ -55,7 +57,7 @@ def mass_properties(parts: list[trimesh.Trimesh], mass: float) -> tuple[np.ndarr
     """Centre of mass ``[3]`` and inertia ``[3, 3]`` about it of the union of convex ``parts`` at uniform density."""
     volumes = np.array([p.volume for p in parts])
     if np.any(volumes <= 0):
-        raise ValueError("a convex collision part has no volume (is it closed and outward-facing?)")
+        raise InputError("a convex collision part has no volume (is it closed and outward-facing?)")
     density = mass / volumes.sum()
     com = sum(p.center_mass * v for p, v in zip(parts, volumes)) / volumes.sum()
     inertia = np.zeros((3, 3))
@@ -67,9 +69,9 @@ def mass_properties(parts: list[trimesh.Trimesh], mass: float) -> tuple[np.ndarr
 
 def _check_material(name: str, mass: float, friction: float) -> None:
     if not (np.isfinite(mass) and mass > 0):
-        raise ValueError(f"{name}: mass must be a positive number of kilograms, got {mass}")
+        raise InputError(f"{name}: mass must be a positive number of kilograms, got {mass}")
     if not (np.isfinite(friction) and friction >= 0):
-        raise ValueError(f"{name}: friction must be a non-negative number, got {friction}")
+        raise InputError(f"{name}: friction must be a non-negative number, got {friction}")
 
 
 def write_object_stage(path, name: str, visual: trimesh.Trimesh, parts: list[trimesh.Trimesh], mass: float,
@@ -77,7 +79,7 @@ def write_object_stage(path, name: str, visual: trimesh.Trimesh, parts: list[tri
     """Write an object stage (layout in the module docstring); meshes are moved so the origin is the bottom centre."""
     _check_material(name, mass, friction)
     if not parts:
-        raise ValueError(f"{name}: an object needs at least one convex collision part")
+        raise InputError(f"{name}: an object needs at least one convex collision part")
     path = check_output(path, ".usda", overwrite=overwrite)
     lo, hi = np.min([p.bounds[0] for p in parts], axis=0), np.max([p.bounds[1] for p in parts], axis=0)
     shift = -np.array([(lo[0] + hi[0]) / 2, (lo[1] + hi[1]) / 2, lo[2]])
@@ -114,7 +116,7 @@ def import_mesh_object(mesh_path, out_dir, mass: float, name: str | None = None,
     mesh_path = Path(mesh_path)
     _check_material(name or mesh_path.stem, mass, friction)
     if mesh_path.suffix.lower() not in MESH_SUFFIXES:
-        raise ValueError(f"{mesh_path}: unsupported mesh format (expected one of {', '.join(MESH_SUFFIXES)})")
+        raise InputError(f"{mesh_path}: unsupported mesh format (expected one of {', '.join(MESH_SUFFIXES)})")
     if not mesh_path.is_file():
         raise FileNotFoundError(f"{mesh_path}: no such mesh file")
     mesh = read_mesh(mesh_path, "the object mesh")
@@ -131,10 +133,10 @@ def object_stage_path(name_or_path) -> Path:
 
 
 def _object_stage(path: Path) -> Usd.Stage:
-    stage = Usd.Stage.Open(str(path))
+    stage = open_stage(path)
     prim = stage.GetDefaultPrim()
     if not prim or prim.GetAttribute("pchands:format").Get() != FORMAT:
-        raise ValueError(f"{path}: not an object stage written by pchands_warp (no pchands:format = {FORMAT})")
+        raise FileFormatError(f"{path}: not an object stage written by pchands_warp (no pchands:format = {FORMAT})")
     return stage
 
 
@@ -150,11 +152,11 @@ def collision_parts(name_or_path) -> list[tuple[np.ndarray, np.ndarray]]:
             continue
         counts = np.asarray(child.GetAttribute("faceVertexCounts").Get())
         if np.any(counts != 3):
-            raise ValueError(f"{path}: {child.GetPath()} has faces that are not triangles")
+            raise FileFormatError(f"{path}: {child.GetPath()} has faces that are not triangles")
         parts.append((np.asarray(child.GetAttribute("points").Get(), dtype=np.float64),
                       np.asarray(child.GetAttribute("faceVertexIndices").Get(), dtype=np.int64).reshape(-1, 3)))
     if not parts:
-        raise ValueError(f"{path}: {prim.GetPath()} has no collision shape")
+        raise FileFormatError(f"{path}: {prim.GetPath()} has no collision shape")
     return parts
 
 
@@ -172,11 +174,12 @@ def object_info(name_or_path) -> ObjectInfo:
 def object_visual_mesh(name_or_path) -> trimesh.Trimesh:
     """The visual mesh of an object stage in the object's frame (origin at the bottom centre, z up)."""
     path = object_stage_path(name_or_path)
-    stage = Usd.Stage.Open(str(path))
+    stage = open_stage(path)
     prim = stage.GetDefaultPrim()
     visual = prim.GetChild("visual") if prim else None
     if not visual or not visual.IsA(UsdGeom.Mesh):
-        raise ValueError(f"{path}: no visual mesh under the default prim (not an object stage written by pchands_warp)")
+        raise FileFormatError(f"{path}: no visual mesh under the default prim (not an object stage written by "
+                              "pchands_warp)")
     mesh = UsdGeom.Mesh(visual)
     faces = np.array(mesh.GetFaceVertexIndicesAttr().Get(), dtype=np.int64).reshape(-1, 3)
     return trimesh.Trimesh(np.array(mesh.GetPointsAttr().Get(), dtype=np.float64), faces, process=False)

@@ -7,6 +7,7 @@ import newton_usd_schemas  # noqa: F401  registers NewtonMimicAPI & co. before a
 import numpy as np
 from pxr import Gf, Sdf, Tf, Usd, UsdGeom, UsdPhysics, UsdShade, Vt
 
+from pchands_warp.core.errors import FileFormatError
 from pchands_warp.core.transforms import quat_from_matrix
 
 
@@ -47,6 +48,14 @@ def new_stage(physics: bool = True) -> Usd.Stage:
     if physics:
         UsdPhysics.SetStageKilogramsPerUnit(stage, 1.0)
     return stage
+
+
+def open_stage(path) -> Usd.Stage:
+    """The stage of a USD file; one USD cannot open is a ``FileFormatError`` naming it."""
+    try:
+        return Usd.Stage.Open(str(path))
+    except Tf.ErrorException as err:
+        raise FileFormatError(f"{path}: USD could not open it: {str(err).strip()}") from err
 
 
 def set_time_range(stage: Usd.Stage, frames: int, fps: float) -> None:
@@ -126,9 +135,9 @@ def copy_default_prim(source_file: str, stage, dest: Sdf.Path, what: str) -> Sdf
     """Copy the default prim of a stage file (a manipulator or object stage) to ``dest`` in ``stage``."""
     source = Sdf.Layer.FindOrOpen(str(source_file))
     if source is None or not source.defaultPrim:
-        raise ValueError(f"{source_file}: {what} is not a USD stage with a default prim")
+        raise FileFormatError(f"{source_file}: {what} is not a USD stage with a default prim")
     if not Sdf.CopySpec(source, Sdf.Path("/" + source.defaultPrim), stage.GetRootLayer(), dest):
-        raise ValueError(f"{source_file}: could not copy its default prim into {dest}")
+        raise RuntimeError(f"{source_file}: could not copy its default prim into {dest}")
     return dest
 
 

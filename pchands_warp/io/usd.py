@@ -14,7 +14,7 @@ from pathlib import Path
 import numpy as np
 from pxr import Gf, Sdf, Tf, Usd, UsdGeom, UsdPhysics
 
-from pchands_warp.core.errors import ManipulatorFileError
+from pchands_warp.core.errors import InputError, ManipulatorFileError
 from pchands_warp.core.transforms import (
     quat_between,
     quat_from_matrix,
@@ -64,7 +64,7 @@ def _write_shape(stage, path: Sdf.Path, shape: CollisionShape) -> None:
         gprim.CreateHeightAttr(float(shape.size[1]))
         gprim.CreateAxisAttr(UsdGeom.Tokens.z)
     else:
-        raise ValueError(f"collision shape of body '{shape.body}': unknown kind '{shape.kind}'")
+        raise InputError(f"collision shape of body '{shape.body}': unknown kind '{shape.kind}'")
     gprim.AddTranslateOp(UsdGeom.XformOp.PrecisionDouble).Set(Gf.Vec3d(*map(float, shape.pos)))
     gprim.AddOrientOp(UsdGeom.XformOp.PrecisionFloat).Set(gf_quatf(shape.quat))
     if shape.kind == "box":
@@ -95,7 +95,7 @@ def _unique_paths(m: Manipulator, names, parent: Sdf.Path, what: str) -> dict[st
     for name in names:
         path = parent.AppendChild(valid_identifier(name))
         if path in seen:
-            raise ValueError(f"{m.source}: {what} '{seen[path]}' and '{name}' both become the USD name '{path.name}'")
+            raise InputError(f"{m.source}: {what} '{seen[path]}' and '{name}' both become the USD name '{path.name}'")
         seen[path], paths[name] = name, path
     return paths
 
@@ -137,7 +137,7 @@ def _write_limits_and_mimic(joint, m: Manipulator, f: int, name: str, joint_path
     leader = m.dof_frame[d]
     if leader == f:
         if m.joint_offset[f] != 0.0:
-            raise ValueError(f"{m.source}: joint '{name}' has an offset of its own (MJCF ref), which a USD stage "
+            raise InputError(f"{m.source}: joint '{name}' has an offset of its own (MJCF ref), which a USD stage "
                              "cannot hold")
         return
     prim = joint.GetPrim()
@@ -184,7 +184,7 @@ def manipulator_stage(m: Manipulator) -> Usd.Stage:
     the paths the model gives and replaced by convex parts."""
     multi = _several_joint_bodies(m)
     if multi:
-        raise ValueError(f"{m.source}: bodies {multi} have several joints; a USD stage holds one joint per body")
+        raise InputError(f"{m.source}: bodies {multi} have several joints; a USD stage holds one joint per body")
     m = with_convex_collision(m)
     stage = new_stage()
     root = _write_root(stage, m)
@@ -333,7 +333,7 @@ def read_manipulator(path, root: str | None = None, prim_path: str | None = None
     try:
         stage = Usd.Stage.Open(str(path))
     except Tf.ErrorException as err:
-        raise ManipulatorFileError(path, "USD", str(err).strip()) from None
+        raise ManipulatorFileError(path, "USD", str(err).strip()) from err
     return manipulator_from_prim(stage, path, stage.GetPrimAtPath(prim_path) if prim_path else stage.GetDefaultPrim(),
                                  root)
 

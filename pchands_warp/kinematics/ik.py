@@ -13,6 +13,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from pchands_warp.core.errors import InputError
 from pchands_warp.kinematics.fk import points_and_jacobian
 from pchands_warp.kinematics.model import PointSet
 from pchands_warp.model.anchors import N_ANCHORS
@@ -38,13 +39,13 @@ def solve_points(m: Manipulator, points: str | PointSet, targets, weights=None, 
     n = len(point_set)
     targets = np.asarray(targets, dtype=np.float64)
     if targets.ndim != 3 or targets.shape[1:] != (n, 3):
-        raise ValueError(f"targets: expected shape [B, {n}, 3], got {list(targets.shape)}")
+        raise InputError(f"expected shape [B, {n}, 3], got {list(targets.shape)}", parameter="targets")
     b = len(targets)
     w3 = np.repeat(np.ones(n) if weights is None else np.asarray(weights, dtype=np.float64), 3)
     mid = np.clip(0.5 * (m.lower + m.upper), m.lower, m.upper)
     q = np.broadcast_to(mid if q0 is None else q0, (b, m.dof)).astype(np.float64).copy()
     if not (np.isfinite(prior_weight) and prior_weight >= 0.0):
-        raise ValueError(f"prior_weight: expected a finite weight >= 0, got {prior_weight}")
+        raise InputError(f"expected a finite weight >= 0, got {prior_weight}", parameter="prior_weight")
     reference = np.broadcast_to(q if prior is None else prior, (b, m.dof)).astype(np.float64).copy()
     eye = (damping ** 2 + prior_weight) * np.eye(m.dof)
     for _ in range(iterations):
@@ -64,5 +65,5 @@ def solve_anchors(m: Manipulator, targets, weights=None, q0=None, iterations: in
     """``solve_points`` on the 22 anchors: targets ``[B, 22, 3]`` in the end-effector frame."""
     targets = np.asarray(targets, dtype=np.float64)
     if targets.ndim != 3 or targets.shape[1:] != (N_ANCHORS, 3):
-        raise ValueError(f"targets: expected shape [B, {N_ANCHORS}, 3], got {list(targets.shape)}")
+        raise InputError(f"expected shape [B, {N_ANCHORS}, 3], got {list(targets.shape)}", parameter="targets")
     return solve_points(m, "anchors", targets, weights, q0, iterations, damping, device=device)

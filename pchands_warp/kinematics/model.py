@@ -3,13 +3,13 @@
 
 from __future__ import annotations
 
-import functools
 from dataclasses import dataclass, field
 
 import numpy as np
 import warp as wp
 
 from pchands_warp.core.device import init_warp
+from pchands_warp.core.errors import InputError
 from pchands_warp.core.transforms import transform_multiply
 from pchands_warp.kernels.fk import JOINT_FIXED
 from pchands_warp.model.manipulator import Manipulator
@@ -108,10 +108,9 @@ def kinematics_model(m: Manipulator, device: str) -> KinematicsModel:
     return m.cached(("kinematics", device), lambda: _pack((m,), device))
 
 
-@functools.lru_cache(maxsize=16)
 def combined_model(manipulators: tuple[Manipulator, ...], device: str) -> KinematicsModel:
-    """One device model for several manipulators sharing a launch (``fk_many``)."""
-    return _pack(manipulators, device)
+    """One device model for several manipulators sharing a launch (``fk_many``), cached on the first of them."""
+    return manipulators[0].cached(("kinematics", device, manipulators[1:]), lambda: _pack(manipulators, device))
 
 
 @dataclass
@@ -225,7 +224,7 @@ class PointSet:
         frame = np.ascontiguousarray(self.frame, dtype=np.int32).reshape(-1)
         offset = np.ascontiguousarray(self.offset, dtype=np.float64).reshape(-1, 3)
         if len(frame) != len(offset):
-            raise ValueError(f"PointSet: frame [{len(frame)}] and offset [{len(offset)}, 3] must have the same length")
+            raise InputError(f"PointSet: frame [{len(frame)}] and offset [{len(offset)}, 3] must have the same length")
         for name, value in (("frame", frame), ("offset", offset)):
             value.setflags(write=False)
             object.__setattr__(self, name, value)
@@ -246,11 +245,11 @@ class PointSet:
             if points == "bodies":
                 return cls(m.body_frame, np.zeros((m.n_bodies, 3)))
             if not m.has_anchors:
-                raise ValueError(f"manipulator '{m.name}' has no anchors, so no {points}")
+                raise InputError(f"manipulator '{m.name}' has no anchors, so no {points}")
             return cls(m.anchor_frame, m.anchor_offset) if points == "anchors" else cls(m.keypoint_frame,
                                                                                           m.keypoint_offset)
 
         if points not in ("anchors", "keypoints", "bodies"):
-            raise ValueError(f"points must be 'anchors', 'keypoints' or 'bodies', got '{points}'")
+            raise InputError(f"points must be 'anchors', 'keypoints' or 'bodies', got '{points}'")
         return m.cached(("points", points), build)
 

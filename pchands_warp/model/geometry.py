@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import numpy as np
 
+from pchands_warp.core.errors import InputError
 from pchands_warp.core.transforms import quat_rotate
 from pchands_warp.model.manipulator import CollisionShape, Manipulator
 
@@ -17,7 +18,7 @@ def shape_mesh(shape: CollisionShape) -> tuple[np.ndarray, np.ndarray]:
 
     if shape.kind == "mesh":
         if shape.vertices is None:
-            raise ValueError(f"collision mesh of body '{shape.body}' is not loaded (read {shape.mesh_path} or "
+            raise InputError(f"collision mesh of body '{shape.body}' is not loaded (read {shape.mesh_path} or "
                              "load a converted USD stage)")
         v, f = np.asarray(shape.vertices) * shape.size, np.asarray(shape.faces)
     elif shape.kind == "box":
@@ -38,7 +39,7 @@ def surface_samples(m: Manipulator, spacing: float = 0.005, seed: int = 0) -> tu
     import trimesh
 
     if spacing <= 0:
-        raise ValueError(f"spacing: must be positive, got {spacing}")
+        raise InputError(f"must be positive, got {spacing}", parameter="spacing")
     frames, offsets = [], []
     for k, shape in enumerate(m.collision_shapes):
         v, f = shape_mesh(shape)

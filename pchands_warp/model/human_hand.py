@@ -12,13 +12,15 @@ palmar side -y, flexion positive about +x), so the end-effector frame starts clo
 - Collision: a box palm and a cylinder per phalanx; a distal phalanx is a cylinder capped by a sphere of its
   radius, its front at the fingertip anchor: a rounded fingertip, not a flat end whose rim touches the object at
   one edge point.
-- Anchors (seed 000 §2): per finger one anchor on the palmar side of each phalanx and one at the tip
-  (thumb 0-3, index 4-7, middle 8-11, ring 12-15, little 16-19), two on the palm (20 index side, 21 little side).
+- Anchors (Puang et al. 2025, anchor schema): per finger one anchor on the palmar side of each phalanx and one at the
+  tip (thumb 0-3, index 4-7, middle 8-11, ring 12-15, little 16-19), two on the palm (20 index side, 21 little side).
 """
 
 from __future__ import annotations
 
 import numpy as np
+
+from pchands_warp.core.errors import InputError
 
 HAND_LENGTH = 0.19
 # metacarpal (palm, wrist to MCP), proximal, middle, distal as fractions of hand length (Buchholz et al. 1992)
@@ -71,7 +73,7 @@ def _anchor(index: int, parent: str, xyz: str) -> str:
 def human_hand_urdf(hand_length: float = HAND_LENGTH, name: str = "human_hand_right") -> str:
     """URDF text of a right human hand of the given hand length (metres); see the module docstring."""
     if not 0.1 <= hand_length <= 0.3:
-        raise ValueError(f"hand_length must be between 0.1 and 0.3 m, got {hand_length}")
+        raise InputError(f"hand_length must be between 0.1 and 0.3 m, got {hand_length}")
     L = hand_length
     parts = [f'<?xml version="1.0"?>\n<robot name="{name}">\n', _link("eef_link", 0.001),
              _link("palm_base_link", 0.4, f'<collision><origin xyz="0 0 {0.2 * L:.5f}"/><geometry>'

@@ -10,11 +10,12 @@ from dataclasses import dataclass, field, fields, replace
 
 import numpy as np
 
-from pchands_warp.core.errors import ManipulatorFileError
+from pchands_warp.core.errors import InputError, ManipulatorFileError
 from pchands_warp.core.transforms import quat_rotate
 from pchands_warp.kernels.fk import JOINT_FIXED, JOINT_PRISMATIC, JOINT_REVOLUTE
 from pchands_warp.model import sampling
 from pchands_warp.model.anchors import ANCHOR_NAMES, FINGERTIPS, WRIST_AXIS_LENGTH
+from pchands_warp.model.options import SampleOptions
 
 JOINT_TYPES = {"revolute": JOINT_REVOLUTE, "prismatic": JOINT_PRISMATIC}
 IDENTITY_QUAT = (0.0, 0.0, 0.0, 1.0)
@@ -182,7 +183,7 @@ class Manipulator(_Immutable):
 
     @property
     def n_fingers(self) -> int:
-        """Distinct fingertips: grippers repeat anchors across merged fingers (seed 000 §2)."""
+        """Distinct fingertips: grippers repeat anchors across merged fingers (Puang et al. 2025, anchor schema)."""
         if not self.has_anchors:
             return 0
         tips = set()
@@ -200,29 +201,30 @@ class Manipulator(_Immutable):
         """A copy whose 22 anchors are ``{"A_00": (body name, offset [3] in that body's frame), …}``."""
         missing = [a for a in ANCHOR_NAMES if a not in anchors]
         if missing:
-            raise ValueError(f"with_anchors: missing {missing} (a manipulator has all 22 anchors or none)")
+            raise InputError(f"with_anchors: missing {missing} (a manipulator has all 22 anchors or none)")
         frames = []
         for a in ANCHOR_NAMES:
             body, offset = anchors[a]
             offset = np.asarray(offset, dtype=np.float64)
             if offset.shape != (3,) or not np.all(np.isfinite(offset)):
-                raise ValueError(f"with_anchors: {a} offset must be 3 finite numbers, got {offset.tolist()}")
+                raise InputError(f"with_anchors: {a} offset must be 3 finite numbers, got {offset.tolist()}")
             frames.append(self.body_frame[self.body_index(body)])
         offsets = np.array([np.asarray(anchors[a][1], dtype=np.float64) for a in ANCHOR_NAMES])
         return replace(self, anchor_frame=np.array(frames, dtype=np.int32), anchor_offset=offsets)
 
-    def sample(self, n: int, seed: int = 0, method: str = "uniform", oversample: int = 4) -> np.ndarray:
+    def sample(self, n: int, seed: int = SampleOptions.seed, method: str = SampleOptions.method,
+               oversample: int = 4) -> np.ndarray:
         """Configurations ``[n, dof]`` within the joint limits.
 
         ``method="uniform"`` draws uniformly; ``method="fps"`` draws ``oversample * n`` uniform candidates
         and keeps ``n`` of them by farthest-point sampling in limit-normalised joint space (PCHands data).
         """
         if not isinstance(n, (int, np.integer)) or n < 0:
-            raise ValueError(f"sample: n must be a non-negative integer, got {n!r}")
+            raise InputError(f"sample: n must be a non-negative integer, got {n!r}")
         span = self.upper - self.lower
         unbounded = [self.joint_names[i] for i in np.flatnonzero(~np.isfinite(span))]
         if unbounded:
-            raise ValueError(f"manipulator '{self.name}': joints {unbounded} have no finite limits to sample within")
+            raise InputError(f"manipulator '{self.name}': joints {unbounded} have no finite limits to sample within")
         rng = np.random.default_rng(seed)
         if method == "uniform":
             return self.lower + rng.random((n, self.dof)) * span
@@ -230,7 +232,7 @@ class Manipulator(_Immutable):
             unit = rng.random((max(n, oversample * n), self.dof))
             keep = sampling.farthest_point_indices(unit, n, start=int(rng.integers(len(unit))) if len(unit) else 0)
             return self.lower + unit[keep] * span
-        raise ValueError(f"sample: method must be 'uniform' or 'fps', got '{method}'")
+        raise InputError(f"sample: method must be 'uniform' or 'fps', got '{method}'")
 
 
 def _link_index(source: str, links: list[Link]) -> tuple[dict[str, Link], dict[str | None, list[Link]]]:
@@ -419,8 +421,3 @@ def build_manipulator(
         collision_shapes=[s for s in (collision_shapes or []) if s.body in body_frame],
     )
 
-
-def anchor_world(manipulator: Manipulator, frame_pos: np.ndarray, frame_quat: np.ndarray) -> np.ndarray:
-    """Anchors from frame poses ``[..., n_frames, 3/4]`` (host-side helper for references and plots)."""
-    f = manipulator.anchor_frame
-    return frame_pos[..., f, :] + quat_rotate(frame_quat[..., f, :], manipulator.anchor_offset)

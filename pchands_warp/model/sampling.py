@@ -4,6 +4,8 @@ from __future__ import annotations
 
 import numpy as np
 
+from pchands_warp.core.errors import InputError
+
 
 def farthest_point_indices(points: np.ndarray, n: int, start: int = 0) -> np.ndarray:
     """Indices of ``n`` rows of ``points [N, D]`` chosen greedily, each farthest (Euclidean) from those before.
@@ -12,7 +14,7 @@ def farthest_point_indices(points: np.ndarray, n: int, start: int = 0) -> np.nda
     """
     points = np.asarray(points, dtype=np.float32)
     if not 0 <= n <= len(points):
-        raise ValueError(f"farthest_point_indices: n must be in [0, {len(points)}], got {n}")
+        raise InputError(f"farthest_point_indices: n must be in [0, {len(points)}], got {n}")
     chosen = np.empty(n, dtype=np.int64)
     if n == 0:
         return chosen

@@ -16,6 +16,7 @@ from dataclasses import dataclass, field
 import torch
 
 from pchands_warp.core.autodiff import torch_allocations
+from pchands_warp.core.errors import InputError
 
 TermFn = Callable[[dict], torch.Tensor]
 METHODS = ("adam", "lbfgs")
@@ -30,7 +31,7 @@ class Objective:
     def __post_init__(self):
         for name, entry in self.terms.items():
             if not (isinstance(entry, tuple) and len(entry) == 2 and callable(entry[1])):
-                raise ValueError(f"term '{name}': expected (weight, fn(params) -> energies), got {entry!r}")
+                raise InputError(f"term '{name}': expected (weight, fn(params) -> energies), got {entry!r}")
 
     def evaluate(self, params: dict) -> tuple[torch.Tensor, dict[str, torch.Tensor]]:
         """(total [B] = sum_k w_k E_k, {name: E_k [B]}) at ``params``; zero-weight terms are still evaluated
@@ -59,7 +60,7 @@ def _log(history: dict, step: int, total: torch.Tensor, energies: dict) -> None:
 def _check_params(params: dict) -> None:
     for name, p in params.items():
         if not isinstance(p, torch.Tensor) or not p.is_leaf or not p.requires_grad:
-            raise ValueError(f"params['{name}']: expected a leaf torch tensor with requires_grad=True")
+            raise InputError(f"params['{name}']: expected a leaf torch tensor with requires_grad=True")
 
 
 def minimize(objective: Objective, params: dict[str, torch.Tensor], method: str = "adam", steps: int = 200,
@@ -74,12 +75,13 @@ def minimize(objective: Objective, params: dict[str, torch.Tensor], method: str 
     from tqdm import tqdm
 
     if method not in METHODS:
-        raise ValueError(f"method: expected one of {METHODS}, got '{method}'")
+        raise InputError(f"expected one of {METHODS}, got '{method}'", parameter="method")
     if steps < 0 or log_every < 1:
-        raise ValueError(f"steps must be >= 0 and log_every >= 1, got {steps} and {log_every}")
+        raise InputError(f"steps must be >= 0 and log_every >= 1, got {steps} and {log_every}")
     _check_params(params)
     if cuda_graph and (method != "adam" or callback is not None):
-        raise ValueError("cuda_graph: only Adam without a callback can be captured (the step must replay as is)")
+        raise InputError("only Adam without a callback can be captured (the step must replay as is)",
+                         parameter="cuda_graph")
     values = list(params.values())
     history: dict[str, list[float]] = {}
     start = time.perf_counter()
@@ -131,7 +133,7 @@ def minimize(objective: Objective, params: dict[str, torch.Tensor], method: str 
 def _minimize_graphed(objective, params, values, steps, lr, log_every, lr_schedule, history, bar) -> None:
     """Adam with one iteration captured as a CUDA graph (torch.cuda.graph) and replayed ``steps`` times."""
     if not all(v.is_cuda for v in values):
-        raise ValueError("cuda_graph: every parameter must be a CUDA tensor")
+        raise InputError("cuda_graph: every parameter must be a CUDA tensor")
     with torch_allocations(str(values[0].device)):
         _capture_and_replay(objective, params, values, steps, lr, log_every, lr_schedule, history, bar)
 

@@ -7,6 +7,8 @@ from __future__ import annotations
 import numpy as np
 import torch
 
+from pchands_warp.core.device import resolve_device
+from pchands_warp.core.errors import InputError
 from pchands_warp.core.transforms import quat_to_matrix
 from pchands_warp.kinematics.fk import fk
 from pchands_warp.kinematics.model import PointSet
@@ -51,7 +53,8 @@ class PosedManipulator:
     """``B`` configurations of one manipulator in the world: parameters ``position [B, 3]``, ``rotation
     [B, 6]`` and ``q [B, dof]`` (torch leaves), the root body at ``(position, R(rotation))``."""
 
-    def __init__(self, manipulator: Manipulator, position, rotation, q, device: str = "cpu"):
+    def __init__(self, manipulator: Manipulator, position, rotation, q, device: str | None = None):
+        device = resolve_device(device)
         self.manipulator = manipulator
         self.device = device
         rotation = np.asarray(rotation, dtype=np.float64)
@@ -62,10 +65,10 @@ class PosedManipulator:
 
         self.params = {"position": leaf(position), "rotation": leaf(r6), "q": leaf(q)}
         if self.params["q"].shape[-1] != manipulator.dof:
-            raise ValueError(f"q: expected [B, {manipulator.dof}], got {list(self.params['q'].shape)}")
+            raise InputError(f"expected [B, {manipulator.dof}], got {list(self.params['q'].shape)}", parameter="q")
 
     @classmethod
-    def from_poses(cls, manipulator: Manipulator, poses, q, device: str = "cpu") -> PosedManipulator:
+    def from_poses(cls, manipulator: Manipulator, poses, q, device: str | None = None) -> PosedManipulator:
         """From root poses ``[B, 7]`` (position, quaternion x, y, z, w) and ``q [B, dof]``."""
         poses = np.asarray(poses, dtype=np.float64)
         return cls(manipulator, poses[:, :3], quat_to_matrix(poses[:, 3:]), q, device)

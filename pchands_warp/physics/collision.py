@@ -20,11 +20,12 @@ import warp as wp
 from pchands_warp.core.arrays import check_finite, check_indices, check_shape, kind_of, to_host, to_warp
 from pchands_warp.core.autodiff import Recorder, apply
 from pchands_warp.core.device import device_of, launch_ranges, run_ranges
+from pchands_warp.core.errors import InputError
 from pchands_warp.kernels import collision as kernels
 
 PENETRATION, CLEARANCE, SIGMOID = kernels.PENALTY_PENETRATION, kernels.PENALTY_CLEARANCE, kernels.PENALTY_SIGMOID
-DEFAULT_CLEARANCE = 0.005  # m (seed 003 A.2)
-DEFAULT_STEEPNESS = 20.0  # 1/m (seed 004 eq. 3.8)
+DEFAULT_CLEARANCE = 0.005  # m (RoboEdit supp. §A.2)
+DEFAULT_STEEPNESS = 20.0  # 1/m (Pokhariya, thesis, eq. 3.8)
 FAR = 1.0e6  # m: the query radius (everything)
 SORTED_QUERY_MIN_POINTS = 1 << 16  # CUDA queries of this many points or more run in Morton order
 
@@ -72,11 +73,11 @@ class CollisionMesh:
         check_finite("vertices", vertices)
         check_indices("faces", faces, n_vertices)
         if not n_faces:
-            raise ValueError("faces: a collision mesh needs at least one triangle")
+            raise InputError("a collision mesh needs at least one triangle", parameter="faces")
         faces_host = to_host(faces, np.int64)
         closed, volume = mesh_topology(to_host(vertices, np.float64), faces_host)
         if closed and volume < 0:
-            raise ValueError(f"{name}: the faces point inwards (signed volume {volume:.3g} m^3 < 0), so inside and "
+            raise InputError(f"{name}: the faces point inwards (signed volume {volume:.3g} m^3 < 0), so inside and "
                              "outside would swap; reverse their order (faces[:, ::-1])")
         if not closed:
             warnings.warn(f"{name}: the mesh is not closed and consistently oriented; signed distances take their "
@@ -146,7 +147,7 @@ class CollisionMesh:
         check_shape("points", points, ("P", 3))
         check_finite("points", points)
         if not max_distance > 0:
-            raise ValueError(f"max_distance: must be positive, got {max_distance}")
+            raise InputError(f"must be positive, got {max_distance}", parameter="max_distance")
         return self._query(to_warp("points", points, wp.vec3, self.device), max_distance)
 
     def _per_point(self, points, vertices, tape, value_of):
@@ -194,7 +195,7 @@ class CollisionMesh:
                        steepness: float = DEFAULT_STEEPNESS, vertices=None, tape: wp.Tape | None = None):
         """``(value [P], grad [P, 3])`` of a per-point penalty on the signed distance (see ``penalty``)."""
         if threshold < 0 or steepness <= 0:
-            raise ValueError(f"threshold must be >= 0 and steepness > 0, got {threshold} and {steepness}")
+            raise InputError(f"threshold must be >= 0 and steepness > 0, got {threshold} and {steepness}")
 
         def value_of(rec, q):
             n = q.distance.shape[0]
@@ -274,18 +275,18 @@ def signed_distance(vertices, faces, points, *, device: str | None = None):
 
 
 def penetration(vertices, faces, points, *, device: str | None = None):
-    """``(loss, grad [P, 3])`` with loss = sum_p [-d_p]_+^2: points inside the mesh (seed 003 A.2)."""
+    """``(loss, grad [P, 3])`` with loss = sum_p [-d_p]_+^2: points inside the mesh (RoboEdit supp. §A.2)."""
     return CollisionMesh(vertices, faces, device or device_of(points)).penalty(points, PENETRATION)
 
 
 def clearance(vertices, faces, points, threshold: float = DEFAULT_CLEARANCE, *, device: str | None = None):
     """``(loss, grad [P, 3])`` with loss = sum_p [threshold - d_p]_+^2: points closer than ``threshold``
-    (seed 003 A.2)."""
+    (RoboEdit supp. §A.2)."""
     return CollisionMesh(vertices, faces, device or device_of(points)).penalty(points, CLEARANCE, threshold=threshold)
 
 
 def sigmoid_contact(vertices, faces, points, steepness: float = DEFAULT_STEEPNESS, *, device: str | None = None):
-    """``(loss, grad [P, 3])`` with loss = -sum_p (1 + exp(-k d_p))^-1 (seed 004 eq. 3.8)."""
+    """``(loss, grad [P, 3])`` with loss = -sum_p (1 + exp(-k d_p))^-1 (Pokhariya, thesis, eq. 3.8)."""
     return CollisionMesh(vertices, faces, device or device_of(points)).penalty(points, SIGMOID, steepness=steepness)
 
 

@@ -1,5 +1,5 @@
-"""Contacts over time: hysteresis labelling of distance tracks (seed 003 A.2), point-proximity contact maps,
-instantaneous and accumulated (seed 004 §4.4.2), and IoU / F1 against a reference map (§4.5.2)."""
+"""Contacts over time: hysteresis labelling of distance tracks (RoboEdit supp. §A.2), point-proximity contact
+maps, instantaneous and accumulated (Pokhariya, thesis, §4.4.2), and IoU / F1 against a reference map (§4.5.2)."""
 
 from __future__ import annotations
 
@@ -8,10 +8,11 @@ import warp as wp
 
 from pchands_warp.core.arrays import check_finite, check_shape, common_kind, export, kind_of, to_warp
 from pchands_warp.core.device import device_of
+from pchands_warp.core.errors import InputError
 from pchands_warp.kernels import collision as kernels
 
-CONTACT_THRESHOLD = 0.004  # m (seed 004 §4.5.2)
-EXIT_MARGIN = 0.01  # m wider exit threshold (seed 003 A.2)
+CONTACT_THRESHOLD = 0.004  # m (Pokhariya, thesis, §4.5.2)
+EXIT_MARGIN = 0.01  # m wider exit threshold (RoboEdit supp. §A.2)
 MIN_SEGMENT_FRAMES = 10
 
 
@@ -24,9 +25,9 @@ def label_contacts(distance, enter, exit_margin: float = EXIT_MARGIN,
     """
     d = np.asarray(distance, dtype=np.float64)
     if d.ndim != 2:
-        raise ValueError(f"distance: expected [T, K], got {list(d.shape)}")
+        raise InputError(f"expected [T, K], got {list(d.shape)}", parameter="distance")
     if np.isnan(d).any():
-        raise ValueError("distance: contains NaN")
+        raise InputError("contains NaN", parameter="distance")
     enter = np.broadcast_to(np.asarray(enter, dtype=np.float64), (d.shape[1],))
     active = np.zeros(d.shape, dtype=bool)
     state = np.zeros(d.shape[1], dtype=bool)
@@ -45,7 +46,7 @@ def proximity_distance(queries, points, radius: float = CONTACT_THRESHOLD, *, de
     """Distance ``[N]`` from each query point ``[N, 3]`` to the nearest of ``points [M, 3]``, inf beyond
     ``radius`` (Warp hash-grid queries); same kind as ``queries`` (torch and Warp without host copies)."""
     if not radius > 0:
-        raise ValueError(f"radius: must be positive, got {radius}")
+        raise InputError(f"must be positive, got {radius}", parameter="radius")
     device = device_of(queries, device)
     n = check_shape("queries", queries, ("N", 3))[0]
     m = check_shape("points", points, ("M", 3))[0]
@@ -71,10 +72,10 @@ def contact_map(points, other, threshold: float = CONTACT_THRESHOLD, *, device=N
 
 def accumulated_contact(instantaneous) -> np.ndarray:
     """Accumulated contact map ``[N]``: how many frames each point was in contact, the running sum of the
-    instantaneous maps ``[T, N]`` (seed 004 §4.4.2); ``> 0`` gives the binary map."""
+    instantaneous maps ``[T, N]`` (Pokhariya, thesis, §4.4.2); ``> 0`` gives the binary map."""
     maps = np.asarray(instantaneous, dtype=bool)
     if maps.ndim != 2:
-        raise ValueError(f"instantaneous: expected [T, N], got {list(maps.shape)}")
+        raise InputError(f"expected [T, N], got {list(maps.shape)}", parameter="instantaneous")
     return maps.sum(axis=0)
 
 
@@ -82,7 +83,8 @@ def iou_f1(predicted, reference) -> tuple[float, float]:
     """IoU and F1 of two binary contact maps of the same shape (1.0 for two empty maps)."""
     p, r = np.asarray(predicted, dtype=bool), np.asarray(reference, dtype=bool)
     if p.shape != r.shape:
-        raise ValueError(f"predicted: expected shape {list(r.shape)} like reference, got {list(p.shape)}")
+        raise InputError(f"expected shape {list(r.shape)} like reference, got {list(p.shape)}",
+                         parameter="predicted")
     tp, fp, fn = np.sum(p & r), np.sum(p & ~r), np.sum(~p & r)
     if tp + fp + fn == 0:
         return 1.0, 1.0
@@ -93,5 +95,5 @@ def contact_metrics(predicted_maps, reference_maps) -> dict[str, float]:
     """Mean IoU (mIoU) and mean F1 over pairs of binary contact maps."""
     scores = [iou_f1(p, r) for p, r in zip(predicted_maps, reference_maps, strict=True)]
     if not scores:
-        raise ValueError("contact_metrics: no maps given")
+        raise InputError("contact_metrics: no maps given")
     return {"miou": float(np.mean([s[0] for s in scores])), "f1": float(np.mean([s[1] for s in scores]))}

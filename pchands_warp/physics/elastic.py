@@ -19,6 +19,7 @@ import warp as wp
 from pchands_warp.core.arrays import check_finite, check_indices, check_shape, common_kind, export, kind_of, to_warp
 from pchands_warp.core.autodiff import Recorder, apply
 from pchands_warp.core.device import device_of
+from pchands_warp.core.errors import InputError
 from pchands_warp.kernels import elasticity as kernels
 from pchands_warp.kernels import elasticity_hessian
 
@@ -29,9 +30,9 @@ def lame_parameters(young: float, poisson: float) -> tuple[float, float]:
     """(mu, lambda) from Young's modulus E and Poisson ratio nu: mu = E / (2 (1 + nu)),
     lambda = E nu / ((1 + nu)(1 - 2 nu)). These are the parameters ``neo_hookean`` takes as given."""
     if not -1.0 < poisson < 0.5:
-        raise ValueError(f"poisson: must lie in (-1, 0.5), got {poisson}")
+        raise InputError(f"must lie in (-1, 0.5), got {poisson}", parameter="poisson")
     if not np.isfinite(young) or young <= 0:
-        raise ValueError(f"young: must be a positive finite modulus (Pa), got {young}")
+        raise InputError(f"must be a positive finite modulus (Pa), got {young}", parameter="young")
     return young / (2.0 * (1.0 + poisson)), young * poisson / ((1.0 + poisson) * (1.0 - 2.0 * poisson))
 
 
@@ -67,23 +68,24 @@ class TetModel:
             flat = export(self.volume, kind) < 1e-18
             if bool(flat.any()):
                 first = (flat.nonzero()[:5].reshape(-1) if kind == "torch" else np.flatnonzero(flat)[:5]).tolist()
-                raise ValueError(f"tets: rest tets {first} have zero volume")
+                raise InputError(f"rest tets {first} have zero volume", parameter="tets")
 
     def per_tet(self, name: str, value) -> wp.array:
         """A scalar or a ``[T]`` array of a per-tet parameter as a Warp array on the model's device."""
         if np.ndim(value) == 0 and kind_of(value) == "numpy":
             if not np.isfinite(float(value)):
-                raise ValueError(f"{name}: must be finite, got {value}")
+                raise InputError(f"must be finite, got {value}", parameter=name)
             return wp.full(self.n_tets, float(value), dtype=wp.float32, device=self.device)
         check_shape(name, value, (self.n_tets,))
         check_finite(name, value)
         if getattr(value, "requires_grad", False):
-            raise ValueError(f"{name}: gradients w.r.t. material parameters are not provided; pass a constant")
+            raise InputError("gradients w.r.t. material parameters are not provided; pass a constant",
+                             parameter=name)
         return to_warp(name, value, wp.float32, self.device)
 
     def _materials(self, material: str, mu, lam) -> list[wp.array]:
         if material not in MATERIALS:
-            raise ValueError(f"material: expected one of {MATERIALS}, got '{material}'")
+            raise InputError(f"expected one of {MATERIALS}, got '{material}'", parameter="material")
         return [self.per_tet("mu", mu), self.per_tet("lam", lam)] if material == "neo_hookean" else []
 
     def _energy_kernel(self, material: str):

@@ -10,6 +10,7 @@ import warp as wp
 from pchands_warp.core.arrays import check_finite, check_shape, export, kind_of, to_warp
 from pchands_warp.core.autodiff import torch_stream
 from pchands_warp.core.device import device_of
+from pchands_warp.core.errors import InputError
 from pchands_warp.kernels import collision as kernels
 
 GRID_CELLS = 128  # hash grid resolution per axis
@@ -20,7 +21,7 @@ class NearestPoints:
 
     def __init__(self, points, radius: float, device: str | None = None):
         if not radius > 0:
-            raise ValueError(f"radius: must be positive, got {radius}")
+            raise InputError(f"must be positive, got {radius}", parameter="radius")
         self.device = device_of(points, device)
         self.n_points = check_shape("points", points, ("M", 3))[0]
         check_finite("points", points)

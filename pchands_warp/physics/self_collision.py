@@ -11,6 +11,7 @@ import warp as wp
 from pchands_warp.core.arrays import check_finite, check_shape, to_warp
 from pchands_warp.core.autodiff import Recorder, apply
 from pchands_warp.core.device import device_of, resolve_device
+from pchands_warp.core.errors import InputError
 from pchands_warp.kernels import collision as kernels
 from pchands_warp.kinematics.fk import walk_frames
 from pchands_warp.kinematics.model import kinematics_model
@@ -53,7 +54,7 @@ class SelfCollision:
                  max_vertices: int | None = None, query_radius: float = 1.0e6):
         self.manipulator, self.margin = manipulator, float(margin)
         if not query_radius > margin:
-            raise ValueError(f"query_radius must exceed the margin {margin}, got {query_radius}")
+            raise InputError(f"query_radius must exceed the margin {margin}, got {query_radius}")
         self.query_radius = float(query_radius)
         self.device = resolve_device(device)
         m = manipulator
@@ -132,7 +133,7 @@ class SelfCollision:
         check_finite("q", q)
         device = device_of(q, self.device)
         if device != self.device:
-            raise ValueError(f"q: is on {device}, this SelfCollision was built on {self.device}")
+            raise InputError(f"is on {device}, this SelfCollision was built on {self.device}", parameter="q")
 
         def op(rec: Recorder, q_wp: wp.array):
             loss, grad = self._launch(q_wp, per_pair=False)

@@ -14,6 +14,7 @@ import warp as wp
 from pchands_warp.core.arrays import check_finite, check_indices, check_shape, to_host
 from pchands_warp.core.autodiff import Recorder, apply
 from pchands_warp.core.device import device_of
+from pchands_warp.core.errors import InputError
 from pchands_warp.kernels import elasticity as kernels
 
 WEIGHTINGS = ("uniform", "cotangent")
@@ -27,7 +28,7 @@ def edge_weights(rest: np.ndarray, faces: np.ndarray, weighting: str) -> tuple[n
     negative, which would break the fitted rotations and the Laplacian's normalisation); uniform weights are 1.
     """
     if weighting not in WEIGHTINGS:
-        raise ValueError(f"weighting: expected one of {WEIGHTINGS}, got '{weighting}'")
+        raise InputError(f"expected one of {WEIGHTINGS}, got '{weighting}'", parameter="weighting")
     rest = np.asarray(rest, dtype=np.float64)
     faces = np.asarray(faces, dtype=np.int64)
     pairs, values = [], []
@@ -70,7 +71,8 @@ class SurfaceModel:
     def energy(self, x, regulariser: str = "arap", tape: wp.Tape | None = None):
         """``(energy [V], grad [V, 3])`` of ``"arap"`` (cells with fitted rotations) or ``"laplacian"``."""
         if regulariser not in REGULARISERS:
-            raise ValueError(f"regulariser: expected one of {REGULARISERS}, got '{regulariser}'")
+            raise InputError(f"expected one of {REGULARISERS}, got '{regulariser}'",
+                             parameter="regulariser")
         check_shape("x", x, (self.n_vertices, 3))
         mesh = [self.rest]
         csr = [self.adjacency_start, self.adjacency, self.weight]

@@ -14,8 +14,9 @@ from pathlib import Path
 import numpy as np
 
 from pchands_warp.core.arrays import check_finite, check_indices, check_shape
+from pchands_warp.core.errors import FileFormatError, InputError
 from pchands_warp.io.files import check_output, save_stage_atomically
-from pchands_warp.io.stage import new_stage
+from pchands_warp.io.stage import new_stage, open_stage
 from pchands_warp.io.usd import USD_SUFFIXES
 
 
@@ -31,7 +32,7 @@ def tetrahedralize(vertices, faces, max_volume: float | None = None, min_ratio: 
 
     surface = trimesh.Trimesh(np.asarray(vertices, float), np.asarray(faces, int), process=True)
     if not surface.is_watertight:
-        raise ValueError("vertices/faces: the surface must be closed (watertight) to be tetrahedralized")
+        raise InputError("vertices/faces: the surface must be closed (watertight) to be tetrahedralized")
     kwargs = {"quality": True, "minratio": float(min_ratio), "nobisect": bool(keep_surface)}
     if max_volume is not None:
         kwargs["maxvolume"] = float(max_volume)
@@ -65,12 +66,12 @@ def write_tetmesh(path, nodes, tets, prim_path: str = "/TetMesh", overwrite: boo
 
 def read_tetmesh(path, prim_path: str | None = None) -> tuple[np.ndarray, np.ndarray]:
     """``(nodes [N, 3], tets [T, 4])`` of a ``TetMesh`` prim (the default prim unless ``prim_path``)."""
-    from pxr import Usd, UsdGeom
+    from pxr import UsdGeom
 
-    stage = Usd.Stage.Open(str(path))
+    stage = open_stage(path)
     prim = stage.GetPrimAtPath(prim_path) if prim_path else stage.GetDefaultPrim()
     if not prim or not prim.IsA(UsdGeom.TetMesh):
-        raise ValueError(f"{path}: {prim_path or 'default prim'} is not a TetMesh")
+        raise FileFormatError(f"{path}: {prim_path or 'default prim'} is not a TetMesh")
     mesh = UsdGeom.TetMesh(prim)
     return (np.asarray(mesh.GetPointsAttr().Get(), dtype=np.float64),
             np.asarray(mesh.GetTetVertexIndicesAttr().Get(), dtype=np.int64).reshape(-1, 4))

@@ -1,5 +1,5 @@
-"""Cleaning motions as synergy primitives (seed 001): PCA on z-scored joints, ProMPs on the PC scores, via-point
-conditioning, time scaling and composition of a task library, executed in the wipe task."""
+"""Cleaning motions as synergy primitives (Pham et al., cleaning tasks): PCA on z-scored joints, ProMPs on the PC
+scores, via-point conditioning, time scaling and composition of a task library, executed in the wipe task."""
 
 from pchands_warp.primitives.compose import best_single, blend, product_of_experts
 from pchands_warp.primitives.data import FLEXION_JOINTS, LIBRARY, TASKS, CleaningData, DataError, load_cleaning_data

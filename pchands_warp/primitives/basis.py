@@ -1,4 +1,4 @@
-"""Normalised Gaussian basis functions over the phase [0, 1] (seed 001 §3.5, eq. 1: y(φ) = Φ(φ) w).
+"""Normalised Gaussian basis functions over the phase [0, 1] (Pham et al. (cleaning tasks) §3.5, eq. 1: y(φ) = Φ(φ) w).
 
 M Gaussians with centres ``linspace(0, 1, M)`` and a common standard deviation σ (phase units), divided by their sum
 at every phase. The default σ is movement_primitives' width, σ² = h = −1 / (8 M² ln 0.7) (neighbours overlap at 0.7).
@@ -10,6 +10,8 @@ import math
 from dataclasses import dataclass
 
 import torch
+
+from pchands_warp.core.errors import InputError
 
 OVERLAP = 0.7
 
@@ -27,9 +29,9 @@ class Basis:
     @classmethod
     def make(cls, n_basis: int, width: float | None = None) -> Basis:
         if n_basis < 1:
-            raise ValueError(f"n_basis must be >= 1, got {n_basis}")
+            raise InputError(f"n_basis must be >= 1, got {n_basis}")
         if width is not None and not width > 0:
-            raise ValueError(f"basis width must be > 0, got {width}")
+            raise InputError(f"basis width must be > 0, got {width}")
         return cls(int(n_basis), float(width) if width is not None else default_width(n_basis))
 
     def _gaussians(self, phase: torch.Tensor) -> tuple[torch.Tensor, torch.Tensor]:

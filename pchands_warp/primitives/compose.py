@@ -1,4 +1,4 @@
-"""Composing a library of expert ProMPs to approximate unseen trajectories (seed 001 §3.6).
+"""Composing a library of expert ProMPs to approximate unseen trajectories (Pham et al. (cleaning tasks) §3.6).
 
 - ``best_single``: the expert whose mean trajectory is closest to the target in the least-squares sense.
 - ``blend``: the convex combination of expert means (weights ≥ 0, summing to 1) closest to the target, with a
@@ -15,6 +15,7 @@ from itertools import product
 
 import torch
 
+from pchands_warp.core.errors import InputError
 from pchands_warp.primitives.promp import ProMP
 from pchands_warp.primitives.tensors import as_tensor, output
 
@@ -47,7 +48,7 @@ def blend(experts, targets, ridge: float = 1e-3):
     m = as_tensor("experts", experts, y)
     e = m.shape[0]
     if not 1 <= e <= MAX_BLEND_EXPERTS:
-        raise ValueError(f"blend takes 1 to {MAX_BLEND_EXPERTS} experts, got {e}")
+        raise InputError(f"blend takes 1 to {MAX_BLEND_EXPERTS} experts, got {e}")
     flat_m = m.reshape(e, -1)
     n = flat_m.shape[1]
     gram = flat_m @ flat_m.T / n

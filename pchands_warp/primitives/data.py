@@ -1,4 +1,5 @@
-"""Cleaning demonstrations: finger-joint trajectories per task, participant and segment (seed 001 §3.3–3.4).
+"""Cleaning demonstrations: finger-joint trajectories per task, participant and segment (Pham et al. (cleaning tasks)
+§3.3–3.4).
 
 A data set is a list of segments (one cleaning stroke each) of any length, each with its task, participant and
 segment number, sample times (s) and joint angles (rad) under named joints. Files:
@@ -12,9 +13,9 @@ segment number, sample times (s) and joint angles (rad) under named joints. File
 
 Every segment needs at least 4 samples, finite values and strictly increasing times; anything else is refused
 with one line naming the file and the field. ``resampled(T)`` time-normalises every segment to T phases over
-[0, 1] by cubic-spline interpolation (seed 001 §3.4).
+[0, 1] by cubic-spline interpolation (Pham et al. (cleaning tasks) §3.4).
 
-The bundled default (``stages_usd/primitives/cleaning_synthetic.npz``) is synthetic: the seed's recordings are not
+The bundled default (``stages_usd/primitives/cleaning_synthetic.npz``) is synthetic: the paper's recordings are not
 public. ``tools/make_cleaning_data.py`` writes it and says how it is made.
 """
 
@@ -27,10 +28,12 @@ from pathlib import Path
 
 import numpy as np
 
+from pchands_warp.core.errors import FileFormatError, InputError
 from pchands_warp.io.files import atomic_path
 from pchands_warp.io.library import stages_dir
 
-# The thirteen cleaning tasks of seed 001 (Table 2 and §3.2); the first five are its training library.
+# The thirteen cleaning tasks of Pham et al. (cleaning tasks), Table 2 and §3.2; the first five are its training
+# library.
 TASKS = {
     "corner_rotational_thumb": "scrubbing a table corner with a rotational motion of the thumb",
     "corner_edge_thumb": "wiping along a table corner's edge with the thumb",
@@ -47,7 +50,8 @@ TASKS = {
     "corner_two_fingers_rotational": "scrubbing a table corner with a rotational motion of the index and middle",
 }
 LIBRARY = tuple(list(TASKS)[:5])
-# Seed 001 §3.4: the 15-DOF set is flexion/extension only (MCP, PIP, DIP of the fingers; CMC, MCP, IP of the thumb)
+# Pham et al. (cleaning tasks) §3.4: the 15-DOF set is flexion/extension only (MCP, PIP, DIP of the fingers; CMC,
+# MCP, IP of the thumb)
 FLEXION_JOINTS = tuple(f"{f}_{j}" for f in ("index", "middle", "ring", "little") for j in ("mcp", "pip", "dip")) + \
     ("thumb_cmc", "thumb_mcp", "thumb_ip")
 NPZ_FIELDS = ("joint_names", "task", "participant", "segment", "offsets", "time", "q")
@@ -55,7 +59,7 @@ CSV_COLUMNS = ("task", "participant", "segment", "time")
 MIN_SAMPLES = 4
 
 
-class DataError(ValueError):
+class DataError(FileFormatError):
     """A demonstration file is malformed; the message names the file and the field."""
 
 
@@ -88,14 +92,14 @@ class CleaningData:
 
     def indices(self, task: str) -> np.ndarray:
         if task not in self.task:
-            raise ValueError(f"{self.source}: no task '{task}' (it has: {', '.join(self.tasks)})")
+            raise InputError(f"{self.source}: no task '{task}' (it has: {', '.join(self.tasks)})")
         return np.flatnonzero(np.array(self.task) == task)
 
     def select(self, joints) -> CleaningData:
         """The same segments with only ``joints`` (names), in that order."""
         missing = [j for j in joints if j not in self.joint_names]
         if missing:
-            raise ValueError(f"{self.source}: no joint(s) {', '.join(missing)} (it has: {', '.join(self.joint_names)})")
+            raise InputError(f"{self.source}: no joint(s) {', '.join(missing)} (it has: {', '.join(self.joint_names)})")
         cols = [self.joint_names.index(j) for j in joints]
         return CleaningData(list(joints), self.task, self.participant, self.segment, self.time,
                             [q[:, cols] for q in self.q], self.source)
@@ -177,7 +181,7 @@ def _load_npz(path: Path) -> CleaningData:
     except (OSError, ValueError) as err:
         if isinstance(err, DataError):
             raise
-        raise DataError(f"{path}: not a readable .npz without pickles ({err})") from None
+        raise DataError(f"{path}: not a readable .npz without pickles ({err})") from err
     names = a["joint_names"]
     if names.ndim != 1 or names.dtype.kind != "U" or len(names) == 0:
         raise DataError(f"{path}: field 'joint_names' must be a non-empty 1-D array of strings")

@@ -1,8 +1,8 @@
-"""The seed 001 evaluations on a data set: reconstruction (Table 3), error against the number of bases (Table 4),
-cross-task composition (Table 5), and the fit time of PCA + ProMP against ProMP in joint space (§4.2).
+"""The evaluations of Pham et al. (cleaning tasks) on a data set: reconstruction (Table 3), error against the number of
+bases (Table 4), cross-task composition (Table 5), and the fit time of PCA + ProMP against ProMP in joint space (§4.2).
 
 Errors are measured in the z-scored joint space of the library's PCA (every joint divided by its standard
-deviation over the library segments), as the seed's percentages are: for each demonstration the mean squared
+deviation over the library segments), as the paper's percentages are: for each demonstration the mean squared
 error over all phases and joints, then averaged over the demonstrations of a task, and over tasks.
 """
 
@@ -13,6 +13,7 @@ import math
 import numpy as np
 import torch
 
+from pchands_warp.core.errors import InputError
 from pchands_warp.core.timing import best_of
 from pchands_warp.primitives.compose import best_single, blend, product_of_experts
 from pchands_warp.primitives.data import CleaningData
@@ -20,7 +21,7 @@ from pchands_warp.primitives.model import DEFAULT_SAMPLES, fit_synergy_promps, p
 from pchands_warp.primitives.pca import PCA
 from pchands_warp.primitives.promp import ProMP
 
-BASIS_COUNTS = (2, 3, 4, 5, 10, 15, 20, 25, 30, 35, 40)  # seed 001 Table 4
+BASIS_COUNTS = (2, 3, 4, 5, 10, 15, 20, 25, 30, 35, 40)  # Pham et al. (cleaning tasks) Table 4
 PLATEAU = 0.01  # the plateau starts where the error is within 1 % of the error at the most bases
 
 
@@ -87,7 +88,7 @@ def composition(data: CleaningData, library, joints=None, n_basis: int = 20, var
     library = list(library)
     held_out = [t for t in data.tasks if t not in library]
     if not held_out:
-        raise ValueError(f"{data.source}: every task is in the library; composition needs held-out tasks")
+        raise InputError(f"{data.source}: every task is in the library; composition needs held-out tasks")
     pca, experts = fit_synergy_promps(Y, data.task, library, library, variance=variance, n_basis=n_basis)
     T = Y.shape[1]
     means = experts.mean(T)  # [E, T, k]

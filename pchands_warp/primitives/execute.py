@@ -1,7 +1,9 @@
-"""The wipe task driven by a cleaning primitive (seed 001 §4.3): decoded ProMP trajectories replayed on a hand.
+"""The wipe task driven by a cleaning primitive (Pham et al. (cleaning tasks) §4.3): decoded ProMP trajectories replayed
+on a hand.
 
 One ProMP cycle (phase 0 → 1 over the task's mean stroke duration, times the time scaling) is one wipe stroke out
-and back; the wipe runs two. The calibration is seed 001 §3.1's per-joint offset and gain, retargeted:
+and back; the wipe runs two. The calibration is the per-joint offset and gain of Pham et al. (cleaning tasks) §3.1,
+retargeted:
 
     q_hand(φ) = q_open + g · R (q(φ) − q̄)
 
@@ -20,13 +22,15 @@ from pathlib import Path
 
 import numpy as np
 
+from pchands_warp.core.errors import InputError
 from pchands_warp.grasp.scripted import open_configuration
 from pchands_warp.io.library import load_manipulator
 from pchands_warp.primitives.model import PrimitiveModel
+from pchands_warp.primitives.options import WipeReplayOptions
 from pchands_warp.primitives.retarget import retarget_matrix
 from pchands_warp.tasks.wipe import WIPE_STROKES, wipe
 
-GAIN = 0.35
+GAIN = WipeReplayOptions.gain
 CYCLE_SAMPLES = 51  # phases per stroke cycle handed to the wipe planner
 
 
@@ -37,11 +41,12 @@ def parse_via(spec: str) -> tuple[float, str, float]:
         joint, value = rest.split("=", 1)
         return float(phase), joint.strip(), float(value)
     except ValueError:
-        raise ValueError(f"--via {spec}: expected PHASE:JOINT=VALUE, e.g. 0.5:index_mcp=0.9") from None
+        raise InputError(f"{spec}: expected PHASE:JOINT=VALUE, e.g. 0.5:index_mcp=0.9", parameter="via") from None
 
 
-def finger_cycle(model: PrimitiveModel, task: str, hand: str = "shadow_hand_right", via=(), via_std: float = 0.01,
-                 time_scale: float = 1.0, samples: int = 0, seed: int = 0, gain: float = GAIN,
+def finger_cycle(model: PrimitiveModel, task: str, hand: str = WipeReplayOptions.hand, via=(),
+                 via_std: float = WipeReplayOptions.via_std, time_scale: float = WipeReplayOptions.time_scale,
+                 samples: int = WipeReplayOptions.samples, seed: int = WipeReplayOptions.seed, gain: float = GAIN,
                  n: int = CYCLE_SAMPLES) -> tuple[np.ndarray, np.ndarray]:
     """times ``[n]`` (s, one cycle) and hand targets ``[1 + samples, n, dof]``: the (conditioned) mean, then draws."""
     m = load_manipulator(hand)
@@ -56,8 +61,9 @@ def finger_cycle(model: PrimitiveModel, task: str, hand: str = "shadow_hand_righ
     return np.linspace(0.0, promp.duration, n), np.clip(q, m.lower, m.upper)
 
 
-def replay(model: PrimitiveModel, task: str, hand: str = "shadow_hand_right", via=(), via_std: float = 0.01,
-           time_scale: float = 1.0, samples: int = 0, seed: int = 0, gain: float = GAIN, out=None,
+def replay(model: PrimitiveModel, task: str, hand: str = WipeReplayOptions.hand, via=(),
+           via_std: float = WipeReplayOptions.via_std, time_scale: float = WipeReplayOptions.time_scale,
+           samples: int = WipeReplayOptions.samples, seed: int = WipeReplayOptions.seed, gain: float = GAIN, out=None,
            overwrite: bool = False, device=None, progress: bool = False) -> dict:
     """Run the wipe task on ``hand`` with the primitive of ``task`` (see the module docstring); the wipe summary
     with the cycle duration. ``out``: also write the simulation record (``out.npz``, ``out.usda``)."""

@@ -1,7 +1,8 @@
-"""A library of cleaning primitives: one PCA synergy space and one ProMP per task on its PC scores (seed 001 §3.4–3.5).
+"""A library of cleaning primitives: one PCA synergy space and one ProMP per task on its PC scores
+(Pham et al. (cleaning tasks) §3.4–3.5).
 
 ``PrimitiveModel.fit`` time-normalises every segment, fits the PCA on the segments of the library tasks (the
-seed's five training tasks where the data has them), projects every segment onto it and fits one ProMP per task
+paper's five training tasks where the data has them), projects every segment onto it and fits one ProMP per task
 on the score trajectories in one batched call. Joint via points are linear observations of the scores
 (q_j = mean_j + D_j s), so conditioning a joint stays exact in the score space.
 
@@ -18,6 +19,7 @@ from pathlib import Path
 import numpy as np
 import torch
 
+from pchands_warp.core.errors import FileFormatError, InputError
 from pchands_warp.io.files import atomic_path, check_output
 from pchands_warp.primitives.basis import Basis
 from pchands_warp.primitives.data import LIBRARY, CleaningData
@@ -65,14 +67,14 @@ class PrimitiveModel:
     def fit(cls, data: CleaningData, joints=None, library=None, variance: float = 0.9, n_components: int | None = None,
             n_basis: int = 20, width: float | None = None, ridge: float | None = None,
             samples: int = DEFAULT_SAMPLES) -> PrimitiveModel:
-        """Fit on ``data`` (restricted to ``joints`` if given); ``library`` defaults to the seed's five training
+        """Fit on ``data`` (restricted to ``joints`` if given); ``library`` defaults to the paper's five training
         tasks where present, else every task. See the module docstring."""
         digest = data.digest()  # of the data as given, before any joint selection
         data = data.select(joints) if joints is not None else data
         library = list(library) if library is not None else [t for t in LIBRARY if t in data.tasks] or data.tasks
         missing = [t for t in library if t not in data.tasks]
         if missing:
-            raise ValueError(f"{data.source}: library task(s) {', '.join(missing)} not in the data")
+            raise InputError(f"{data.source}: library task(s) {', '.join(missing)} not in the data")
         pca, promps = fit_synergy_promps(data.resampled(samples), data.task, data.tasks, library, variance=variance,
                                          n_components=n_components, n_basis=n_basis, width=width, ridge=ridge)
         durations = np.array([data.durations[data.indices(t)].mean() for t in data.tasks])
@@ -82,7 +84,7 @@ class PrimitiveModel:
 
     def index(self, task: str) -> int:
         if task not in self.tasks:
-            raise ValueError(f"no task '{task}' in this model (it has: {', '.join(self.tasks)})")
+            raise InputError(f"no task '{task}' in this model (it has: {', '.join(self.tasks)})")
         return self.tasks.index(task)
 
     def promp(self, task: str) -> ProMP:
@@ -102,9 +104,9 @@ class PrimitiveModel:
         rows = []
         for phase, joint, _ in via:
             if joint not in self.joint_names:
-                raise ValueError(f"via point: no joint '{joint}' in this model (it has: {', '.join(self.joint_names)})")
+                raise InputError(f"via point: no joint '{joint}' in this model (it has: {', '.join(self.joint_names)})")
             if not 0.0 <= phase <= 1.0:
-                raise ValueError(f"via point: phase must be in [0, 1], got {phase}")
+                raise InputError(f"via point: phase must be in [0, 1], got {phase}")
             rows.append(self.joint_names.index(joint))
         observe = self.pca.decode_matrix[rows][:, None, :]  # [K, 1, k]
         y = torch.tensor([[value] for _, _, value in via], dtype=self.pca.mean.dtype) - self.pca.mean[rows, None]
@@ -132,11 +134,11 @@ class PrimitiveModel:
             payload = torch.load(path, weights_only=True)
             meta, a = json.loads(payload["meta"]), payload["arrays"]
         except (OSError, RuntimeError, KeyError, TypeError, ValueError, EOFError, pickle.UnpicklingError) as err:
-            raise ValueError(f"{path}: not a primitives model file (expected a .pt written by "
+            raise FileFormatError(f"{path}: not a primitives model file (expected a .pt written by "
                              f"`pchands primitives fit`; "
-                             f"{type(err).__name__})") from None
+                             f"{type(err).__name__})") from err
         if meta.get("format") != FORMAT:
-            raise ValueError(f"{path}: format '{meta.get('format')}' is not {FORMAT}")
+            raise FileFormatError(f"{path}: format '{meta.get('format')}' is not {FORMAT}")
         pca = PCA(a["pca_mean"], a["pca_scale"], a["pca_components"], a["pca_variance"], numpy=True)
         promps = ProMP(a["weight_mean"], a["weight_cov"], pca.n_components, Basis(meta["n_basis"], meta["width"]),
                        numpy=True)

@@ -1,4 +1,4 @@
-"""PCA of z-scored joint angles: the synergy space of seed 001 §3.4 and §4.1.
+"""PCA of z-scored joint angles: the synergy space of Pham et al. (cleaning tasks) §3.4 and §4.1.
 
 Every joint is centred and divided by its standard deviation over the data (population std; a joint that never
 moves keeps scale 1), then the principal directions are the eigenvectors of their covariance (the joints'
@@ -13,6 +13,7 @@ from dataclasses import dataclass
 
 import torch
 
+from pchands_warp.core.errors import InputError
 from pchands_warp.primitives.tensors import as_tensor, output
 
 
@@ -33,7 +34,7 @@ class PCA:
         d = X.shape[-1]
         flat = X.reshape(-1, d)
         if len(flat) < 2:
-            raise ValueError(f"X: PCA needs at least two samples, got {len(flat)}")
+            raise InputError(f"X: PCA needs at least two samples, got {len(flat)}")
         mean = flat.mean(0)
         std = flat.std(0, correction=0)
         scale = torch.where(std > 1e-12, std, torch.ones_like(std))
@@ -42,11 +43,11 @@ class PCA:
         var, vt = values.flip(0).clamp_min(0.0), vectors.flip(1).T
         if n_components is None:
             if not 0 < variance <= 1:
-                raise ValueError(f"variance threshold must be in (0, 1], got {variance}")
+                raise InputError(f"variance threshold must be in (0, 1], got {variance}")
             ratio = torch.cumsum(var, 0) / var.sum()
             n_components = int((ratio < variance - 1e-12).sum()) + 1
         if not 1 <= n_components <= d:
-            raise ValueError(f"n_components must be between 1 and {d}, got {n_components}")
+            raise InputError(f"n_components must be between 1 and {d}, got {n_components}")
         comps = vt[:n_components]
         signs = torch.sign(comps.gather(1, comps.abs().argmax(1, keepdim=True)))
         return cls(mean, scale, comps * signs, var, numpy)

@@ -1,9 +1,10 @@
-"""Probabilistic movement primitives over the phase [0, 1] (Paraschos et al. 2013; seed 001 §3.5), batched in torch.
+"""Probabilistic movement primitives over the phase [0, 1] (Paraschos et al. 2013; Pham et al. (cleaning tasks) §3.5),
+batched in torch.
 
 A ProMP is a Gaussian over basis weights, w ~ N(μ_w, Σ_w), with y_j(φ) = Φ(φ) w_j for every dimension j
-(seed 001 eq. 1). Weights are laid out dimension-major — the M weights of dimension 0, then dimension 1, … —
-as movement_primitives does: ``weight_mean [*B, d·M]``, ``weight_cov [*B, d·M, d·M]``, where ``*B`` are batch
-dimensions (one ProMP per task of a library, for instance). Everything is closed form and runs on the device
+(Pham et al. (cleaning tasks) eq. 1). Weights are laid out dimension-major — the M weights of dimension 0, then
+dimension 1, … — as movement_primitives does: ``weight_mean [*B, d·M]``, ``weight_cov [*B, d·M, d·M]``, where ``*B`` are
+batch dimensions (one ProMP per task of a library, for instance). Everything is closed form and runs on the device
 of the tensors it was fitted from; a ProMP fitted from numpy answers in numpy.
 """
 
@@ -13,6 +14,7 @@ from dataclasses import dataclass, replace
 
 import torch
 
+from pchands_warp.core.errors import InputError
 from pchands_warp.primitives.basis import Basis
 from pchands_warp.primitives.tensors import as_tensor, output
 
@@ -35,21 +37,21 @@ class ProMP:
             basis: str = "gaussian", mask=None, duration: float = 1.0) -> ProMP:
         """Fit from demonstrations ``Y [*B, N, T, d]`` sampled uniformly over the phase [0, 1].
 
-        Per demonstration the weights are the ridge solution w = (ΦᵀΦ + λI)⁻¹ Φᵀ y (seed 001 §3.5); μ_w is their
-        mean and Σ_w their sample covariance (``np.cov``, N − 1) over the N demonstrations, per batch entry.
-        ``mask [*B, N]`` (bool) marks which demonstrations exist where batch entries have fewer.
+        Per demonstration the weights are the ridge solution w = (ΦᵀΦ + λI)⁻¹ Φᵀ y (Pham et al. (cleaning tasks) §3.5);
+        μ_w is their mean and Σ_w their sample covariance (``np.cov``, N − 1) over the N demonstrations, per batch
+        entry. ``mask [*B, N]`` (bool) marks which demonstrations exist where batch entries have fewer.
         ``basis="gaussian"``: ``width`` (σ, phase units; default movement_primitives' width) and ``ridge``
         (default 1e-6) are free. ``basis="movement_primitives"``: its conventions exactly (width from the 0.7
         overlap, ridge 1e-12), for users switching from it.
         """
         if basis not in BASES:
-            raise ValueError(f"basis must be one of {', '.join(BASES)}, got '{basis}'")
+            raise InputError(f"basis must be one of {', '.join(BASES)}, got '{basis}'")
         if basis == "movement_primitives" and (width is not None or ridge is not None):
-            raise ValueError("basis='movement_primitives' fixes width and ridge; use basis='gaussian' to set them")
+            raise InputError("basis='movement_primitives' fixes width and ridge; use basis='gaussian' to set them")
         numpy = not isinstance(Y, torch.Tensor)
         Y = as_tensor("Y", Y)
         if Y.ndim < 3:
-            raise ValueError(f"Y: expected shape [*B, N, T, d], got {list(Y.shape)}")
+            raise InputError(f"Y: expected shape [*B, N, T, d], got {list(Y.shape)}")
         *batch, n, steps, d = Y.shape
         b = Basis.make(n_basis, width)
         lam = DEFAULT_RIDGE[basis] if ridge is None else float(ridge)
@@ -61,7 +63,7 @@ class ProMP:
             torch.as_tensor(mask, device=Y.device).to(Y.dtype).expand(*batch, n)
         count = m.sum(-1)
         if bool((count < 2).any()):
-            raise ValueError("every ProMP needs at least two demonstrations")
+            raise InputError("every ProMP needs at least two demonstrations")
         mean = (m[..., None] * w).sum(-2) / count[..., None]
         centred = (w - mean[..., None, :]) * m[..., None]
         cov = centred.transpose(-1, -2) @ centred / (count - 1)[..., None, None]
@@ -91,7 +93,7 @@ class ProMP:
             return self.basis.values(phase)
         if derivative == 1:
             return self.basis.derivatives(phase) / self.duration
-        raise ValueError(f"derivative must be 0 (positions) or 1 (velocities), got {derivative}")
+        raise InputError(f"derivative must be 0 (positions) or 1 (velocities), got {derivative}")
 
     def _weights(self, w: torch.Tensor) -> torch.Tensor:
         return w.reshape(*w.shape[:-1], self.n_dims, self.basis.n_basis)
@@ -154,13 +156,14 @@ class ProMP:
             as_tensor("observe", observe, like)
         a = a.expand(k, *a.shape) if a.ndim == 2 else a
         if a.ndim != 3 or a.shape[0] != k or a.shape[2] != self.n_dims:
-            raise ValueError(f"observe: expected [o, {self.n_dims}] or [{k}, o, {self.n_dims}], got {list(a.shape)}")
+            raise InputError(f"expected [o, {self.n_dims}] or [{k}, o, {self.n_dims}], got {list(a.shape)}",
+                             parameter="observe")
         o = a.shape[1]
         y = as_tensor("y", y, like)
         y = y[..., None, :] if _is_scalar(phase) and y.ndim >= 1 else y
         if y.ndim < 2 or tuple(y.shape[-2:]) != (k, o):
-            raise ValueError(f"y: expected shape [{k}, {o}] for {k} phase(s) and {o} observed value(s), "
-                             f"got {list(y.shape)}")
+            raise InputError(f"expected shape [{k}, {o}] for {k} phase(s) and {o} observed value(s), "
+                             f"got {list(y.shape)}", parameter="y")
         y = y.reshape(*y.shape[:-2], k * o)
         h = torch.einsum("km,krj->krjm", self._rows(phases, derivative), a).reshape(k * o, -1)  # [K·o, d·M]
         r = self._noise(cov, k, o)
@@ -183,13 +186,14 @@ class ProMP:
         if c.shape == (o, o):
             c = c.expand(k, o, o)
         if c.shape != (k, o, o):
-            raise ValueError(f"cov: expected a variance, [{o}, {o}] or [{k}, {o}, {o}], got {list(c.shape)}")
+            raise InputError(f"expected a variance, [{o}, {o}] or [{k}, {o}, {o}], got {list(c.shape)}",
+                             parameter="cov")
         return torch.block_diag(*c)
 
     def time_scaled(self, factor: float) -> ProMP:
         """The same distribution over the phase, executed ``factor`` times slower (duration × factor)."""
         if not factor > 0:
-            raise ValueError(f"time-scaling factor must be > 0, got {factor}")
+            raise InputError(f"time-scaling factor must be > 0, got {factor}")
         return replace(self, duration=self.duration * float(factor))
 
 

@@ -1,6 +1,6 @@
-"""What a primitives model shows: the seed 001 tables in form (components for 90 % variance, reconstruction,
-error against the number of bases, composition of held-out tasks, fit times) and their figures, and the figures of
-a wipe replay. Figures are drawn on ``matplotlib.figure.Figure`` (no pyplot, no backend change)."""
+"""What a primitives model shows: the tables of Pham et al. (cleaning tasks) in form (components for 90 % variance,
+reconstruction, error against the number of bases, composition of held-out tasks, fit times) and their figures, and the
+figures of a wipe replay. Figures are drawn on ``matplotlib.figure.Figure`` (no pyplot, no backend change)."""
 
 from __future__ import annotations
 
@@ -16,7 +16,8 @@ from pchands_warp.primitives import evaluate
 from pchands_warp.primitives.data import FLEXION_JOINTS, CleaningData
 from pchands_warp.primitives.model import PrimitiveModel
 
-SEED_COMPONENTS = {"20 DOF": {80: 5, 90: 7, 95: 9}, "15 DOF": {80: 3, 90: 5, 95: 7}}  # seed 001 §4.1
+# Pham et al. (cleaning tasks) §4.1: components for 80 / 90 / 95 % of the variance
+SEED_COMPONENTS = {"20 DOF": {80: 5, 90: 7, 95: 9}, "15 DOF": {80: 3, 90: 5, 95: 7}}
 METHODS = {"pca_promp": "PCA + ProMP", "promp": "ProMP in joint space", "empirical": "empirical mean"}
 COMPOSITIONS = {"best_single": "best single", "blend": "convex blend", "poe": "product of experts"}
 
@@ -55,7 +56,7 @@ def format_tables(result: dict) -> str:
     names = list(configs)
     lines = ["## Components for a share of the variance (PCA on the library's z-scored joints)", ""]
     seed = [n for n in names if n in SEED_COMPONENTS]
-    lines += _table(["share", *names, *(f"seed 001, {n}" for n in seed)],
+    lines += _table(["share", *names, *(f"Pham et al., {n}" for n in seed)],
                     [[f"{v} %", *(str(configs[n]["variance"][f"k{v}"]) for n in names),
                       *(str(SEED_COMPONENTS[n][v]) for n in seed)] for v in (80, 90, 95)])
     lines += ["", f"## Reconstruction of the library tasks (MSE, z-scored joints; M = {result['n_basis']})", ""]

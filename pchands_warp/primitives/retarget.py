@@ -1,7 +1,7 @@
 """Joint-to-joint retargeting of the 20 human finger joints (``human_hand_right`` order) to a simulated hand.
 
-Seed 001 §3.1 maps glove joints one to one onto the Shadow hand with a per-joint offset and gain. The Shadow
-hand has 18 independent joints, so the map is linear, ``q_shadow = R q_human`` (``SHADOW_FROM_HUMAN``):
+Pham et al. (cleaning tasks) §3.1 map glove joints one to one onto the Shadow hand with a per-joint offset and gain. The
+Shadow hand has 18 independent joints, so the map is linear, ``q_shadow = R q_human`` (``SHADOW_FROM_HUMAN``):
 
 - index, middle, ring, little: abduction → J4 (``*0``), MCP → J3 (``*1``), and the mean of PIP and DIP → the
   coupled J2 (``*2``; the Shadow DIP follows it one to one, so the total curl of the two distal joints is kept).
@@ -18,6 +18,7 @@ from __future__ import annotations
 
 import numpy as np
 
+from pchands_warp.core.errors import InputError
 from pchands_warp.model.manipulator import Manipulator
 
 HUMAN_JOINTS = tuple(f"{f}_{j}" for f in ("index", "middle", "ring", "little") for j in ("abd", "mcp", "pip",
@@ -41,13 +42,13 @@ def retarget_matrix(hand: Manipulator, joint_names) -> np.ndarray:
     names = list(joint_names)
     unknown = [j for j in names if j not in HUMAN_JOINTS]
     if unknown:
-        raise ValueError(f"joints {', '.join(unknown)} are not human-hand joints ({', '.join(HUMAN_JOINTS)})")
+        raise InputError(f"joints {', '.join(unknown)} are not human-hand joints ({', '.join(HUMAN_JOINTS)})")
     if hand.name == "human_hand_right":
         table = {j: {j: 1.0} for j in HUMAN_JOINTS}
     elif hand.name == "shadow_hand_right":
         table = SHADOW_FROM_HUMAN
     else:
-        raise ValueError(f"no retargeting to '{hand.name}' (human_hand_right and shadow_hand_right have one)")
+        raise InputError(f"no retargeting to '{hand.name}' (human_hand_right and shadow_hand_right have one)")
     r = np.zeros((hand.dof, len(names)))
     for row, joint in enumerate(hand.joint_names):
         for human, coefficient in table[joint].items():

@@ -10,7 +10,7 @@ from pchands_warp.core.arrays import check_finite, kind_of
 
 def as_tensor(name: str, x, like: torch.Tensor | None = None) -> torch.Tensor:
     """``x`` as a floating torch tensor: numpy becomes float64 (or ``like``'s dtype and device), torch keeps its own
-    dtype and device unless ``like`` is given. NaN or inf raise ValueError naming ``name``."""
+    dtype and device unless ``like`` is given. NaN or inf raise InputError naming ``name``."""
     check_finite(name, x)
     if kind_of(x) == "torch":
         t = x if x.is_floating_point() else x.double()

@@ -60,7 +60,8 @@ def profile_capture(rig=None, config=None, views: int | None = None, device: str
     import warp as wp
 
     from pchands_warp import render
-    from pchands_warp.capture.fit import FitConfig, Renderer
+    from pchands_warp.capture.fit import Renderer
+    from pchands_warp.capture.options import FitConfig
     from pchands_warp.capture.rays import view_rays
     from pchands_warp.capture.reconstruct import reconstruct
     from pchands_warp.capture.rig import load_rig

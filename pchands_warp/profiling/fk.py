@@ -15,8 +15,8 @@ from pchands_warp.kinematics.fk import body_poses, frames, walk_frames
 from pchands_warp.kinematics.model import kinematics_model
 from pchands_warp.model.manipulator import Manipulator
 from pchands_warp.profiling.bandwidth import PEAK_NOTE, bandwidth, copy_bandwidth
+from pchands_warp.profiling.options import FKProfile
 
-DEFAULT_BATCHES = (1, 100, 10_000, 100_000, 1_000_000)
 NUMPY_MAX_BATCH = 100_000  # the numpy baseline is skipped above this (minutes per call)
 
 
@@ -76,7 +76,7 @@ def _pytorch_kinematics(m: Manipulator, device: str):
     return make
 
 
-def profile_fk(m: Manipulator, batches=DEFAULT_BATCHES, device: str | None = None, repeats: int = 20, seed: int = 0,
+def profile_fk(m: Manipulator, batches=FKProfile.batches, device: str | None = None, repeats: int = 20, seed: int = 0,
                baselines: bool = True) -> Iterator[dict]:
     """Time one FK call (bodies, 22 anchors, 9 keypoints, outputs allocated) per batch size; yields one row per
     batch, its baselines timed right after it, as soon as it is measured.

@@ -8,12 +8,12 @@ from collections.abc import Iterable, Iterator
 
 from pchands_warp.core.device import resolve_device
 from pchands_warp.grasp.problem import GraspProblem
-from pchands_warp.grasp.synthesis import STEPS, synthesize
+from pchands_warp.grasp.synthesis import synthesize
 from pchands_warp.grasp.target import GraspObject
 from pchands_warp.io.library import as_manipulator
 from pchands_warp.optim import minimize
+from pchands_warp.profiling.options import GraspProfile
 
-DEFAULT_CANDIDATES = (16, 64, 256)
 BASELINE_STEPS = 20  # steps timed for the one-candidate baseline (scaled to the full run)
 
 
@@ -24,8 +24,8 @@ def _optimise_seconds(m, obj: GraspObject, candidates: int, steps: int, cuda_gra
                     cuda_graph=cuda_graph).seconds
 
 
-def profile_grasp(manipulator="allegro_hand_right", obj="tomato_soup_can", candidates=DEFAULT_CANDIDATES,
-                  steps: int = STEPS, device=None) -> Iterator[dict]:
+def profile_grasp(manipulator=GraspProfile.manipulator, obj=GraspProfile.object, candidates=GraspProfile.candidates,
+                  steps: int = GraspProfile.steps, device=None) -> Iterator[dict]:
     """Yields, each as soon as it is measured, one row per batch size: optimisation seconds as ``synthesize``
     runs it (on CUDA one captured step replayed, its capture included), candidates/s, the ratio against
     optimising the same candidates one at a time (its per-step time from ``BASELINE_STEPS`` eager steps of one

@@ -1,8 +1,9 @@
-"""`pchands profile primitives`: the seed-sized pipeline against movement_primitives in the same run.
+"""`pchands profile primitives`: the pipeline of Pham et al. (cleaning tasks), at its size, against movement_primitives
+in the same run.
 
 Ours, from the time-normalised segments: PCA on the library tasks, one ProMP per task on the PC scores (one
 batched call), their mean trajectories, and the composition of every held-out demonstration (best single,
-convex blend, product of experts). movement_primitives, as a user of it writes the seed's procedure: a numpy
+convex blend, product of experts). movement_primitives, as a user of it writes the paper's procedure: a numpy
 PCA, then per task a ``ProMP`` whose weights come from ``weights`` per demonstration, ``np.cov`` over them and
 ``mean_trajectory`` — once on the PC scores and once in joint space. Ours is timed best of ``repeats``, the
 baselines once (they take seconds).

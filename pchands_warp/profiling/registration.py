@@ -11,8 +11,8 @@ import numpy as np
 
 from pchands_warp.core.device import init_warp, resolve_device
 from pchands_warp.registration.register import DEFAULT_STAGES, SEQUENCE_STAGES, register, with_stages
+from pchands_warp.registration.stage import load_template
 from pchands_warp.registration.synthetic import synthetic_scan
-from pchands_warp.registration.template import load_template
 
 SEQUENCE_MOTION = 0.005  # of each joint's range per frame
 

@@ -12,8 +12,8 @@ from pchands_warp import render
 from pchands_warp.core.device import init_warp, resolve_device
 from pchands_warp.core.timing import best_of
 from pchands_warp.profiling.bandwidth import PEAK_NOTE, copy_bandwidth
+from pchands_warp.profiling.options import RenderProfile
 
-DEFAULT_SHAPES = ((1024, 64), (4096, 128), (16384, 256), (1_000_000, 100))
 NUMPY_MAX_SAMPLES = 5_000_000
 
 
@@ -81,7 +81,7 @@ def _nerfacc_baseline(sigma: np.ndarray, delta: np.ndarray, device: str):
     return fwd, fwd_bwd
 
 
-def profile_render(shapes=DEFAULT_SHAPES, device: str | None = None, repeats: int = 10,
+def profile_render(shapes=RenderProfile.rays, device: str | None = None, repeats: int = 10,
                    baselines: bool = True) -> Iterator[dict]:
     """Time ``render.volume_weights`` on packed rays of each (rays, samples) shape; yields one row per shape, its
     baselines included, as soon as it is measured."""

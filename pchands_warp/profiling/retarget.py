@@ -20,22 +20,21 @@ from pathlib import Path
 import numpy as np
 
 from pchands_warp.io.library import load_manipulator
+from pchands_warp.profiling.options import RetargetProfile
 from pchands_warp.retarget.metrics import joint_jerk
 from pchands_warp.retarget.motion import HandMotion, load_motion
 from pchands_warp.retarget.solve import fingertips_world, retarget, wrist_targets
 
-DEFAULT_MANIPULATORS = ("allegro_hand_right", "leap_hand_right")
 URDF_DIR = Path(__file__).resolve().parents[2] / "tests" / "data" / "urdf"
-DEFAULT_FRAMES = 300
 
 
-def looped_demonstration(frames: int = DEFAULT_FRAMES) -> HandMotion:
+def looped_demonstration(frames: int = RetargetProfile.frames) -> HandMotion:
     """The bundled demonstration forward, backward, forward … for ``frames`` frames."""
     d = load_motion("human_grasp_lift_tomato_soup_can")
     order = np.concatenate([np.arange(len(d)), np.arange(len(d) - 2, 0, -1)])
     index = np.resize(order, frames)
     return HandMotion(d.fps, d.fingertips[index], d.wrist_pose[index], d.anchors[index], object=d.object,
-                      object_pose=d.object_pose[index], source=f"{d.source} (looped to {frames} frames)")
+                      object_pose=d.object_pose[index], source=f"{d.source} (looped to {frames} frames)", hand=d.hand)
 
 
 def _row(what, m, motion, q, base, targets, seconds, baseline=None) -> dict:
@@ -83,8 +82,9 @@ def _dex_rows(m, motion: HandMotion, points_targets: np.ndarray) -> Iterator[dic
                motion.fingertips, seconds)
 
 
-def profile_retarget(manipulators=DEFAULT_MANIPULATORS, frames: int = DEFAULT_FRAMES, steps: int = 100,
-                     device: str | None = "cpu", baselines: bool = True) -> Iterator[dict]:
+def profile_retarget(manipulators=RetargetProfile.manipulators, frames: int = RetargetProfile.frames,
+                     steps: int = RetargetProfile.steps,
+                     device: str | None = None, baselines: bool = True) -> Iterator[dict]:
     """Rows per manipulator (module docstring), each yielded as soon as it is measured; ``steps`` 0 skips the
     refinement row."""
     from pchands_warp.retarget.contacts import fingertip_contacts
@@ -113,7 +113,7 @@ def profile_retarget(manipulators=DEFAULT_MANIPULATORS, frames: int = DEFAULT_FR
                 row["ours_speedup"] = row["ms_per_frame"] / (1e3 * reference.seconds / frames)
             yield row
         if steps:
-            obj = ObjectGeometry.load(motion.object, motion.object_pose, device or "cpu")
+            obj = ObjectGeometry.load(motion.object, motion.object_pose, device)
             human = fingertip_contacts(obj, motion.fingertips)
             result = refine(ours[("points", 8)], obj, human, steps=steps, device=device or "cpu")
             yield {"what": f"{name}: ours ({device}), refinement, {steps} steps over {frames} frames",

@@ -12,10 +12,10 @@ from collections.abc import Iterable, Iterator
 
 import numpy as np
 
+from pchands_warp.profiling.options import SimProfile
+from pchands_warp.sim.options import DEFAULT_SOLVER, SimOptions
 from pchands_warp.sim.runner import SimulationDiverged, _Stepper, build_model, make_solver, simulate
 from pchands_warp.tasks.carry import grasp_scene
-
-DEFAULT_WORLDS = (1, 16)
 
 
 def _bare_steps(sim, solver_name: str, steps: int, dt: float, control_every: int) -> float:
@@ -37,7 +37,8 @@ def _bare_steps(sim, solver_name: str, steps: int, dt: float, control_every: int
     return time.perf_counter() - start
 
 
-def profile_sim(worlds=DEFAULT_WORLDS, device=None, solver: str = "mujoco", steps: int = 200, dt: float = 0.002,
+def profile_sim(worlds=SimProfile.worlds, device=None, solver: str = DEFAULT_SOLVER, steps: int = SimProfile.steps,
+                dt: float = SimOptions.dt,
                 control_every: int = 10,
                 manipulator: str = "allegro_hand_right", obj: str = "mustard_bottle") -> Iterator[dict]:
     """Yields one row per world count as soon as it is measured: bare and project env-steps/s, and the overhead

@@ -17,6 +17,7 @@ import traceback
 from dataclasses import dataclass, field
 from pathlib import Path
 
+from pchands_warp.core.errors import InputError
 from pchands_warp.registration.outputs import OUTPUT_NAMES, save_registration, summary
 from pchands_warp.registration.register import DEFAULT_STAGES, SEQUENCE_STAGES, register, with_stages
 from pchands_warp.registration.targets import frame_landmarks, frame_paths
@@ -60,7 +61,7 @@ def record_failure(out: Path, frame: Path, error: str) -> None:
 
 @functools.lru_cache(maxsize=4)
 def _template(ref: str):
-    from pchands_warp.registration.template import load_template
+    from pchands_warp.registration.stage import load_template
 
     return load_template(ref)
 
@@ -90,7 +91,7 @@ def register_frames(source, template_ref: str, out, *, sequence: bool = False, r
 
     start = time.perf_counter()
     if retries < 0:
-        raise ValueError(f"retries: must be >= 0, got {retries}")
+        raise InputError(f"must be >= 0, got {retries}", parameter="retries")
     check_steps_scale(steps_scale, "steps_scale")
     frames = frame_paths(source)
     out = check_output_dir(out, frames, overwrite=True)
@@ -101,8 +102,8 @@ def register_frames(source, template_ref: str, out, *, sequence: bool = False, r
         (report.skipped.append(frame.stem) if is_done(out, frame) else todo.append(frame))
     if use_ray:
         if sequence:
-            raise ValueError("--sequence: frames of a sequence run in order, one warm-starting the next; it does not "
-                             "combine with --ray")
+            raise InputError("frames of a sequence run in order, one warm-starting the next; it does not combine "
+                             "with Ray tasks (use_ray)", parameter="sequence")
         _run_ray(todo, template_ref, out, report, ray_address, retries, steps_scale, device, num_cpus, gpus_per_task)
     else:
         previous = None

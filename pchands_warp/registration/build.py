@@ -13,6 +13,7 @@ from __future__ import annotations
 
 import numpy as np
 
+from pchands_warp.core.errors import InputError
 from pchands_warp.core.transforms import quat_rotate
 from pchands_warp.kinematics.fk import fk
 from pchands_warp.model.manipulator import Manipulator
@@ -47,7 +48,7 @@ def bones(m: Manipulator, q) -> list[tuple[int, str, np.ndarray, np.ndarray, flo
         elif shape.kind == "box":
             out.append((b, "box", np.asarray(shape.pos, float), np.asarray(shape.size, float) / 2, 0.0))
         else:
-            raise ValueError(f"body '{shape.body}': a human template is built from cylinders, spheres and boxes, got "
+            raise InputError(f"body '{shape.body}': a human template is built from cylinders, spheres and boxes, got "
                              f"'{shape.kind}'")
     return out
 
@@ -140,8 +141,8 @@ def _decimated_volume(skin, faces: int, max_tet_volume: float) -> tuple[np.ndarr
             return tetrahedralize(mesh.vertices, mesh.faces, max_volume=max_tet_volume, keep_surface=True)
         except RuntimeError:  # TetGen: the decimated surface intersects itself
             continue
-    raise ValueError(f"faces: no decimation of the skin to {faces}-{budget} triangles gave a closed, "
-                     "self-intersection-free surface; try another budget or voxel")
+    raise InputError(f"no decimation of the skin to {faces}-{budget} triangles gave a closed, "
+                     "self-intersection-free surface; try another budget or voxel", parameter="faces")
 
 
 def human_template(m: Manipulator, voxel: float = 0.0015, faces: int = 6000, max_tet_volume: float = 2e-8,

@@ -1,5 +1,6 @@
-"""Registration of a template to a scan (seed 000 §6): pose (base + joints) and intrinsic volumetric offsets on
-the canonical tet mesh, deformed by LBS, fitted by Adam coarse to fine through ``pchands_warp.optim``.
+"""Registration of a template to a scan (Shen et al. 2026, volumetric registration): pose (base + joints) and intrinsic
+volumetric offsets on the canonical tet mesh, deformed by LBS, fitted by Adam coarse to fine through
+``pchands_warp.optim``.
 
 Energy (each term a mean, in the units noted; weights in ``Weights``):
 

@@ -1,4 +1,4 @@
-"""Where a registration starts (seed 000 §6's coarse-to-fine fit needs a start in the right basin): rigid
+"""Where a registration starts (the coarse-to-fine fit of Shen et al. 2026 needs a start in the right basin): rigid
 pre-alignments of the template posed at several closures, and finger-by-finger restarts of the best one."""
 
 from __future__ import annotations

@@ -13,7 +13,8 @@ from pathlib import Path
 
 import numpy as np
 
-from pchands_warp.registration.template import Template
+from pchands_warp.io.library import as_manipulator, bundled_names, load_manipulator, stages_dir
+from pchands_warp.registration.template import Template, rigid_template
 
 TEMPLATE_KIND = "pchands:registrationTemplate"
 
@@ -111,12 +112,12 @@ def is_template_stage(path) -> bool:
 
 def read_template(path) -> Template:
     """The ``Template`` of a template stage (its manipulator loaded by bundled name or relative path)."""
-    from pxr import Usd, UsdGeom, UsdSkel
+    from pxr import UsdGeom, UsdSkel
 
-    from pchands_warp.io.library import load_manipulator
+    from pchands_warp.io.stage import open_stage
 
     path = Path(path)
-    stage = Usd.Stage.Open(str(path))
+    stage = open_stage(path)
     prim = stage.GetDefaultPrim()
     ref = prim.GetAttribute("pchands:manipulator").Get()
     candidate = path.parent / ref
@@ -137,3 +138,19 @@ def read_template(path) -> Template:
     return Template(name=path.stem, manipulator=manipulator, rest_q=rest_q, nodes=nodes, faces=faces,
                     n_surface=n_surface, bone_body=np.asarray(indices.Get(), dtype=np.int64).reshape(-1, k),
                     bone_weight=weight / weight.sum(1, keepdims=True), tets=tets, source=str(path))
+
+
+def load_template(name_or_path) -> Template:
+    """A template by bundled name or file: a template stage (``stages_usd/templates/<name>.usda`` or a path,
+    see ``registration.stage``), else a bundled manipulator or manipulator file as a rigid template."""
+    path = Path(name_or_path)
+    bundled = stages_dir() / "templates" / f"{name_or_path}.usda"
+    if not path.exists() and not path.suffix and bundled.exists():
+        path = bundled
+    if path.exists() and is_template_stage(path):
+        return read_template(path)
+    try:
+        return rigid_template(as_manipulator(name_or_path))
+    except FileNotFoundError:
+        raise FileNotFoundError(f"{name_or_path}: no such template file, and no bundled template or manipulator "
+                                f"of that name (templates: {', '.join(bundled_names('templates'))})") from None

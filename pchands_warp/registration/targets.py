@@ -9,6 +9,7 @@ from pathlib import Path
 
 import numpy as np
 
+from pchands_warp.core.errors import FileFormatError, InputError
 from pchands_warp.model.anchors import N_ANCHORS
 
 MESH_SUFFIXES = (".ply", ".obj", ".stl")
@@ -33,10 +34,10 @@ def check_landmarks(landmarks, what: str = "landmarks") -> np.ndarray | None:
         return None
     values = np.asarray(landmarks, dtype=np.float64)
     if values.shape != (N_ANCHORS, 3):
-        raise ValueError(f"{what}: expected [{N_ANCHORS}, 3] points in the anchor order (NaN rows for missing "
+        raise InputError(f"{what}: expected [{N_ANCHORS}, 3] points in the anchor order (NaN rows for missing "
                          f"ones), got {list(values.shape)}")
     if np.isinf(values).any():
-        raise ValueError(f"{what}: contains infinite values")
+        raise InputError(f"{what}: contains infinite values")
     return values
 
 
@@ -56,13 +57,14 @@ def as_target(target, landmarks=None, max_points: int = MAX_POINTS, seed: int = 
     else:
         values = np.asarray(target, dtype=np.float64)
         if values.ndim != 2 or values.shape[1] not in (3, 6):
-            raise ValueError(f"target: expected points [N, 3] or points and normals [N, 6], got {list(values.shape)}")
+            raise InputError(f"expected points [N, 3] or points and normals [N, 6], got {list(values.shape)}",
+                             parameter="target")
         base = Target(values[:, :3], values[:, 3:] if values.shape[1] == 6 else None)
     points = base.points
     if not len(points):
-        raise ValueError(f"{base.source}: the target has no points")
+        raise InputError(f"{base.source}: the target has no points")
     if not np.all(np.isfinite(points)):
-        raise ValueError(f"{base.source}: target points contain NaN or infinite values")
+        raise InputError(f"{base.source}: target points contain NaN or infinite values")
     normals = base.normals
     if normals is not None:
         length = np.linalg.norm(normals, axis=1, keepdims=True)
@@ -83,17 +85,18 @@ def load_target(path) -> Target:
         raise FileNotFoundError(f"{path}: no such target file")
     suffix = path.suffix.lower()
     if suffix not in TARGET_SUFFIXES:
-        raise ValueError(f"{path}: expected a {', '.join(TARGET_SUFFIXES)} target")
+        raise InputError(f"{path}: expected a {', '.join(TARGET_SUFFIXES)} target")
     if suffix == ".npy":
-        values = np.load(path, allow_pickle=False)
+        values = _read_npy(path)
         if values.ndim != 2 or values.shape[1] not in (3, 6):
-            raise ValueError(f"{path}: expected an array [N, 3] or [N, 6] (points, normals), got {list(values.shape)}")
+            raise FileFormatError(f"{path}: expected an array [N, 3] or [N, 6] (points, normals), got "
+                                  f"{list(values.shape)}")
         values = values.astype(np.float64)
         return Target(values[:, :3], values[:, 3:] if values.shape[1] == 6 else None, source=str(path))
     try:
         loaded = trimesh.load(path, process=False)
     except Exception as err:  # trimesh raises many kinds on a broken file
-        raise ValueError(f"{path}: not a readable mesh or point cloud ({err})") from None
+        raise FileFormatError(f"{path}: not a readable mesh or point cloud ({err})") from err
     if isinstance(loaded, trimesh.Scene):
         loaded = loaded.to_geometry() if hasattr(loaded, "to_geometry") else loaded.dump(concatenate=True)
     if isinstance(loaded, trimesh.Trimesh) and len(loaded.faces):
@@ -111,8 +114,20 @@ def load_landmarks(path) -> np.ndarray:
     if not path.is_file():
         raise FileNotFoundError(f"{path}: no such landmarks file")
     if path.suffix.lower() != ".npy":
-        raise ValueError(f"{path}: expected a .npy array [22, 3] of landmarks")
-    return check_landmarks(np.load(path, allow_pickle=False), str(path))
+        raise InputError(f"{path}: expected a .npy array [22, 3] of landmarks")
+    return check_landmarks(_read_npy(path), str(path))
+
+
+def _read_npy(path: Path) -> np.ndarray:
+    """The array of a ``.npy`` file; one numpy cannot read (pickled, truncated, not an array) is refused naming it."""
+    try:
+        values = np.load(path, allow_pickle=False)
+    except (ValueError, EOFError) as err:
+        raise FileFormatError(f"{path}: not a readable .npy array ({type(err).__name__}: {err})") from err
+    if not isinstance(values, np.ndarray):
+        values.close()
+        raise FileFormatError(f"{path}: expected a .npy array, got an .npz archive")
+    return values
 
 
 def frame_paths(source) -> list[Path]:
@@ -131,7 +146,7 @@ def frame_paths(source) -> list[Path]:
     else:
         raise FileNotFoundError(f"{source}: expected a folder of frames or a .txt sequence file")
     if not frames:
-        raise ValueError(f"{source}: holds no frames ({', '.join(TARGET_SUFFIXES)})")
+        raise InputError(f"{source}: holds no frames ({', '.join(TARGET_SUFFIXES)})")
     return frames
 
 

@@ -1,4 +1,5 @@
-"""Registration templates (seed 000 §6): a canonical surface and volume skinned to a manipulator's skeleton.
+"""Registration templates (Shen et al. 2026, PCHands capture): a canonical surface and volume skinned to a manipulator's
+skeleton.
 
 A ``Template`` holds canonical nodes ``[N, 3]`` (the manipulator's root frame at ``rest_q``; the first ``V``
 nodes are the surface vertices), surface ``faces [F, 3]``, optional ``tets [T, 4]`` over all nodes, and
@@ -15,11 +16,11 @@ of weight 1 per vertex (rigid links), no tets and no offsets.
 from __future__ import annotations
 
 from dataclasses import dataclass, field
-from pathlib import Path
 
 import numpy as np
 
 from pchands_warp.core.arrays import check_shape, kind_of
+from pchands_warp.core.errors import InputError
 from pchands_warp.kinematics.fk import fk
 from pchands_warp.model.geometry import shape_mesh
 from pchands_warp.model.manipulator import Manipulator
@@ -63,11 +64,11 @@ class Template:
         check_shape("rest_q", self.rest_q, (self.manipulator.dof,))
         check_shape("bone_weight", self.bone_weight, (n, self.bone_body.shape[1]))
         if self.faces.size and (self.faces.min() < 0 or self.faces.max() >= self.n_surface):
-            raise ValueError(f"{self.name}: faces must index the first {self.n_surface} nodes (the surface)")
+            raise InputError(f"{self.name}: faces must index the first {self.n_surface} nodes (the surface)")
         if self.bone_body.size and (self.bone_body.min() < 0 or self.bone_body.max() >= self.manipulator.n_bodies):
-            raise ValueError(f"{self.name}: bone_body must index the {self.manipulator.n_bodies} bodies")
+            raise InputError(f"{self.name}: bone_body must index the {self.manipulator.n_bodies} bodies")
         if not np.allclose(self.bone_weight.sum(1), 1.0, atol=1e-4):
-            raise ValueError(f"{self.name}: bone_weight rows must sum to 1")
+            raise InputError(f"{self.name}: bone_weight rows must sum to 1")
 
     @property
     def joint_names(self) -> tuple[str, ...]:
@@ -140,7 +141,8 @@ class Template:
         x = model["nodes"][None]
         if offsets is not None:
             if not self.deformable:
-                raise ValueError(f"offsets: template '{self.name}' is rigid (a robot's links) and takes none")
+                raise InputError(f"template '{self.name}' is rigid (a robot's links) and takes none",
+                                 parameter="offsets")
             d = torch.as_tensor(np.array(offsets), dtype=dtype) if numpy_in else offsets.to(dtype)
             d = d[None] if d.dim() == 2 else d
             check_shape("offsets", d, (d.shape[0], self.n_nodes, 3))
@@ -184,7 +186,7 @@ def rigid_template(manipulator: Manipulator) -> Template:
     """A robot manipulator as a template: its collision hulls in the root frame at q = 0 (clipped to the
     limits), each vertex skinned to its own body with weight 1."""
     if not manipulator.collision_shapes:
-        raise ValueError(f"manipulator '{manipulator.name}': has no collision shapes to register against")
+        raise InputError(f"manipulator '{manipulator.name}': has no collision shapes to register against")
     q0 = manipulator.clipped_zero
     rest = fk(manipulator, q0[None])
     from pchands_warp.core.transforms import quat_rotate
@@ -203,21 +205,3 @@ def rigid_template(manipulator: Manipulator) -> Template:
                     bone_body=np.concatenate(bodies)[:, None].astype(np.int64), bone_weight=np.ones((len(nodes), 1)),
                     source=manipulator.source)
 
-
-def load_template(name_or_path) -> Template:
-    """A template by bundled name or file: a template stage (``stages_usd/templates/<name>.usda`` or a path,
-    see ``registration.stage``), else a bundled manipulator or manipulator file as a rigid template."""
-    from pchands_warp.io.library import as_manipulator, bundled_names, stages_dir
-    from pchands_warp.registration.stage import is_template_stage, read_template
-
-    path = Path(name_or_path)
-    bundled = stages_dir() / "templates" / f"{name_or_path}.usda"
-    if not path.exists() and not path.suffix and bundled.exists():
-        path = bundled
-    if path.exists() and is_template_stage(path):
-        return read_template(path)
-    try:
-        return rigid_template(as_manipulator(name_or_path))
-    except FileNotFoundError:
-        raise FileNotFoundError(f"{name_or_path}: no such template file, and no bundled template or manipulator "
-                                f"of that name (templates: {', '.join(bundled_names('templates'))})") from None

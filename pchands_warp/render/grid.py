@@ -9,20 +9,21 @@ import warp as wp
 from pchands_warp.core.arrays import check_shape
 from pchands_warp.core.autodiff import Recorder, apply
 from pchands_warp.core.device import device_of, init_warp, launch_ranges, run_ranges
+from pchands_warp.core.errors import InputError
 from pchands_warp.kernels import transmittance as kernels
 
 
 def box_spacing(shape, lower, upper) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
     """``(lower, upper, spacing)`` of a node grid of ``shape [nx, ny, nz, ...]`` whose corner nodes sit on the
-    box corners (the layout of ``render.extract_mesh``); raises ValueError for a flat box or < 2 nodes."""
+    box corners (the layout of ``render.extract_mesh``); raises InputError for a flat box or < 2 nodes."""
     lower, upper = np.asarray(lower, dtype=np.float64).reshape(-1), np.asarray(upper, dtype=np.float64).reshape(-1)
     if lower.shape != (3,) or upper.shape != (3,) or not np.all(np.isfinite(lower)) or \
             not np.all(np.isfinite(upper)) or np.any(upper <= lower):
-        raise ValueError(f"lower, upper: expected 3 finite numbers each with upper > lower, got {lower.tolist()} "
+        raise InputError(f"lower, upper: expected 3 finite numbers each with upper > lower, got {lower.tolist()} "
                          f"and {upper.tolist()}")
     nodes = np.asarray(shape[:3])
     if np.any(nodes < 2):
-        raise ValueError(f"grid: expected at least 2 nodes per axis, got {list(shape)}")
+        raise InputError(f"grid: expected at least 2 nodes per axis, got {list(shape)}")
     return lower, upper, (upper - lower) / (nodes - 1)
 
 

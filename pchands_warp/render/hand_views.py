@@ -8,6 +8,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from pchands_warp.core.errors import InputError
 from pchands_warp.core.transforms import quat_multiply, quat_rotate
 from pchands_warp.kinematics.fk import fk
 from pchands_warp.model.anchors import FINGERTIPS
@@ -98,7 +99,7 @@ def render_poses(m: Manipulator, q: np.ndarray, width: int = 320, height: int = 
     """``m`` at each configuration of ``q [B, dof]``, every pose seen by one camera framing them all."""
     q = np.atleast_2d(np.asarray(q, dtype=np.float32))
     if not m.collision_shapes:
-        raise ValueError(f"{m.name}: has no collision shapes to draw")
+        raise InputError(f"{m.name}: has no collision shapes to draw")
     result = fk(m, q, device="cpu")
     posed = [posed_mesh(m, result.body_pos[b], result.body_quat[b]) for b in range(len(q))]
     points = np.concatenate([vertices for vertices, _, _ in posed])

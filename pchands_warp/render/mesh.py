@@ -1,5 +1,5 @@
 """Surfaces from density grids: Warp's marching cubes, the largest component, proximity vertex colours
-(seed 000 §6); kernel ``proximity_colors`` in ``kernels/transmittance.py``."""
+(Shen et al. 2026, PCHands capture); kernel ``proximity_colors`` in ``kernels/transmittance.py``."""
 
 from __future__ import annotations
 
@@ -8,6 +8,7 @@ import warp as wp
 
 from pchands_warp.core.arrays import to_host
 from pchands_warp.core.device import device_of
+from pchands_warp.core.errors import InputError
 from pchands_warp.kernels import transmittance as kernels
 
 
@@ -17,20 +18,20 @@ def extract_mesh(density, iso: float, lower, upper, colors=None, *, largest_comp
 
     Warp's marching cubes extracts the surface, trimesh keeps its largest connected component, and with
     ``colors [nx, ny, nz, C]`` each vertex is coloured by volume rendering a short ray along its normal, from
-    ``color_distance`` outside to as far inside (default: two voxels), with ``color_samples`` samples (seed 000
-    §6), normalised by that ray's opacity. RGB or RGBA colours in [0, 1] become ``mesh.visual.vertex_colors``
-    (kept by ``mesh.export`` to PLY); other channel counts go to ``mesh.vertex_attributes["values"]``.
-    Inputs may be numpy, torch or Warp grids (copied to the host for trimesh).
+    ``color_distance`` outside to as far inside (default: two voxels), with ``color_samples`` samples
+    (Shen et al. 2026, PCHands capture), normalised by that ray's opacity. RGB or RGBA colours in [0, 1] become
+    ``mesh.visual.vertex_colors`` (kept by ``mesh.export`` to PLY); other channel counts go to
+    ``mesh.vertex_attributes["values"]``. Inputs may be numpy, torch or Warp grids (copied to the host for trimesh).
     """
     import trimesh
 
     device = device_of(density, device)
     grid = np.ascontiguousarray(to_host(density, np.float32))
     if grid.ndim != 3 or min(grid.shape) < 2:
-        raise ValueError(f"density: expected a [nx, ny, nz] grid with at least 2 nodes per axis, "
-                         f"got {list(grid.shape)}")
+        raise InputError(f"expected a [nx, ny, nz] grid with at least 2 nodes per axis, "
+                         f"got {list(grid.shape)}", parameter="density")
     if not np.all(np.isfinite(grid)):
-        raise ValueError("density: contains NaN or infinite values")
+        raise InputError("contains NaN or infinite values", parameter="density")
     lower, upper = np.asarray(lower, dtype=np.float64), np.asarray(upper, dtype=np.float64)
     from warp.geometry import IsoSurfaceMarchingCubes
 
@@ -46,7 +47,8 @@ def extract_mesh(density, iso: float, lower, upper, colors=None, *, largest_comp
         return mesh
     colors = np.ascontiguousarray(to_host(colors, np.float32))
     if colors.shape[:3] != grid.shape or colors.ndim != 4:
-        raise ValueError(f"colors: expected shape {list(grid.shape) + ['C']}, got {list(colors.shape)}")
+        raise InputError(f"expected shape {list(grid.shape) + ['C']}, got {list(colors.shape)}",
+                         parameter="colors")
     spacing = (upper - lower) / (np.array(grid.shape) - 1)
     distance = float(color_distance if color_distance is not None else 2.0 * spacing.max())
     normals = mesh.vertex_normals

@@ -16,6 +16,7 @@ import warp as wp
 
 from pchands_warp.core.arrays import check_shape
 from pchands_warp.core.device import launch_ranges, resolve_device, run_ranges
+from pchands_warp.core.errors import InputError
 from pchands_warp.kernels import transmittance as kernels
 
 DEFAULT_AMBIENT = 0.35
@@ -37,14 +38,14 @@ class Camera:
         K = np.asarray(self.K, dtype=np.float64)
         pose = np.asarray(self.world_to_camera, dtype=np.float64)
         if K.shape != (3, 3) or not np.all(np.isfinite(K)) or K[0, 0] <= 0 or K[1, 1] <= 0:
-            raise ValueError(f"K: expected a [3, 3] intrinsic matrix with positive focal lengths, got {K.tolist()}")
+            raise InputError(f"K: expected a [3, 3] intrinsic matrix with positive focal lengths, got {K.tolist()}")
         if pose.shape != (4, 4) or not np.all(np.isfinite(pose)):
-            raise ValueError(f"world_to_camera: expected a finite [4, 4] matrix, got shape {list(pose.shape)}")
+            raise InputError(f"world_to_camera: expected a finite [4, 4] matrix, got shape {list(pose.shape)}")
         rotation = pose[:3, :3]
         if not np.allclose(rotation @ rotation.T, np.eye(3), atol=1e-5) or np.linalg.det(rotation) < 0:
-            raise ValueError("world_to_camera: its upper-left [3, 3] block is not a rotation")
+            raise InputError("world_to_camera: its upper-left [3, 3] block is not a rotation")
         if int(self.width) < 1 or int(self.height) < 1:
-            raise ValueError(f"width, height: expected positive pixel counts, got {self.width} x {self.height}")
+            raise InputError(f"width, height: expected positive pixel counts, got {self.width} x {self.height}")
         object.__setattr__(self, "K", K)
         object.__setattr__(self, "world_to_camera", pose)
         object.__setattr__(self, "width", int(self.width))
@@ -57,7 +58,7 @@ class Camera:
         eye, target = np.asarray(eye, dtype=np.float64), np.asarray(target, dtype=np.float64)
         forward = target - eye
         if np.linalg.norm(forward) == 0:
-            raise ValueError("look_at: eye and target coincide")
+            raise InputError("look_at: eye and target coincide")
         forward /= np.linalg.norm(forward)
         right = np.cross(forward, np.asarray(up, dtype=np.float64))
         if np.linalg.norm(right) < 1e-9:  # looking along up: any right will do
@@ -68,7 +69,7 @@ class Camera:
         pose = np.eye(4)
         pose[:3, :3], pose[:3, 3] = rotation, -rotation @ eye
         if not 0 < fov < np.pi:
-            raise ValueError(f"fov: expected a field of view in (0, pi) radians, got {fov}")
+            raise InputError(f"expected a field of view in (0, pi) radians, got {fov}", parameter="fov")
         focal = 0.5 * width / np.tan(0.5 * fov)
         K = np.array([[focal, 0.0, 0.5 * (width - 1)], [0.0, focal, 0.5 * (height - 1)], [0.0, 0.0, 1.0]])
         return cls(K, pose, width, height)
@@ -82,7 +83,7 @@ class Camera:
         """World ray origins and unit directions ``[H * W * s^2, 3]`` through the pixels in row-major order, ``s
         x s`` evenly spaced sub-pixel rays per pixel (consecutive) with ``supersample=s``."""
         if supersample < 1:
-            raise ValueError(f"supersample: expected a positive integer, got {supersample}")
+            raise InputError(f"expected a positive integer, got {supersample}", parameter="supersample")
         sub = (np.arange(supersample) + 0.5) / supersample - 0.5
         y, x, sy, sx = np.meshgrid(np.arange(self.height), np.arange(self.width), sub, sub, indexing="ij")
         pixels = np.stack([(x + sx).ravel(), (y + sy).ravel(), np.ones(x.size)], axis=1)
@@ -108,14 +109,14 @@ def _as_mesh(mesh, k: int) -> tuple[np.ndarray | None, np.ndarray | None, wp.Mes
         try:
             vertices, faces = (np.asarray(a) for a in mesh)
         except (TypeError, ValueError):
-            raise ValueError(f"meshes[{k}]: expected a trimesh.Trimesh, a (vertices, faces) pair or a wp.Mesh") \
+            raise InputError(f"meshes[{k}]: expected a trimesh.Trimesh, a (vertices, faces) pair or a wp.Mesh") \
                 from None
     check_shape(f"meshes[{k}] vertices", vertices, ("V", 3))
     check_shape(f"meshes[{k}] faces", faces, ("F", 3))
     if not np.all(np.isfinite(vertices)):
-        raise ValueError(f"meshes[{k}] vertices: contain NaN or infinite values")
+        raise InputError(f"meshes[{k}] vertices: contain NaN or infinite values")
     if len(faces) and (faces.min() < 0 or faces.max() >= len(vertices)):
-        raise ValueError(f"meshes[{k}] faces: indices must lie in [0, {len(vertices)})")
+        raise InputError(f"meshes[{k}] faces: indices must lie in [0, {len(vertices)})")
     return vertices, faces, None
 
 
@@ -130,7 +131,7 @@ def _vertex_colors(mesh, color, n_vertices: int, k: int) -> np.ndarray:
     if color.shape == (3,):
         return np.broadcast_to(color, (n_vertices, 3))
     if color.shape != (n_vertices, 3):
-        raise ValueError(f"colors[{k}]: expected an RGB colour [3] or per-vertex colours [{n_vertices}, 3], "
+        raise InputError(f"colors[{k}]: expected an RGB colour [3] or per-vertex colours [{n_vertices}, 3], "
                          f"got shape {list(color.shape)}")
     return color
 
@@ -147,7 +148,8 @@ class MeshScene:
         self.device = resolve_device(device)
         colors = [None] * len(meshes) if colors is None else list(colors)
         if len(colors) != len(meshes):
-            raise ValueError(f"colors: expected one entry per mesh ({len(meshes)}), got {len(colors)}")
+            raise InputError(f"expected one entry per mesh ({len(meshes)}), got {len(colors)}",
+                             parameter="colors")
         self._meshes, rows, starts = [], [], [0]
         for k, (mesh, color) in enumerate(zip(meshes, colors)):
             vertices, faces, built = _as_mesh(mesh, k)
@@ -157,7 +159,7 @@ class MeshScene:
                 built = wp.Mesh(points=wp.array(vertices.astype(np.float32), dtype=wp.vec3, device=self.device),
                                 indices=wp.array(faces.astype(np.int32).ravel(), dtype=wp.int32, device=self.device))
             elif str(built.device) != self.device:
-                raise ValueError(f"meshes[{k}]: the wp.Mesh is on {built.device}, the scene on {self.device}")
+                raise InputError(f"meshes[{k}]: the wp.Mesh is on {built.device}, the scene on {self.device}")
             n_vertices = built.points.shape[0]
             rows.append(_vertex_colors(mesh, color, n_vertices, k))
             starts.append(starts[-1] + n_vertices)
@@ -177,17 +179,17 @@ class MeshScene:
         check_shape("origins", origins, ("R", 3))
         n = check_shape("directions", directions, (origins.shape[0], 3))[0]
         if not (np.all(np.isfinite(origins)) and np.all(np.isfinite(directions))):
-            raise ValueError("origins, directions: contain NaN or infinite values")
+            raise InputError("origins, directions: contain NaN or infinite values")
         if n and not np.allclose(np.linalg.norm(directions, axis=1), 1.0, atol=1e-4):
-            raise ValueError("directions: expected unit vectors")
+            raise InputError("expected unit vectors", parameter="directions")
         if not 0.0 <= ambient <= 1.0:
-            raise ValueError(f"ambient: expected a fraction in [0, 1], got {ambient}")
+            raise InputError(f"expected a fraction in [0, 1], got {ambient}", parameter="ambient")
         back = np.asarray(np.zeros(3) if background is None else background, dtype=np.float32)
         back = np.broadcast_to(back, (n, 3)) if back.shape == (3,) else back
         check_shape("background", back, (n, 3))
         to_light = np.array([0.0, 0.0, 1.0]) if light is None else np.asarray(light, dtype=np.float64)
         if to_light.shape != (3,) or not np.linalg.norm(to_light) > 0:
-            raise ValueError(f"light: expected a non-zero direction [3], got {to_light.tolist()}")
+            raise InputError(f"expected a non-zero direction [3], got {to_light.tolist()}", parameter="light")
         to_light = to_light / np.linalg.norm(to_light)
         arrays = [wp.array(a, dtype=wp.vec3, device=self.device) for a in (origins, directions,
                                                                           np.ascontiguousarray(back, np.float32))]

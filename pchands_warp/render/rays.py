@@ -13,6 +13,7 @@ import warp as wp
 
 from pchands_warp.core.arrays import check_indices, kind_of, shape_of
 from pchands_warp.core.device import launch_ranges, run_ranges
+from pchands_warp.core.errors import InputError
 
 
 class RayLayout:
@@ -43,29 +44,32 @@ class RayLayout:
         kind = kind_of(offsets)
         if kind == "warp":
             if offsets.ndim != 1 or offsets.dtype != wp.int32:
-                raise ValueError(f"offsets: expected a 1-D int32 Warp array, "
-                                 f"got {offsets.ndim}-D {offsets.dtype.__name__}")
+                raise InputError(f"expected a 1-D int32 Warp array, "
+                                 f"got {offsets.ndim}-D {offsets.dtype.__name__}", parameter="offsets")
             return cls(offsets, offsets.shape[0] - 1, n, None)
         if kind == "torch":
             import torch
 
             if offsets.ndim != 1:
-                raise ValueError(f"offsets: expected a 1-D tensor [R + 1], got shape {list(offsets.shape)}")
+                raise InputError(f"expected a 1-D tensor [R + 1], got shape {list(offsets.shape)}",
+                                 parameter="offsets")
             t = offsets
             bad = t.numel() == 0 or t.is_floating_point() or bool(t[0] != 0) or bool(t[-1] != n) or \
                 bool((t[1:] < t[:-1]).any())
             if bad:
-                raise ValueError(f"offsets: expected [R + 1] integers non-decreasing from 0 to {n} (the sample count)")
+                raise InputError(f"expected [R + 1] integers non-decreasing from 0 to {n} (the sample count)",
+                                 parameter="offsets")
             return cls(wp.from_torch(t.to(torch.int32).contiguous()), t.numel() - 1, n, None)
         bounds = np.asarray(offsets)
         if bounds.ndim != 1:
-            raise ValueError(f"offsets: expected a 1-D array [R + 1], got shape {list(bounds.shape)}")
+            raise InputError(f"expected a 1-D array [R + 1], got shape {list(bounds.shape)}",
+                             parameter="offsets")
         check_indices("offsets", bounds, n + 1)
         bounds = bounds.astype(np.int64)
         if bounds.size == 0 or bounds[0] != 0 or bounds[-1] != n or np.any(np.diff(bounds) < 0):
             shown = f"{bounds[:4].tolist()}…{bounds[-2:].tolist()}" if bounds.size > 6 else bounds.tolist()
-            raise ValueError(f"offsets: expected [R + 1] non-decreasing from 0 to {n} (the sample count), got "
-                             f"{shown} ({bounds.size} entries)")
+            raise InputError(f"expected [R + 1] non-decreasing from 0 to {n} (the sample count), got "
+                             f"{shown} ({bounds.size} entries)", parameter="offsets")
         return cls(wp.array(bounds.astype(np.int32), dtype=wp.int32, device=device), bounds.size - 1, n, None)
 
     @classmethod
@@ -82,7 +86,7 @@ class RayLayout:
         per_sample = shape[:-1] if channels else shape
         if per_sample != self.shape or (channels and len(shape) != len(self.shape) + 1):
             want = list(self.shape) + (["C"] if channels else [])
-            raise ValueError(f"{name}: expected shape {want}, got {list(shape)}")
+            raise InputError(f"expected shape {want}, got {list(shape)}", parameter=name)
         kind = kind_of(x)
         if kind == "numpy":
             x = np.asarray(x)
@@ -117,7 +121,7 @@ class RayLayout:
 def _dense_layout(rays: int, samples: int, device: str) -> RayLayout:
     offsets = np.arange(rays + 1, dtype=np.int64) * samples
     if offsets[-1] >= np.iinfo(np.int32).max:
-        raise ValueError(f"sigma: {rays} x {samples} samples exceed the 2^31 a layout can index")
+        raise InputError(f"sigma: {rays} x {samples} samples exceed the 2^31 a layout can index")
     return RayLayout(wp.array(offsets.astype(np.int32), dtype=wp.int32, device=device), rays, int(offsets[-1]),
                      (rays, samples))
 
@@ -127,13 +131,15 @@ def layout_of(name: str, x, offsets, device: str) -> RayLayout:
     ``x [R, S]`` when ``offsets`` is None."""
     if isinstance(offsets, RayLayout):
         if offsets.device != device:
-            raise ValueError(f"offsets: the layout is on {offsets.device}, the call runs on {device}")
+            raise InputError(f"the layout is on {offsets.device}, the call runs on {device}",
+                             parameter="offsets")
         return offsets
     shape = shape_of(x)
     if offsets is None:
         if len(shape) != 2:
-            raise ValueError(f"{name}: a dense layout is [R, S], got {list(shape)}; pass offsets for packed samples")
+            raise InputError(f"a dense layout is [R, S], got {list(shape)}; pass offsets for packed samples",
+                             parameter=name)
         return RayLayout.dense(shape[0], shape[1], device)
     if len(shape) != 1:
-        raise ValueError(f"{name}: a packed layout is [N] with offsets [R + 1], got {list(shape)}")
+        raise InputError(f"a packed layout is [N] with offsets [R + 1], got {list(shape)}", parameter=name)
     return RayLayout.packed(offsets, shape[0], device)

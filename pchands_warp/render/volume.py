@@ -6,7 +6,7 @@ Layouts (``render.rays``): dense ``[R, S]`` or packed ``[N]`` with ``offsets [R 
 the same kind out, torch and Warp without host copies; differentiable w.r.t. every float input through torch
 autograd or, for Warp arrays with ``requires_grad``, the ``tape=`` they record onto. Negative densities are
 clamped to 0 and alphas into [0, 1] inside the kernels (the clamp passes gradients at its bounds, as torch's
-does, so a density of exactly 0 still learns); NaN or inf in host input raises ValueError.
+does, so a density of exactly 0 still learns); NaN or inf in host input raises InputError.
 """
 
 from __future__ import annotations
@@ -16,6 +16,7 @@ import warp as wp
 from pchands_warp.core.arrays import check_non_negative, common_kind
 from pchands_warp.core.autodiff import Recorder, apply
 from pchands_warp.core.device import device_of
+from pchands_warp.core.errors import InputError
 from pchands_warp.kernels import transmittance as kernels
 from pchands_warp.render.rays import RayLayout, layout_of
 
@@ -59,7 +60,7 @@ def volume_weights(sigma, delta, offsets=None, *, alpha: bool = False, min_trans
     """Weights and transmittance of every sample: ``(weights, transmittance)``, each shaped like ``sigma``.
 
     alpha_i = 1 - exp(-sigma_i delta_i), T_i = exp(-sum_{j<i} sigma_j delta_j), w_i = T_i alpha_i
-    (seed 004 eq. 2.2-2.3, 3.1). With ``alpha=True`` the first argument is alpha_i itself and
+    (Pokhariya, thesis, eqs. 2.2-2.3, 3.1). With ``alpha=True`` the first argument is alpha_i itself and
     T_i = prod_{j<i} (1 - alpha_j); ``delta`` is then unused (pass None). ``min_transmittance > 0`` terminates
     rays early: samples with T_i below it get zero weight. ``method``: "ray" (one thread per ray, the CPU
     default) or "tile" (one block per ray, block-wide scans; the CUDA default); they agree to float32 rounding
@@ -67,12 +68,13 @@ def volume_weights(sigma, delta, offsets=None, *, alpha: bool = False, min_trans
     """
     device = device_of(sigma, device)
     if delta is None and not alpha:
-        raise ValueError("delta: required unless alpha=True")
+        raise InputError("required unless alpha=True", parameter="delta")
     if not 0.0 <= min_transmittance <= 1.0:
-        raise ValueError(f"min_transmittance: must lie in [0, 1], got {min_transmittance}")
+        raise InputError(f"must lie in [0, 1], got {min_transmittance}",
+                         parameter="min_transmittance")
     method = method or ("tile" if device.startswith("cuda") else "ray")
     if method not in WEIGHT_METHODS:
-        raise ValueError(f"method: expected one of {WEIGHT_METHODS}, got '{method}'")
+        raise InputError(f"expected one of {WEIGHT_METHODS}, got '{method}'", parameter="method")
     rays = layout_of("sigma", sigma, offsets, device)
     inputs = {"sigma": rays.samples("sigma", sigma)}
     if delta is not None and not alpha:
@@ -110,7 +112,7 @@ def composite(weights, values, offsets=None, *, device=None, tape: wp.Tape | Non
     device = device_of(weights, device)
     method = method or ("scan" if device.startswith("cuda") else "ray")
     if method not in COMPOSITE_METHODS:
-        raise ValueError(f"method: expected one of {COMPOSITE_METHODS}, got '{method}'")
+        raise InputError(f"expected one of {COMPOSITE_METHODS}, got '{method}'", parameter="method")
     rays = layout_of("weights", weights, offsets, device)
     inputs = {"weights": rays.samples("weights", weights), "values": rays.samples("values", values, channels=True)}
     channels = inputs["values"].shape[-1]
@@ -130,20 +132,20 @@ def composite_two_fields(sigma_a, color_a, sigma_b, color_b, delta, offsets=None
                          device=None, tape: wp.Tape | None = None):
     """Colour ``[R, C]`` of two density fields (e.g. object and hand) sharing one transmittance.
 
-    ``mode="additive"`` is seed 004 eq. 3.2: C = sum_i T_i ((1 - e^{-sa_i d_i}) ca_i + (1 - e^{-sb_i d_i}) cb_i)
-    with T_i = exp(-sum_{j<i} (sa_j + sb_j) d_j); ``mode="mixture"`` composites the summed density with the
+    ``mode="additive"`` is Pokhariya, thesis, eq. 3.2: C = sum_i T_i ((1 - e^{-sa_i d_i}) ca_i + (1 - e^{-sb_i d_i})
+    cb_i) with T_i = exp(-sum_{j<i} (sa_j + sb_j) d_j); ``mode="mixture"`` composites the summed density with the
     density-weighted colour (sa ca + sb cb) / (sa + sb), which conserves opacity where fields overlap.
     """
     if mode not in FIELD_MODES:
-        raise ValueError(f"mode: expected one of {sorted(FIELD_MODES)}, got '{mode}'")
+        raise InputError(f"expected one of {sorted(FIELD_MODES)}, got '{mode}'", parameter="mode")
     device = device_of(sigma_a, device)
     rays = layout_of("sigma_a", sigma_a, offsets, device)
     inputs = {"sigma_a": rays.samples("sigma_a", sigma_a), "color_a": rays.samples("color_a", color_a, channels=True),
               "sigma_b": rays.samples("sigma_b", sigma_b), "color_b": rays.samples("color_b", color_b, channels=True),
               "delta": rays.samples("delta", delta)}
     if inputs["color_a"].shape[-1] != inputs["color_b"].shape[-1]:
-        raise ValueError(f"color_b: expected {inputs['color_a'].shape[-1]} channels like color_a, "
-                         f"got {inputs['color_b'].shape[-1]}")
+        raise InputError(f"expected {inputs['color_a'].shape[-1]} channels like color_a, "
+                         f"got {inputs['color_b'].shape[-1]}", parameter="color_b")
 
     def op(rec: Recorder, sa, ca, sb, cb, d):
         t = rec.alloc(rays.n, wp.float32)
@@ -155,7 +157,8 @@ def composite_two_fields(sigma_a, color_a, sigma_b, color_b, delta, offsets=None
 
 
 def splat_composite(alpha, colors, offsets, *, device=None, tape: wp.Tape | None = None):
-    """Gaussian-splat compositing per pixel: C = sum_i c_i alpha_i prod_{j<i} (1 - alpha_j) (seed 004 eq. 2.11).
+    """Gaussian-splat compositing per pixel: C = sum_i c_i alpha_i prod_{j<i} (1 - alpha_j)
+    (Pokhariya, thesis, eq. 2.11).
 
     ``alpha [N]`` and ``colors [N, C]`` list each pixel's splats front to back, pixel p owning
     ``offsets[p]:offsets[p + 1]``; returns ``[P, C]``.

@@ -1,5 +1,5 @@
-"""Human demonstrations to robot trajectories: point space (seed 002) or IK, refinement against the object
-(seed 003 A.2), replay in Newton."""
+"""Human demonstrations to robot trajectories: point space (Zero-shot dexterity report §0.2) or IK, refinement against
+the object (RoboEdit supp. §A.2), replay in Newton."""
 
 from pchands_warp.core.lazy import lazy_exports
 

@@ -1,4 +1,4 @@
-"""Fingertip contacts of a demonstration (seed 003 A.2, the valid-contact set C_t): each fingertip's distance ρ
+"""Fingertip contacts of a demonstration (RoboEdit supp. §A.2, the valid-contact set C_t): each fingertip's distance ρ
 to the object surface per frame, hysteresis labels (``physics.contact.label_contacts``: enter at ρ <= τ, leave at
 ρ > τ + 1 cm, segments under 10 frames dropped), the nearest surface point a_{t,k} and a confidence weight
 w_{t,k} from the filtered segment."""
@@ -12,8 +12,8 @@ import numpy as np
 from pchands_warp.physics.contact import label_contacts
 from pchands_warp.retarget.objects import ObjectGeometry
 
-CONTACT_ENTER = 0.02  # m: τ_k, the low end of the seed's 0.02-0.06 m
-RAMP_FRAMES = 5  # frames over which a segment's weight rises from its ends to 1 (ours: the seed gives no form)
+CONTACT_ENTER = 0.02  # m: τ_k, the low end of RoboEdit's 0.02-0.06 m
+RAMP_FRAMES = 5  # frames over which a segment's weight rises from its ends to 1 (ours: RoboEdit gives no form)
 
 
 @dataclass

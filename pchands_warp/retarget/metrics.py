@@ -16,7 +16,7 @@ from pchands_warp.retarget.solve import Retargeted, fingertips_world
 DEPTH_SPACING = 0.005  # m between the surface samples whose depth is reported
 
 
-def hull_points_world(r: Retargeted, spacing: float = DEPTH_SPACING, device: str | None = "cpu") -> np.ndarray:
+def hull_points_world(r: Retargeted, spacing: float = DEPTH_SPACING, device: str | None = None) -> np.ndarray:
     """Points on the collision shapes ``[T, P, 3]`` (world) along the trajectory."""
     from pchands_warp.core.transforms import quat_to_matrix
 

@@ -1,4 +1,4 @@
-"""Hand motion files and the nine-point representation of a hand (seed 002 §0.2).
+"""Hand motion files and the nine-point representation of a hand (Zero-shot dexterity report §0.2).
 
 A motion is an ``.npz`` (no pickles) of one hand over ``T`` frames, world frame, metres::
 
@@ -12,6 +12,17 @@ A motion is an ``.npz`` (no pickles) of one hand over ``T`` frames, world frame,
                              end-effector frame, in the convention of the bundled hands' ``eef_link``
     object       []          optional: an object stage (bundled name or path)
     object_pose  [T, 7]      with ``object``: the pose of its origin (bottom centre) per frame
+    hand         []          the hand that made the motion, one string: the bundled manipulator name or the
+                             manipulator file (a relative path from the motion file's folder) whose anchors or
+                             keypoints the file holds; for a human demonstration the human hand model standing for
+                             the demonstrator (``human_hand_right``)
+
+``hand`` is the source hand of retargeting (``human=`` / ``--human`` when the caller gives none): a motion made
+from a robot's own anchors retargets onto that robot with its own fingertip clouds and phalanx anchors
+(self-retargeting), not through the human hand's maps. Every writer here writes it (``HandMotion.save``, when
+the motion's ``hand`` is set; ``tools/make_demonstration.py``). A file without it is read as made by
+``human_hand_right``, with a notice naming the file and the field when it is retargeted; an explicit ``human``
+that disagrees with it wins, with a notice (``source_hand``).
 
 Without ``wrist_pose`` a keypoint motion's wrist frame is the rigid fit (Kabsch) of the human hand model's wrist
 and MCP joints (``human_hand_right`` at rest, in its ``eef_link`` frame) to keypoints 0, 5, 9, 13, 17, which are
@@ -27,6 +38,7 @@ from pathlib import Path
 
 import numpy as np
 
+from pchands_warp.core.errors import FileFormatError
 from pchands_warp.core.transforms import quat_from_matrix, quat_to_matrix
 from pchands_warp.io.files import save_npz_atomically
 from pchands_warp.io.library import stages_dir
@@ -37,9 +49,10 @@ MANO_FINGERTIPS = (4, 8, 12, 16, 20)
 MANO_PALM = (0, 5, 9, 13, 17)  # wrist and the four finger MCP joints: fixed to the wrist in MANO
 PALM_BODIES = ("palm_base_link", "index_base", "middle_base", "ring_base", "little_base")  # their human-hand bodies
 DEMONSTRATION = "human_grasp_lift_tomato_soup_can"
+HUMAN = "human_hand_right"  # the hand a motion without a 'hand' field is taken to be made by
 
 
-class MotionError(ValueError):
+class MotionError(FileFormatError):
     """A motion file is malformed; the message names the file and the field."""
 
 
@@ -55,6 +68,7 @@ class HandMotion:
     object: str | None = None
     object_pose: np.ndarray | None = None  # [T, 7]
     source: str = ""
+    hand: str | None = None  # the hand that made it (module docstring); None: the file does not say
 
     def __len__(self) -> int:
         return len(self.fingertips)
@@ -79,7 +93,7 @@ class HandMotion:
 
     @property
     def nine_points(self) -> np.ndarray:
-        """``[T, 9, 3]`` the seed's representation: five fingertips, the wrist origin and its three axis points."""
+        """``[T, 9, 3]`` the report's representation: five fingertips, the wrist origin and its three axis points."""
         axes = np.vstack([np.zeros(3), WRIST_AXIS_LENGTH * np.eye(3)])
         return np.concatenate([self.fingertips, self.from_wrist(np.broadcast_to(axes, (len(self), 4, 3)))], axis=1)
 
@@ -91,6 +105,8 @@ class HandMotion:
         fields.update({"anchors": self.anchors} if self.anchors is not None else {"keypoints": self.keypoints})
         if self.object is not None:
             fields.update(object=np.array(self.object), object_pose=self.object_pose)
+        if self.hand is not None:
+            fields.update(hand=np.array(str(self.hand)))
         return save_npz_atomically(path, **fields)
 
 
@@ -175,7 +191,7 @@ def load_motion(name_or_path) -> HandMotion:
         with np.load(path, allow_pickle=False) as data:
             fields = {k: data[k] for k in data.files}
     except Exception as err:  # numpy raises OSError, ValueError, BadZipFile, EOFError on damaged files
-        raise MotionError(f"{where}: not a readable .npz ({type(err).__name__}: {err})") from None
+        raise MotionError(f"{where}: not a readable .npz ({type(err).__name__}: {err})") from err
     has = [k for k in ("keypoints", "anchors") if k in fields]
     if len(has) != 1:
         raise MotionError(f"{where}: needs exactly one of 'keypoints' [T, 21, 3] and 'anchors' [T, 22, 3], found "
@@ -204,6 +220,47 @@ def load_motion(name_or_path) -> HandMotion:
         if name.shape != () or name.dtype.kind != "U" or not str(name):
             raise MotionError(f"{where}: 'object' must be one string (an object stage name or path)")
         obj, pose = str(name), _pose(where, fields, "object_pose", frames)
+    hand = None
+    if "hand" in fields:
+        value = fields["hand"]
+        if value.shape != () or value.dtype.kind != "U" or not str(value).strip():
+            raise MotionError(f"{where}: 'hand' must be one string (the manipulator name or file that made the "
+                              "motion)")
+        hand = str(value)
+        beside = path.parent / hand
+        if not Path(hand).is_absolute() and beside.is_file():  # a manipulator file next to the motion
+            hand = str(beside)
     tips = points[:, list(MANO_FINGERTIPS if has[0] == "keypoints" else FINGERTIPS)]
     return HandMotion(float(fps), tips, wrist, anchors=points if has[0] == "anchors" else None,
-                      keypoints=points if has[0] == "keypoints" else None, object=obj, object_pose=pose, source=where)
+                      keypoints=points if has[0] == "keypoints" else None, object=obj, object_pose=pose, source=where,
+                      hand=hand)
+
+
+def _hand_name(hand) -> str:
+    """The manipulator name of a hand given as a model, a bundled name or a file (the text itself where it does not
+    load: the retargeting that uses it reports why)."""
+    from pchands_warp.io.library import as_manipulator
+
+    try:
+        return as_manipulator(hand).name
+    except (OSError, ValueError):
+        return str(hand)
+
+
+def source_hand(motion: HandMotion, human=None, option: str = "human=") -> tuple[object, str | None]:
+    """The hand ``motion`` is retargeted from, and a one-line notice or ``None``: ``human`` when given (a model, a
+    bundled name or a file; with a notice where the motion's ``hand`` names another hand), else the motion's
+    ``hand``, else ``HUMAN`` with a notice that the file does not say. ``option`` is how the notices name the
+    argument (``--human`` on the command line)."""
+    where = motion.source or "motion"
+    if human is None:
+        if motion.hand is not None:
+            return motion.hand, None
+        return HUMAN, f"{where}: no 'hand' field; taken as made by {HUMAN} (pass {option} to say)"
+    if motion.hand is None or getattr(human, "name", human) == motion.hand:  # a model by its name, text as text
+        return human, None
+    name, made_by = _hand_name(human), _hand_name(motion.hand)
+    if name == made_by:
+        return human, None
+    return human, f"{where}: 'hand' says the motion was made by {made_by}; retargeting from {name} as {option} says"
+

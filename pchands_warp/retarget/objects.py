@@ -8,10 +8,13 @@ from dataclasses import dataclass
 
 import numpy as np
 import torch
-from pxr import Usd, UsdGeom, UsdPhysics
+from pxr import UsdGeom, UsdPhysics
 
+from pchands_warp.core.device import resolve_device
+from pchands_warp.core.errors import FileFormatError
 from pchands_warp.core.transforms import quat_to_matrix
 from pchands_warp.io.objects import FORMAT, object_stage_path
+from pchands_warp.io.stage import open_stage
 from pchands_warp.physics.collision import CLEARANCE, DEFAULT_CLEARANCE, PENETRATION, CollisionMesh
 
 
@@ -19,7 +22,7 @@ def _mesh(prim) -> tuple[np.ndarray, np.ndarray]:
     mesh = UsdGeom.Mesh(prim)
     counts = np.asarray(mesh.GetFaceVertexCountsAttr().Get())
     if not np.all(counts == 3):
-        raise ValueError(f"{prim.GetPath()}: expected a triangle mesh")
+        raise FileFormatError(f"{prim.GetPath()}: expected a triangle mesh")
     return (np.asarray(mesh.GetPointsAttr().Get(), dtype=np.float64),
             np.asarray(mesh.GetFaceVertexIndicesAttr().Get(), dtype=np.int64).reshape(-1, 3))
 
@@ -27,14 +30,14 @@ def _mesh(prim) -> tuple[np.ndarray, np.ndarray]:
 def read_object_meshes(name_or_path) -> tuple[str, list[tuple[np.ndarray, np.ndarray]], tuple]:
     """(name, collision parts [(vertices, faces)], visual (vertices, faces)) of an object stage, object frame."""
     path = object_stage_path(name_or_path)
-    stage = Usd.Stage.Open(str(path))
+    stage = open_stage(path)
     prim = stage.GetDefaultPrim()
     if not prim or prim.GetAttribute("pchands:format").Get() != FORMAT:
-        raise ValueError(f"{path}: not an object stage written by pchands_warp (no pchands:format = {FORMAT})")
+        raise FileFormatError(f"{path}: not an object stage written by pchands_warp (no pchands:format = {FORMAT})")
     parts = [_mesh(p) for p in prim.GetChildren() if p.HasAPI(UsdPhysics.CollisionAPI) and p.IsA(UsdGeom.Mesh)]
     visual = [_mesh(p) for p in prim.GetChildren() if p.GetName() == "visual" and p.IsA(UsdGeom.Mesh)]
     if not parts:
-        raise ValueError(f"{path}: {prim.GetPath()} has no collision mesh")
+        raise FileFormatError(f"{path}: {prim.GetPath()} has no collision mesh")
     return prim.GetAttribute("pchands:name").Get() or prim.GetName(), parts, (visual[0] if visual else parts[0])
 
 
@@ -56,7 +59,8 @@ class ObjectGeometry:
     upper: np.ndarray
 
     @classmethod
-    def load(cls, name_or_path, poses, device: str = "cpu") -> ObjectGeometry:
+    def load(cls, name_or_path, poses, device: str | None = None) -> ObjectGeometry:
+        device = resolve_device(device)
         name, parts, visual = read_object_meshes(name_or_path)
         with warnings.catch_warnings():  # scanned visual meshes have holes; the winding number signs them
             warnings.filterwarnings("ignore", message=".*not closed.*")
@@ -89,7 +93,7 @@ class ObjectGeometry:
             return flat // local.shape[1], flat
 
     def penalties(self, local: torch.Tensor, delta: float = DEFAULT_CLEARANCE) -> tuple[torch.Tensor, torch.Tensor]:
-        """Per frame ``[T]`` of object-frame points ``[T, P, 3]`` (seed 003 A.2, L_geo's two terms): penetration
+        """Per frame ``[T]`` of object-frame points ``[T, P, 3]`` (RoboEdit supp. §A.2, L_geo's two terms): penetration
         sum_c [-d_c]_+^2 into the collision parts, and clearance sum_u [delta - s_u]_+^2 to the visual surface."""
         frame, flat = self.near(local, delta)
         zero = torch.zeros(local.shape[0], dtype=local.dtype, device=local.device)

@@ -4,12 +4,13 @@ from __future__ import annotations
 
 from dataclasses import dataclass, field
 
+from pchands_warp.core.errors import InputError
 from pchands_warp.io.library import as_manipulator
 from pchands_warp.retarget.contacts import CONTACT_ENTER, Contacts, fingertip_contacts
 from pchands_warp.retarget.metrics import evaluate
 from pchands_warp.retarget.motion import HandMotion
 from pchands_warp.retarget.objects import ObjectGeometry
-from pchands_warp.retarget.pointspace import HUMAN
+from pchands_warp.retarget.options import RetargetOptions
 from pchands_warp.retarget.refine import Refinement, RefineWeights, refine
 from pchands_warp.retarget.replay import GRIP, replay
 from pchands_warp.retarget.solve import Retargeted, retarget
@@ -31,18 +32,21 @@ class RetargetRun:
         return self.refinement.retargeted if self.refinement is not None else self.kinematic
 
 
-def run(motion: HandMotion, manipulator, method: str = "points", human=HUMAN, refine_steps: int | None = None,
-        sim: bool = False, contact_enter: float = CONTACT_ENTER, weights: RefineWeights | None = None,
-        grip: float = GRIP, device: str | None = "cpu", progress: bool = False) -> RetargetRun:
-    """Retarget ``motion`` onto ``manipulator``; ``refine_steps`` refines (seed 003 A.2) and ``sim`` replays in
-    Newton, both with the motion's object. ``metrics`` holds every figure the command prints."""
+def run(motion: HandMotion, manipulator, method: str = RetargetOptions.method, human=None,
+        refine_steps: int | None = None, sim: bool = False, contact_enter: float = CONTACT_ENTER,
+        weights: RefineWeights | None = None, grip: float = GRIP, device: str | None = None,
+        progress: bool = False) -> RetargetRun:
+    """Retarget ``motion`` onto ``manipulator``; ``refine_steps`` refines (RoboEdit supp. §A.2) and ``sim`` replays in
+    Newton, both with the motion's object; ``human``: the hand that made the motion (default: the motion's ``hand``,
+    as ``retarget`` says). ``metrics`` holds every figure the command prints."""
     m = as_manipulator(manipulator)
     if (refine_steps or sim) and motion.object is None:
-        raise ValueError(f"{motion.source}: --refine and --sim need the motion's object ('object', 'object_pose')")
+        raise InputError(f"{motion.source}: refine_steps and sim need the motion's object ('object', "
+                         "'object_pose')")
     kinematic = retarget(motion, m, method, human=human, device=device)
     out = RetargetRun(motion, kinematic)
     if motion.object is not None:
-        out.obj = ObjectGeometry.load(motion.object, motion.object_pose, device or "cpu")
+        out.obj = ObjectGeometry.load(motion.object, motion.object_pose, device)
         out.human = fingertip_contacts(out.obj, motion.fingertips, contact_enter)
     frames = len(motion)
     metrics = {"motion": motion.source, "manipulator": m.name, "method": method, "frames": frames, "fps": motion.fps,

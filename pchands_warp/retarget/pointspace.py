@@ -1,8 +1,8 @@
-"""Point-space maps between hands (seed 002 §0.2, eqs. 1-3).
+"""Point-space maps between hands (Zero-shot dexterity report §0.2, eqs. 1-3).
 
 For each finger, the robot's fingertip cloud P_r is its fingertip position F_r(θ) over joint configurations drawn
 uniformly within the limits (eq. 1); the human's cloud P_h is the same sampling of a human hand model (the
-stand-in for the seed's two minutes of free-form hand motion, which cover the hand's range of motion). ICP aligns
+stand-in for the report's two minutes of free-form hand motion, which cover the hand's range of motion). ICP aligns
 P_h to P_r with a rigid map (R, t) per finger (eq. 2), and the map sends every human fingertip into the robot's
 reachable space (eq. 3). Both clouds live in each hand's end-effector frame, and all hands' clouds come from one
 FK launch (``fk_many``).
@@ -18,6 +18,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from pchands_warp.core.errors import InputError
 from pchands_warp.io.library import as_manipulator
 from pchands_warp.kinematics.fk import fk_many
 from pchands_warp.model.manipulator import Manipulator
@@ -28,12 +29,12 @@ HUMAN = "human_hand_right"
 
 
 def fingertip_clouds(manipulators, samples: int = DEFAULT_SAMPLES, seed: int = 0,
-                     device: str | None = "cpu") -> list[np.ndarray]:
+                     device: str | None = None) -> list[np.ndarray]:
     """Per manipulator its fingertip clouds ``[5, samples, 3]`` (end-effector frame), all from one FK launch."""
     ms = [as_manipulator(m) for m in manipulators]
     for m in ms:
         if not m.has_anchors:
-            raise ValueError(f"{m.name}: point-space retargeting needs the 22 anchors (its fingertips)")
+            raise InputError(f"{m.name}: point-space retargeting needs the 22 anchors (its fingertips)")
     results = fk_many([(m, m.sample(samples, seed=seed)) for m in ms], device=device)
     return [np.transpose(r.keypoints[:, :N_FINGERS], (1, 0, 2)).astype(np.float64) for r in results]
 
@@ -93,7 +94,7 @@ class FingerMaps:
 
 
 def finger_maps_many(robots, human: Manipulator | str = HUMAN, samples: int = DEFAULT_SAMPLES, seed: int = 0,
-                     device: str | None = "cpu") -> list[FingerMaps]:
+                     device: str | None = None) -> list[FingerMaps]:
     """The per-finger maps from ``human`` to each of ``robots``; every cloud from one FK launch."""
     human = as_manipulator(human)
     robots = [as_manipulator(r) for r in robots]
@@ -113,6 +114,6 @@ def finger_maps_many(robots, human: Manipulator | str = HUMAN, samples: int = DE
 
 
 def finger_maps(robot, human: Manipulator | str = HUMAN, samples: int = DEFAULT_SAMPLES, seed: int = 0,
-                device: str | None = "cpu") -> FingerMaps:
+                device: str | None = None) -> FingerMaps:
     """The per-finger maps from ``human`` to ``robot`` (module docstring)."""
     return finger_maps_many([robot], human, samples, seed, device)[0]

@@ -1,4 +1,4 @@
-"""Physics-guided refinement of a kinematic trajectory over its whole window (seed 003 A.2).
+"""Physics-guided refinement of a kinematic trajectory over its whole window (RoboEdit supp. §A.2).
 
 Starting from the kinematic trajectory (q^IK, base pose), the composition module (``pchands_warp.optim``, Adam,
 all frames one batch) minimises
@@ -8,7 +8,7 @@ all frames one batch) minimises
 over joint offsets and base pose offsets (position, and a rotation vector applied in the world frame):
 
 - L_track = sum_t ||q_t - q_t^IK||^2 + ||(p_t - p_t^IK) / ℓ||^2 + ||R_t - R_t^IK||_F^2 / 2 (the base terms are
-  ours: the seed's hands are posed by their joints alone; ℓ = 0.1 m makes 1 cm cost what 0.1 rad costs);
+  ours: RoboEdit's hands are posed by their joints alone; ℓ = 0.1 m makes 1 cm cost what 0.1 rad costs);
 - L_geo = sum_t sum_c [-d_{t,c}]_+^2 + β_geo sum_t sum_u [δ - s_{t,u}]_+^2: points on the robot's collision
   shapes (``model.geometry.surface_samples``) against the object's convex collision parts (penetration), and the
   same points against its visual surface with the clearance δ = 5 mm (the bundled hands carry their collision
@@ -29,6 +29,7 @@ from dataclasses import asdict, dataclass, field
 import numpy as np
 import torch
 
+from pchands_warp.core.device import resolve_device
 from pchands_warp.kinematics.fk import fk
 from pchands_warp.kinematics.model import PointSet
 from pchands_warp.model.geometry import surface_samples
@@ -39,6 +40,7 @@ from pchands_warp.optim.terms import below_plane, joint_limits
 from pchands_warp.physics.collision import DEFAULT_CLEARANCE
 from pchands_warp.retarget.contacts import Contacts
 from pchands_warp.retarget.objects import ObjectGeometry
+from pchands_warp.retarget.options import RetargetOptions
 from pchands_warp.retarget.solve import Retargeted, fingertips_world
 
 BASE_LENGTH = 0.1  # m: ℓ, the length that makes base offsets commensurate with joint angles
@@ -117,7 +119,8 @@ class TrajectoryParameters:
     """A trajectory as offsets from a reference: ``dq [T, dof]``, ``dp [T, 3]`` (units of ``POSITION_UNIT``) and
     ``dr [T, 3]`` (a rotation vector, world frame) as torch leaves; ``state(params)`` gives q, position, rotation."""
 
-    def __init__(self, m: Manipulator, q, base_pose, device: str = "cpu", dtype=torch.float32):
+    def __init__(self, m: Manipulator, q, base_pose, device: str | None = None, dtype=torch.float32):
+        device = resolve_device(device)
         from pchands_warp.core.transforms import quat_to_matrix
 
         base_pose = np.asarray(base_pose, dtype=np.float64)
@@ -148,10 +151,12 @@ class TrajectoryParameters:
 
 
 def refine(kinematic: Retargeted, obj: ObjectGeometry, contacts: Contacts, weights: RefineWeights | None = None,
-           steps: int = 300, lr: float = 5e-3, spacing: float = GEO_SPACING, delta: float = DEFAULT_CLEARANCE,
-           table_height: float | None = 0.0, device: str = "cpu", progress: bool = False) -> Refinement:
+           steps: int = RetargetOptions.steps, lr: float = 5e-3, spacing: float = GEO_SPACING,
+           delta: float = DEFAULT_CLEARANCE, table_height: float | None = 0.0, device: str | None = None,
+           progress: bool = False) -> Refinement:
     """Refine ``kinematic`` against ``obj`` and the demonstration's ``contacts`` (module docstring); with
     ``table_height`` the points below the table top (a plane, world z) count as penetrating too."""
+    device = resolve_device(device)
     weights = weights or RefineWeights()
     m = kinematic.manipulator
     start = time.perf_counter()

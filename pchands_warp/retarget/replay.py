@@ -9,7 +9,7 @@ trajectory that touches the surface holds nothing; so where the demonstration's 
 replay's targets for the joints that move it go ``grip`` (half) of the way further towards the scripted closing
 configuration, the one the lift task closes to, once the fingertip has arrived (within 5 mm of its closest
 approach in the contact segment; pressing from the 2 cm entry on strikes the object on the way): a grip margin,
-ours (the seed's controller is learned instead).
+ours (RoboEdit's controller is learned instead).
 
 Success (the issue's rule): the object's origin stays within 2 cm of its demonstrated path at every recorded
 frame, or, for a lift (the demonstrated object rises >= 5 cm), it ends at least 80 % as high as demonstrated.
@@ -19,6 +19,7 @@ from __future__ import annotations
 
 import numpy as np
 
+from pchands_warp.core.errors import InputError
 from pchands_warp.grasp.scripted import closing_configuration
 from pchands_warp.kinematics.fk import jacobian
 from pchands_warp.kinematics.model import PointSet
@@ -26,6 +27,7 @@ from pchands_warp.model.anchors import FINGERTIPS
 from pchands_warp.retarget.contacts import Contacts, segment_weights
 from pchands_warp.retarget.motion import HandMotion
 from pchands_warp.retarget.solve import Retargeted
+from pchands_warp.sim.options import DEFAULT_SOLVER
 from pchands_warp.sim.runner import Jitter, simulate
 from pchands_warp.sim.scene import PlacedObject, Scene
 from pchands_warp.sim.trajectory import validate
@@ -69,10 +71,10 @@ def grip_joints(r: Retargeted, contacts: Contacts, grip: float = GRIP) -> np.nda
 
 
 def replay(r: Retargeted, motion: HandMotion, contacts: Contacts, grip: float = GRIP,
-           solver: str = "mujoco", device: str | None = None, progress: bool = False):
+           solver: str = DEFAULT_SOLVER, device: str | None = None, progress: bool = False):
     """Simulate ``r`` with the demonstration's object; returns (metrics dict, ``SimRecord``)."""
     if motion.object is None:
-        raise ValueError(f"{motion.source}: replay needs the demonstration's object ('object', 'object_pose')")
+        raise InputError(f"{motion.source}: replay needs the demonstration's object ('object', 'object_pose')")
     m = r.manipulator
     q = grip_joints(r, contacts, grip) if grip > 0 else r.q
     start = motion.object_pose[0]

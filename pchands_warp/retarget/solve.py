@@ -1,18 +1,20 @@
-"""Kinematic retargeting of a hand motion onto a manipulator: the seed's point-space method and the IK baseline.
+"""Kinematic retargeting of a hand motion onto a manipulator: the point-space method of the Zero-shot dexterity report
+and the IK baseline.
 
 Both place the manipulator's end-effector frame on the motion's wrist frame (its four wrist points coincide with
 the human's: both are the same construction on frames of one convention), then solve the fingers by batched
 damped least squares (``kinematics.solve_points``) in that frame:
 
-- ``points`` (seed 002 §0.2): every human fingertip goes through its finger's rigid ICP map (``pointspace``)
-  into the robot's reachable space first (eq. 3);
-- ``ik`` (the seed's naive IK baseline): the human fingertips are the targets as they are.
+- ``points`` (Zero-shot dexterity report §0.2): every human fingertip goes through its finger's rigid ICP map
+  (``pointspace``) into the robot's reachable space first (eq. 3);
+- ``ik`` (the report's naive IK baseline): the human fingertips are the targets as they are.
 
-When the motion's hand is the manipulator itself (self-retargeting, ``human`` = the manipulator) and the motion has
-anchors, each finger's three phalanx anchors join the fingertip as targets, weighted ``posture_weight``: they
-choose among the postures that reach a fingertip, which is what makes a redundant finger (4 joints, 3 coordinates)
-recover its own motion. Through another hand's fingertip map they only pull the fingertips off their targets
-(Allegro from the human hand: 0 -> 22 mm mean at the thumb), so they are left out there by default.
+When the motion's hand is the manipulator itself (self-retargeting: ``human``, by default the motion file's
+``hand`` field, is the manipulator) and the motion has anchors, each finger's three phalanx anchors join the
+fingertip as targets, weighted ``posture_weight``: they choose among the postures that reach a fingertip, which is
+what makes a redundant finger (4 joints, 3 coordinates) recover its own motion. Through another hand's fingertip
+map they only pull the fingertips off their targets (Allegro from the human hand: 0 -> 22 mm mean at the thumb), so
+they are left out there by default.
 
 The first frame is solved from 16 starts at once (the best is kept: wide joint ranges have several basins), then
 the frames follow in chunks of 8, each chunk one batch warm-started from the chunk before: a warm start frame to
@@ -29,19 +31,21 @@ the phalanx anchors as targets (self-retargeting) the null space is the anchors'
 from __future__ import annotations
 
 import time
+import warnings
 from dataclasses import dataclass
 
 import numpy as np
 
+from pchands_warp.core.errors import InputError
 from pchands_warp.io.library import as_manipulator
 from pchands_warp.kinematics.ik import solve_points
 from pchands_warp.kinematics.model import PointSet
 from pchands_warp.model.anchors import FINGERTIPS
 from pchands_warp.model.manipulator import Manipulator
-from pchands_warp.retarget.motion import HandMotion
-from pchands_warp.retarget.pointspace import HUMAN, FingerMaps, finger_maps_many
+from pchands_warp.retarget.motion import HandMotion, source_hand
+from pchands_warp.retarget.options import METHODS, RetargetOptions
+from pchands_warp.retarget.pointspace import FingerMaps, finger_maps_many
 
-METHODS = ("points", "ik")
 POSTURE_WEIGHT = 0.1
 ITERATIONS = 60
 WARM_ITERATIONS = 20  # per chunk after the first, which starts near its solution
@@ -106,7 +110,7 @@ def solve_chunks(m: Manipulator, points: PointSet, targets: np.ndarray, weights:
     smoothing pass (``smooth_trajectory``), as the module docstring says; off where other targets fix the null
     space."""
     if chunk < 1:
-        raise ValueError(f"chunk: must be >= 1, got {chunk}")
+        raise InputError(f"must be >= 1, got {chunk}", parameter="chunk")
     previous = first_frame(m, points, targets, weights, iterations, STARTS, device)
     rows = []
     for lo in range(0, len(targets), chunk):
@@ -124,7 +128,8 @@ def smooth_trajectory(m: Manipulator, points: PointSet, targets: np.ndarray, wei
     """Every frame of ``q [T, dof]`` re-solved in one batch from itself, pulled towards the trajectory low-passed
     by a Gaussian of ``smooth_frames`` frames (module docstring); ``smooth_frames=0`` returns ``q`` unchanged."""
     if not (np.isfinite(smooth_frames) and smooth_frames >= 0.0):
-        raise ValueError(f"smooth_frames: expected a finite number of frames >= 0, got {smooth_frames}")
+        raise InputError(f"expected a finite number of frames >= 0, got {smooth_frames}",
+                         parameter="smooth_frames")
     if smooth_frames == 0.0 or len(q) < 3:
         return q
     from scipy.ndimage import gaussian_filter1d
@@ -134,22 +139,27 @@ def smooth_trajectory(m: Manipulator, points: PointSet, targets: np.ndarray, wei
                         prior=reference, prior_weight=SMOOTH_PRIOR, device=device).q
 
 
-def retarget(motion: HandMotion, manipulator, method: str = "points", maps: FingerMaps | None = None,
-             human: Manipulator | str = HUMAN, posture_weight: float | None = None, iterations: int = ITERATIONS,
-             chunk: int = CHUNK, device: str | None = "cpu") -> Retargeted:
+def retarget(motion: HandMotion, manipulator, method: str = RetargetOptions.method, maps: FingerMaps | None = None,
+             human: Manipulator | str | None = None, posture_weight: float | None = None,
+             iterations: int = ITERATIONS, chunk: int = CHUNK, device: str | None = None) -> Retargeted:
     """The kinematic trajectory of ``manipulator`` for ``motion`` by ``method`` (module docstring); ``maps``
-    defaults to the ICP maps from ``human`` (a hand model, or the robot itself for self-retargeting);
-    ``posture_weight`` defaults to 0.1 when ``human`` is the manipulator, else 0."""
+    defaults to the ICP maps from ``human``, the hand that made the motion (a hand model, or the robot itself for
+    self-retargeting; default: the motion's ``hand`` field, else ``human_hand_right``, warned as
+    ``motion.source_hand`` says); ``posture_weight`` defaults to 0.1 when ``human`` is the manipulator, else 0."""
     if method not in METHODS:
-        raise ValueError(f"method: expected one of {', '.join(METHODS)}, got '{method}'")
+        raise InputError(f"expected one of {', '.join(METHODS)}, got '{method}'", parameter="method")
     m = as_manipulator(manipulator)
     if not m.has_anchors:
-        raise ValueError(f"{m.name}: retargeting needs the 22 anchors (fingertips and phalanges)")
+        raise InputError(f"{m.name}: retargeting needs the 22 anchors (fingertips and phalanges)")
     start = time.perf_counter()
+    human, notice = source_hand(motion, human)
+    if notice is not None:
+        warnings.warn(notice, stacklevel=2)
+    human = as_manipulator(human)
     if method == "points" and maps is None:
         maps = finger_maps_many([m], human, device=device)[0]
     if posture_weight is None:
-        posture_weight = POSTURE_WEIGHT if as_manipulator(human).name == m.name else 0.0
+        posture_weight = POSTURE_WEIGHT if human.name == m.name else 0.0
     tips, phalanges = wrist_targets(motion)
     if method == "points":
         tips = maps.apply(tips)
@@ -164,7 +174,7 @@ def retarget(motion: HandMotion, manipulator, method: str = "points", maps: Fing
                       time.perf_counter() - start)
 
 
-def fingertips_world(m: Manipulator, q: np.ndarray, base_pose: np.ndarray, device: str | None = "cpu") -> np.ndarray:
+def fingertips_world(m: Manipulator, q: np.ndarray, base_pose: np.ndarray, device: str | None = None) -> np.ndarray:
     """Fingertip anchors ``[T, 5, 3]`` in the world for joints ``q [T, dof]`` and root poses ``[T, 7]``."""
     from pchands_warp.core.transforms import quat_to_matrix
     from pchands_warp.kinematics.fk import fk

@@ -17,14 +17,15 @@ import numpy as np
 import warp as wp
 
 from pchands_warp.core.device import init_warp, resolve_device
+from pchands_warp.core.errors import FileFormatError, InputError
 from pchands_warp.core.limits import check_records, check_sim_time, check_worlds
 from pchands_warp.io.stage import valid_identifier
 from pchands_warp.sim.history import DeviceHistory
+from pchands_warp.sim.options import DEFAULT_SOLVER, SimOptions, check_solver
 from pchands_warp.sim.record import SimRecord
 from pchands_warp.sim.stage import SceneStage, open_scene
 from pchands_warp.sim.trajectory import Trajectory, base_coordinates
 
-SOLVERS = ("mujoco", "mujoco-c", "mujoco-warp", "featherstone", "xpbd", "semi-implicit")
 MAX_LINEAR_SPEED = 50.0  # m/s; faster than this is a divergence, not a motion
 MAX_ANGULAR_SPEED = 500.0  # rad/s
 MJW_NCONMAX = 300  # contacts per world at least; constraint rows are 3 per contact (elliptic cones, impratio)
@@ -59,7 +60,7 @@ class Jitter:
             self.offsets = np.asarray(self.offsets, dtype=np.float64)
             if self.offsets.ndim != 2 or self.offsets.shape[1:] != (3,) or not len(self.offsets) \
                     or not np.all(np.isfinite(self.offsets)):
-                raise ValueError("jitter.offsets: expected finite [n >= 1, 3] rows (dx, dy, yaw), got shape "
+                raise InputError("jitter.offsets: expected finite [n >= 1, 3] rows (dx, dy, yaw), got shape "
                                  f"{self.offsets.shape}")
 
     def repeating(self, n: int, seed: int) -> Jitter:
@@ -110,18 +111,18 @@ def build_model(scene, worlds: int = 1, seed: int = 0, jitter: Jitter | None = N
 
     init_warp()
     if worlds < 1:
-        raise ValueError(f"worlds must be >= 1, got {worlds}")
+        raise InputError(f"must be >= 1, got {worlds}", parameter="worlds")
     device = resolve_device(device)
     scene = open_scene(scene)
     template = _import_template(scene)
-    check_worlds(worlds, template.body_count, device, f"{scene.source}: --worlds")
+    check_worlds(worlds, template.body_count, device, f"{scene.source}: worlds", "worlds")
     labels = list(template.body_label)
     joint_labels = list(template.joint_label)
     coord_start = list(template.joint_q_start)
 
     def joint_coord(prim_path: str) -> int:
         if prim_path not in joint_labels:
-            raise ValueError(f"{scene.source}: Newton's import has no joint {prim_path}")
+            raise FileFormatError(f"{scene.source}: Newton's import has no joint {prim_path}")
         return coord_start[joint_labels.index(prim_path)]
 
     base = joint_coord(scene.base_joint_path)
@@ -169,16 +170,16 @@ def _jitter_objects(sim: SimModel, template, seed: int, jitter: Jitter) -> np.nd
     return poses
 
 
-def make_solver(sim: SimModel, solver: str = "mujoco"):
+def make_solver(sim: SimModel, solver: str = DEFAULT_SOLVER):
     """The Newton solver for ``sim``: "mujoco" picks MuJoCo C for one world on the CPU, MuJoCo Warp otherwise."""
     import newton
 
-    if solver not in SOLVERS:
-        raise ValueError(f"unknown solver '{solver}' (expected one of {', '.join(SOLVERS)})")
+    check_solver(solver)
     if solver == "mujoco":
         solver = "mujoco-c" if sim.worlds == 1 and sim.device == "cpu" else "mujoco-warp"
     if solver == "mujoco-c" and sim.worlds > 1:
-        raise ValueError("the MuJoCo C backend simulates one world; use mujoco-warp for --worlds > 1")
+        raise InputError(f"'mujoco-c' (MuJoCo C) simulates one world, not {sim.worlds}; use 'mujoco-warp' for more",
+                         parameter="solver")
     if solver.startswith("mujoco"):  # elliptic cones, impratio and multi-point contacts hold grasps without creep
         nconmax = max(MJW_NCONMAX, CONTACTS_PER_SHAPE * sim.model.shape_count // sim.worlds)
         capacity = {"nconmax": nconmax} if solver == "mujoco-c" else {"njmax": 3 * nconmax, "nconmax": nconmax}
@@ -331,8 +332,9 @@ def _start_at_trajectories(sim: SimModel, trajectories: list[Trajectory]) -> Non
     newton.eval_fk(sim.model, sim.model.joint_q, sim.model.joint_qd, sim.model)
 
 
-def simulate(scene, trajectory: Trajectory | list[Trajectory], solver: str = "mujoco", worlds: int = 1, seed: int = 0,
-             jitter: Jitter | None = None, dt: float = 0.002, control_every: int = 10, device: str | None = None,
+def simulate(scene, trajectory: Trajectory | list[Trajectory], solver: str = SimOptions.solver,
+             worlds: int = SimOptions.worlds, seed: int = SimOptions.seed, jitter: Jitter | None = None,
+             dt: float = SimOptions.dt, control_every: int = 10, device: str | None = None,
              progress: bool = False, sim: SimModel | None = None, start_at_trajectory: bool = False) -> SimRecord:
     """Simulate ``scene`` following ``trajectory`` for its duration; returns the ``SimRecord``.
 
@@ -348,15 +350,15 @@ def simulate(scene, trajectory: Trajectory | list[Trajectory], solver: str = "mu
     from tqdm import tqdm
 
     if not (dt > 0 and np.isfinite(dt)) or control_every < 1:
-        raise ValueError(f"dt must be > 0 and control_every >= 1, got dt={dt}, control_every={control_every}")
+        raise InputError(f"dt must be > 0 and control_every >= 1, got dt={dt}, control_every={control_every}")
     trajectories = [trajectory] if isinstance(trajectory, Trajectory) else list(trajectory)
     if not trajectories or len({t.duration for t in trajectories}) != 1:
-        raise ValueError(f"expected one trajectory or one per world, all of one duration; got {len(trajectories)} "
+        raise InputError(f"expected one trajectory or one per world, all of one duration; got {len(trajectories)} "
                          f"lasting {sorted({t.duration for t in trajectories})} s")
     check_sim_time(trajectories[0].duration, "trajectory")
     sim = sim or build_model(scene, worlds, seed, jitter, device)
     if len(trajectories) not in (1, sim.worlds):
-        raise ValueError(f"expected one trajectory or one per world ({sim.worlds}), got {len(trajectories)}")
+        raise InputError(f"expected one trajectory or one per world ({sim.worlds}), got {len(trajectories)}")
     if start_at_trajectory:
         _start_at_trajectories(sim, trajectories)
     newton_solver, solver_name = make_solver(sim, solver)

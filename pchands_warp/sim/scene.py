@@ -24,6 +24,7 @@ from pathlib import Path
 import numpy as np
 from pxr import Gf, Sdf, Usd, UsdGeom, UsdPhysics
 
+from pchands_warp.core.errors import FileFormatError, InputError
 from pchands_warp.io.files import check_output, save_stage_atomically
 from pchands_warp.io.library import as_manipulator, bundled_names, bundled_or_path
 from pchands_warp.io.objects import DEFAULT_FRICTION, object_stage_path
@@ -71,10 +72,10 @@ class PlacedObject:
 def _check_pose(pos, quat) -> tuple[tuple, tuple]:
     pos, quat = np.asarray(pos, dtype=np.float64), np.asarray(quat, dtype=np.float64)
     if pos.shape != (3,) or not np.all(np.isfinite(pos)):
-        raise ValueError(f"base_pos: expected 3 finite numbers (m), got {pos.tolist()}")
+        raise InputError(f"base_pos: expected 3 finite numbers (m), got {pos.tolist()}")
     norm = np.linalg.norm(quat) if quat.shape == (4,) and np.all(np.isfinite(quat)) else 0.0
     if abs(norm - 1.0) > 1e-3:
-        raise ValueError(f"base_quat: expected a unit quaternion x, y, z, w, got {quat.tolist()} (norm {norm:.4g})")
+        raise InputError(f"base_quat: expected a unit quaternion x, y, z, w, got {quat.tolist()} (norm {norm:.4g})")
     return tuple(pos), tuple(quat / norm)
 
 
@@ -136,7 +137,7 @@ class Scene:
         top = Sdf.Path("/" + source.defaultPrim)
         dest = WORLD.AppendChild(top.name)
         if not Sdf.CopySpec(source, top, stage.GetRootLayer(), dest):
-            raise ValueError(f"{m.source}: could not copy {top} into the scene")
+            raise RuntimeError(f"{m.source}: could not copy {top} into the scene")
         prim = stage.GetPrimAtPath(dest)
         set_pose(prim, self.base_pos, self.base_quat)
         q0 = np.clip(np.zeros(m.dof) if self.q0 is None else np.asarray(self.q0, float), m.lower, m.upper)
@@ -150,7 +151,7 @@ class Scene:
         for d, name in enumerate(m.joint_names):
             joint = joints.GetChild(valid_identifier(name))
             if not joint:
-                raise ValueError(f"{m.source}: joint '{name}' has no prim under {joints.GetPath()}")
+                raise FileFormatError(f"{m.source}: joint '{name}' has no prim under {joints.GetPath()}")
             prismatic = m.joint_type[m.dof_frame[d]] == JOINT_PRISMATIC
             ke, kd = g.finger_prismatic if prismatic else g.finger_revolute
             unit = 1.0 if prismatic else RAD
@@ -205,7 +206,7 @@ def _copy_object(stage, placed: PlacedObject) -> Sdf.Path:
         name, k = f"{top.name}_{k}", k + 1
     dest = WORLD.AppendPath(f"Objects/{name}")
     if not Sdf.CopySpec(source, top, stage.GetRootLayer(), dest):
-        raise ValueError(f"{placed.object}: could not copy {top} into the scene")
+        raise RuntimeError(f"{placed.object}: could not copy {top} into the scene")
     set_pose(stage.GetPrimAtPath(dest), placed.pos, placed.quat)
     return dest
 

@@ -8,6 +8,7 @@ import numpy as np
 import trimesh
 from pxr import Tf, Usd, UsdGeom, UsdPhysics
 
+from pchands_warp.core.errors import FileFormatError
 from pchands_warp.io.usd import manipulator_from_prim
 from pchands_warp.model.manipulator import Manipulator
 from pchands_warp.sim.scene import FORMAT, Scene, scene_stage_path
@@ -42,26 +43,26 @@ def open_scene(scene) -> SceneStage:
         try:
             stage = Usd.Stage.Open(str(path))
         except Tf.ErrorException as err:
-            raise ValueError(f"{path}: USD could not open it: {str(err).strip()}") from None
+            raise FileFormatError(f"{path}: USD could not open it: {str(err).strip()}") from err
         source = str(path)
     world = stage.GetDefaultPrim()
     if not world or world.GetAttribute("pchands:format").Get() != FORMAT:
-        raise ValueError(f"{source}: not a scene stage (default prim without pchands:format = '{FORMAT}')")
+        raise FileFormatError(f"{source}: not a scene stage (default prim without pchands:format = '{FORMAT}')")
     manip_path = world.GetAttribute("pchands:manipulator").Get()
     manip_prim = stage.GetPrimAtPath(manip_path) if manip_path else None
     if not manip_prim:
-        raise ValueError(f"{source}: pchands:manipulator on {world.GetPath()} names no prim ('{manip_path}')")
+        raise FileFormatError(f"{source}: pchands:manipulator on {world.GetPath()} names no prim ('{manip_path}')")
     manipulator = manipulator_from_prim(stage, source, manip_prim)
     joint = UsdPhysics.Joint(stage.GetPrimAtPath(manip_path + "/base_joint"))
     if not joint:
-        raise ValueError(f"{source}: {manip_path}/base_joint: missing (the manipulator's 6-DoF base)")
+        raise FileFormatError(f"{source}: {manip_path}/base_joint: missing (the manipulator's 6-DoF base)")
     p0, r0 = joint.GetLocalPos0Attr().Get(), joint.GetLocalRot0Attr().Get()
     im = r0.GetImaginary()
     base0 = np.array([*p0, im[0], im[1], im[2], r0.GetReal()], dtype=np.float64)
     objects = list(world.GetAttribute("pchands:objects").Get() or [])
     for p in objects:
         if not stage.GetPrimAtPath(p):
-            raise ValueError(f"{source}: pchands:objects names {p}, which is not in the stage")
+            raise FileFormatError(f"{source}: pchands:objects names {p}, which is not in the stage")
     return SceneStage(stage, source, manipulator, manip_path, objects, base0)
 
 

@@ -122,7 +122,7 @@ def load_trajectory(path, manipulator: Manipulator, base0=None) -> Trajectory:
     except TrajectoryError:
         raise
     except Exception as err:  # numpy raises OSError, ValueError, BadZipFile, EOFError on damaged files
-        raise TrajectoryError(f"{path}: not a readable .npz ({type(err).__name__}: {err})") from None
+        raise TrajectoryError(f"{path}: not a readable .npz ({type(err).__name__}: {err})") from err
     for name, value in fields.items():
         if not np.issubdtype(value.dtype, np.number):
             raise TrajectoryError(f"{path}: '{name}' must hold numbers, got {value.dtype}")

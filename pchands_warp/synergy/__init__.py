@@ -1,4 +1,4 @@
-"""PCHands postural synergies (seed 000): anchors, CVAE, PCA, end-effector alignment, reports."""
+"""PCHands postural synergies (Puang et al. 2025): anchors, CVAE, PCA, end-effector alignment, reports."""
 
 from pchands_warp.core.lazy import lazy_exports
 

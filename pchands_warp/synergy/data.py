@@ -1,4 +1,5 @@
-"""The PCHands anchor data set (seed 000 §2): 22 anchors per configuration, every manipulator in one FK call.
+"""The PCHands anchor data set (Puang et al. 2025, anchor schema): 22 anchors per configuration, every manipulator in
+one FK call.
 
 Configurations are farthest-point sampled (in limit-normalised joint space) from uniform candidates, as the
 original data generation does; anchors are expressed in each manipulator's (aligned) end-effector frame.
@@ -10,6 +11,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from pchands_warp.core.errors import InputError
 from pchands_warp.core.transforms import quat_rotate
 from pchands_warp.kinematics.fk import fk_many
 from pchands_warp.model.manipulator import Manipulator
@@ -43,6 +45,6 @@ def raw_anchors(manipulators: list[Manipulator], configurations: list[np.ndarray
     """End-effector-frame anchors ``[M, n, 22, 3]`` (float64) of every manipulator, all in one FK launch."""
     for m in manipulators:
         if not m.has_anchors:
-            raise ValueError(f"{m.name}: the synergy model needs the 22 anchors (links A_00 … A_21)")
+            raise InputError(f"{m.name}: the synergy model needs the 22 anchors (links A_00 … A_21)")
     results = fk_many(list(zip(manipulators, configurations)), device=device)
     return np.stack([np.asarray(r.anchors, dtype=np.float64) for r in results])

@@ -1,4 +1,4 @@
-"""PCHands postural synergies (seed 000 §2–§4): anchors -> CVAE -> PCA, end-effector alignment, encode, decode.
+"""PCHands postural synergies (Puang et al. 2025): anchors -> CVAE -> PCA, end-effector alignment, encode, decode.
 
 ``SynergyModel.fit`` samples configurations of every manipulator (farthest-point from uniform candidates),
 computes their 22 anchors in one FK launch, normalises each Cartesian axis to a unit Gaussian over the data
@@ -6,7 +6,7 @@ set, trains a conditional VAE (latent 10, weighted L1 + β KL + the transfer-coh
 ``synergy_net.Coherence``) and fits PCA on the latent means, centred per manipulator: the synergy vector s is the
 first k principal coordinates. PC1 is signed so that increasing s₁ closes the hand.
 
-End-effector alignment (seed 000 §3): per round, s is swept along PC1, anchors are decoded for each manipulator
+End-effector alignment (Puang et al. 2025): per round, s is swept along PC1, anchors are decoded for each manipulator
 and for the reference set (Robotiq 2F-85, Google gripper, Kinova 3F, Armar hand), a rigid transform to the
 reference mean is fitted by weighted SVD (fingertips and thumb weighted up), clipped (10°, 1 cm) and composed
 into the manipulator's frame, and the CVAE is fine-tuned on the re-expressed anchors.
@@ -20,12 +20,14 @@ from pathlib import Path
 
 import numpy as np
 
+from pchands_warp.core.errors import FileFormatError, InputError
 from pchands_warp.core.transforms import quat_from_matrix, quat_multiply, quat_rotate
 from pchands_warp.io.library import bundled_or_path, load_manipulator, recorded_path
 from pchands_warp.kinematics.ik import solve_anchors
 from pchands_warp.model.anchors import ANCHOR_WEIGHTS, aperture
 from pchands_warp.model.manipulator import Manipulator
 from pchands_warp.synergy.data import Frame, raw_anchors, sample_configurations
+from pchands_warp.synergy.options import SynergyFitOptions
 
 REFERENCE_SET = ("robotiq_2f85", "google_gripper", "kinova_3f_right", "armar_hand_right")
 FORMAT = "pchands_warp.synergy/2"
@@ -73,22 +75,23 @@ class SynergyModel:
 
     # --- fitting -------------------------------------------------------------------------------------------
     @classmethod
-    def fit(cls, manipulators, samples_per_manipulator: int = 10_000, seed: int = 0, epochs: int = 30,
-            align_rounds: int = 2, align_epochs: int = 10, k: int = 10, coherence: float = COHERENCE_WEIGHT,
-            batch: int = 512, progress: bool = False) -> SynergyModel:
+    def fit(cls, manipulators, samples_per_manipulator: int = SynergyFitOptions.samples_per_manipulator,
+            seed: int = SynergyFitOptions.seed, epochs: int = SynergyFitOptions.epochs,
+            align_rounds: int = SynergyFitOptions.align_rounds, align_epochs: int = 10, k: int = 10,
+            coherence: float = COHERENCE_WEIGHT, batch: int = 512, progress: bool = False) -> SynergyModel:
         """Fit on ``manipulators`` (names or ``Manipulator`` objects); see the module docstring."""
-        import torch
-
+        from pchands_warp.core.seeding import torch_seeded
         from pchands_warp.synergy.net import CVAE, Coherence, train
 
         ms = [m if isinstance(m, Manipulator) else load_manipulator(m) for m in manipulators]
         names = [m.name for m in ms]
         if len(set(names)) != len(names):
-            raise ValueError(f"manipulators must be distinct, got {names}")
+            raise InputError(f"manipulators must be distinct, got {names}")
         configs = sample_configurations(ms, samples_per_manipulator, seed)
         raw = raw_anchors(ms, configs, device="cpu")
-        torch.manual_seed(seed)
-        model = cls(names, ms, CVAE(len(ms)), [Frame.identity() for _ in ms], np.zeros(3), np.ones(3),
+        with torch_seeded(seed):
+            net = CVAE(len(ms))
+        model = cls(names, ms, net, [Frame.identity() for _ in ms], np.zeros(3), np.ones(3),
                     np.zeros((len(ms), 10)), np.eye(10), np.ones(10), k, {"loss": [], "alignment_residual_mm": []})
         labels = np.repeat(np.arange(len(ms)), samples_per_manipulator)
         for round_ in range(align_rounds + 1):
@@ -143,7 +146,7 @@ class SynergyModel:
     def index(self, manipulator) -> int:
         name = manipulator.name if isinstance(manipulator, Manipulator) else str(manipulator)
         if name not in self.names:
-            raise ValueError(f"manipulator '{name}' is not in this synergy model (it has: {', '.join(self.names)})")
+            raise InputError(f"manipulator '{name}' is not in this synergy model (it has: {', '.join(self.names)})")
         return self.names.index(name)
 
     def _one_hot(self, i: int, n: int):
@@ -242,14 +245,15 @@ class SynergyModel:
             meta = json.loads(payload["meta"])
             found = meta.get("format")
         except Exception as err:  # torch and json raise many kinds on empty, truncated or foreign files
-            raise ValueError(f"{path}: not a synergy model file ({type(err).__name__}: {err})") from None
+            raise FileFormatError(f"{path}: not a synergy model file ({type(err).__name__}: {err})") from err
         if found != FORMAT:
-            raise ValueError(f"{path}: format '{found}' is not {FORMAT}")
+            raise FileFormatError(f"{path}: format '{found}' is not {FORMAT}")
         try:
             arrays, state = payload["arrays"], payload["state_dict"]
             names, k, latent = list(meta["names"]), int(meta["k"]), int(meta["latent"])
         except (KeyError, TypeError, ValueError) as err:
-            raise ValueError(f"{path}: a model field is missing or malformed ({type(err).__name__}: {err})") from None
+            raise FileFormatError(f"{path}: a model field is missing or malformed ({type(err).__name__}: "
+                                  f"{err})") from err
         by_name = {m.name: m for m in (manipulators or [])}
         ms = [by_name[n] if n in by_name else _bundled(path, n) for n in names]
         a = _checked_arrays(path, arrays, len(ms), latent)
@@ -257,10 +261,10 @@ class SynergyModel:
         try:
             net.load_state_dict(state)
         except (RuntimeError, KeyError, TypeError) as err:
-            raise ValueError(f"{path}: the network weights do not fit {len(ms)} manipulators and latent {latent} "
-                             f"({type(err).__name__})") from None
+            raise FileFormatError(f"{path}: the network weights do not fit {len(ms)} manipulators and latent {latent} "
+                             f"({type(err).__name__})") from err
         if not all(torch.isfinite(v).all() for v in net.state_dict().values()):
-            raise ValueError(f"{path}: the network weights hold NaN or infinite values")
+            raise FileFormatError(f"{path}: the network weights hold NaN or infinite values")
         frames = [Frame(q, t) for q, t in zip(a["frame_quat"], a["frame_trans"])]
         return cls(names, ms, net, frames, a["norm_mean"], a["norm_std"], a["pca_mean"], a["pca_components"],
                    a["pca_variance"], k, meta.get("history", {}))
@@ -270,7 +274,7 @@ def _bundled(path, name: str) -> Manipulator:
     try:
         return load_manipulator(name)
     except FileNotFoundError:
-        raise ValueError(f"{path}: manipulator '{name}' is not bundled; pass it loaded: "
+        raise InputError(f"{path}: manipulator '{name}' is not bundled; pass it loaded: "
                          f"SynergyModel.load(path, manipulators=[...])") from None
 
 
@@ -281,11 +285,11 @@ def _checked_arrays(path, arrays, n: int, latent: int) -> dict[str, np.ndarray]:
     out = {}
     for key, shape in shapes.items():
         if key not in arrays:
-            raise ValueError(f"{path}: field '{key}' is missing")
+            raise FileFormatError(f"{path}: field '{key}' is missing")
         value = np.asarray(arrays[key].numpy(), dtype=np.float64)
         if value.shape != shape:
-            raise ValueError(f"{path}: field '{key}' must have shape {list(shape)}, got {list(value.shape)}")
+            raise FileFormatError(f"{path}: field '{key}' must have shape {list(shape)}, got {list(value.shape)}")
         if not np.all(np.isfinite(value)):
-            raise ValueError(f"{path}: field '{key}' holds NaN or infinite values")
+            raise FileFormatError(f"{path}: field '{key}' holds NaN or infinite values")
         out[key] = value
     return out

@@ -1,6 +1,6 @@
-"""The conditional VAE of PCHands (seed 000 §2): anchors and a manipulator one-hot in, a 10-d latent, anchors out.
+"""The conditional VAE of PCHands (Puang et al. 2025): anchors and a manipulator one-hot in, a 10-d latent, anchors out.
 
-Trained with the weighted L1 reconstruction and KL of seed 000 §2, plus our transfer-coherence term
+Trained with the weighted L1 reconstruction and KL of Puang et al. 2025, plus our transfer-coherence term
 (``Coherence``): one latent decoded on every manipulator should give the same standardised grip aperture.
 """
 
@@ -68,7 +68,7 @@ class Coherence:
 
 
 def loss_terms(model: CVAE, x, c, weights, generator) -> tuple[torch.Tensor, torch.Tensor, torch.Tensor]:
-    """Weighted L1 reconstruction (seed 000 §2), KL(q(z|x,c) ‖ N(0, I)) (batch means) and the sampled latents."""
+    """Weighted L1 reconstruction (Puang et al. 2025), KL(q(z|x,c) ‖ N(0, I)) (batch means) and the sampled latents."""
     mu, log_var = model.encode(x, c)
     z = mu + torch.randn(mu.shape, generator=generator) * torch.exp(0.5 * log_var)
     recon = ((model.decode(z, c) - x).abs().view(len(x), 22, 3) * weights[None, :, None]).mean(dim=(1, 2)).mean()
@@ -83,7 +83,6 @@ def train(model: CVAE, x: np.ndarray, labels: np.ndarray, weights: np.ndarray, e
     from tqdm import tqdm
 
     generator = torch.Generator().manual_seed(seed)
-    torch.manual_seed(seed)
     xt = torch.as_tensor(x, dtype=torch.float32)
     ct = nn.functional.one_hot(torch.as_tensor(labels, dtype=torch.int64), model.n_manipulators).float()
     wt = torch.tensor(np.asarray(weights), dtype=torch.float32)  # a copy: ANCHOR_WEIGHTS is read-only

@@ -1,5 +1,5 @@
-"""What a synergy model shows (seed 000 §4): PC1 against grip aperture, reconstruction, joint recovery, transfer,
-and pictures of a PC1 sweep (a PNG grid and a time-sampled USD stage)."""
+"""What a synergy model shows (Puang et al. 2025, experiments): PC1 against grip aperture, reconstruction, joint
+recovery, transfer, and pictures of a PC1 sweep (a PNG grid and a time-sampled USD stage)."""
 
 from __future__ import annotations
 
@@ -82,7 +82,7 @@ def format_metrics(result: dict) -> str:
 def sweep_figure(model: SynergyModel, path, names: list[str] | None = None, points: int = 7, span: float = 1.5,
                  pc: int = 1, device: str | None = None) -> Path:
     """A PNG grid: one row per manipulator (one camera each), one column per point of the sweep along ``pc``;
-    the hands decoded there, shaded and coloured by finger, their grip aperture (seed 000 §4) in mm below."""
+    the hands decoded there, shaded and coloured by finger, their grip aperture (Puang et al. 2025) in mm below."""
     from matplotlib.figure import Figure
 
     from pchands_warp.render.hand_views import draw_view, finger_legend_handles, render_poses

@@ -5,6 +5,7 @@ Every task returns a JSON-ready dict with at least ``success_rate`` and ``worlds
 
 from __future__ import annotations
 
+from pchands_warp.core.errors import InputError
 from pchands_warp.sim.scene import Scene
 from pchands_warp.tasks.carry import DEFAULTS as CARRY_DEFAULTS
 from pchands_warp.tasks.carry import grasp_scene, lift, relocate
@@ -26,10 +27,7 @@ def example_scene_name(task: str) -> str:
     return f"{task}_{manipulator}_{obj or 'table'}"
 
 
-RUNNERS = {"lift": lift, "relocate": relocate, "wipe": wipe}
-
-
 def run_task(name: str, **kwargs) -> dict:
     if name not in RUNNERS:
-        raise ValueError(f"unknown task '{name}' (expected one of {', '.join(TASKS)})")
+        raise InputError(f"unknown task '{name}' (expected one of {', '.join(TASKS)})")
     return RUNNERS[name](**kwargs)

@@ -3,22 +3,24 @@
 - lift: grasp the object (top-down for grippers, from the side for hands), lift it 10 cm, hold 2 s; a world
   succeeds if the object's centre of mass is still at least 8 cm above its start at the end.
 - relocate: grasp, lift and carry the object to a target 15 cm away and 10 cm up; a world succeeds if the
-  object's centre of mass ends within 8 cm of the target (seed 003 §E).
+  object's centre of mass ends within 8 cm of the target (RoboEdit supp. §E).
 """
 
 from __future__ import annotations
 
-from dataclasses import dataclass, replace
+from dataclasses import replace
 
 import numpy as np
 
 from pchands_warp.core.limits import check_worlds
+from pchands_warp.grasp.options import GraspChoice
 from pchands_warp.grasp.scripted import GraspFrame, base_pose_for, grasp_frame, grasps_as_hand, palm_frame
 from pchands_warp.io.library import as_manipulator
 from pchands_warp.io.objects import object_info
 from pchands_warp.kinematics.fk import fk
 from pchands_warp.model.anchors import FINGERTIPS
 from pchands_warp.model.manipulator import Manipulator
+from pchands_warp.sim.options import TaskOptions
 from pchands_warp.sim.runner import Jitter, simulate
 from pchands_warp.sim.scene import PlacedObject, Scene
 from pchands_warp.sim.stage import open_scene
@@ -84,39 +86,6 @@ def grasp_scene(manipulator: str, obj: str, style: str | None = None,
     scene = Scene(m, base_pos=tuple(pre[:3]), base_quat=tuple(pre[3:]),
                   objects=[PlacedObject(obj, (0.0, 0.0, 0.0))], q0=frame.q_open)
     return scene, k, info
-
-
-GRASP_METHODS = ("synthesised", "scripted")
-
-
-@dataclass
-class GraspChoice:
-    """How a carry task grasps: ``method`` "synthesised" (optimised by ``grasp.synthesis``, the default) or
-    "scripted" (``grasp_scene``'s per-style plan); ``candidates`` optimised, of which the ``screen`` best ranked are
-    tried in simulation first, each in ``screen_worlds`` jittered worlds, and the one that passes the task's own
-    test in the most of them kept (``screened_best``; 0 or 1: the best ranked is taken as it is); while no
-    screened grasp passes in all its worlds, the next ``screen`` are tried, up to ``screen_rounds`` rounds
-    (``screen_in_rounds``); then the ``confirm`` best screened are tried again in the 8 corner worlds of the
-    jitter box and the best over all their worlds kept (0 or 1: the screen's pick); with ``batches`` > 1 the kept
-    grasp is also simulated in ``verify`` more jittered worlds (a third seed), and while it fails any of its
-    screening, confirmation and verification worlds, another batch of ``candidates`` (the next seed) is optimised
-    and screened, up to ``batches`` batches, and the kept grasp that passes in the most of its worlds is taken
-    (``screened_best`` over the batches' kept grasps); ``synergy`` (a ``SynergyModel``) optimises its first
-    ``synergies`` latent coordinates instead of the joints; or ``grasps``, a ``GraspSet`` already synthesised (one
-    batch)."""
-
-    method: str = GRASP_METHODS[0]
-    candidates: int = 64
-    screen: int = 6
-    screen_worlds: int = 3
-    screen_rounds: int = 3
-    confirm: int = 3
-    batches: int = 5
-    verify: int = 8
-    synergy: object = None
-    grasps: object = None
-    seed: int = 0
-    synergies: int = 3
 
 
 def synthesised_plan(manipulator, obj, grasps, index: int = 0) -> tuple[Scene, Keyframes]:
@@ -245,27 +214,17 @@ def _carry(manipulator, obj, moves, outcome, worlds, seed, solver, device, progr
     """Grasp ``obj``, then move the grasp pose by each ``(seconds, offset)`` of ``moves`` (the last one held);
     returns the object's centre of mass ``[frames, worlds, 3]`` and what was grasped, and writes the record to
     ``out`` if given. ``outcome`` (``lift_outcome``, ``relocate_outcome``) judges the screened grasps."""
-    choice = grasp or GraspChoice()
-    if choice.method not in GRASP_METHODS:
-        raise ValueError(f"grasp: expected one of {GRASP_METHODS}, got '{choice.method}'")
-    if choice.screen_worlds < 1:
-        raise ValueError(f"grasp.screen_worlds: expected >= 1 world per screened grasp, got {choice.screen_worlds}")
-    if choice.screen_rounds < 1:
-        raise ValueError(f"grasp.screen_rounds: expected >= 1 round of screening, got {choice.screen_rounds}")
-    if choice.batches < 1:
-        raise ValueError(f"grasp.batches: expected >= 1 batch of candidates, got {choice.batches}")
-    if choice.verify < 0:
-        raise ValueError(f"grasp.verify: expected >= 0 verification worlds, got {choice.verify}")
+    choice = grasp or GraspChoice()  # checked when made (GraspChoice.__post_init__)
     m = as_manipulator(manipulator)
     if choice.method == "synthesised" and choice.screen > 1:  # refused before the grasps are optimised
         from pchands_warp.core.device import resolve_device
 
         check_worlds(min(choice.screen, choice.candidates) * choice.screen_worlds, m.n_bodies + 1,
-                     resolve_device(device), "grasp screen (--screen x --screen-worlds)")
+                     resolve_device(device), "grasp screen (screen x screen_worlds)", "screen_worlds")
         check_worlds(min(choice.confirm, choice.screen * choice.screen_rounds, choice.candidates)
                      * len(Jitter().corners().offsets), m.n_bodies + 1, resolve_device(device),
-                     "grasp confirmation (--confirm x 8 corner worlds)")
-        check_worlds(choice.verify, m.n_bodies + 1, resolve_device(device), "grasp verification (--verify-worlds)")
+                     "grasp confirmation (confirm x 8 corner worlds)", "confirm")
+        check_worlds(choice.verify, m.n_bodies + 1, resolve_device(device), "grasp verification worlds", "verify")
     if closing is not None or choice.method == "scripted":
         scene, k, _ = grasp_scene(m, obj, closing=closing)
         about = {"grasp": "scripted"}
@@ -286,7 +245,8 @@ def _name(x) -> str:
     return x.name if isinstance(x, Manipulator) else str(x)
 
 
-def lift(manipulator=None, obj=None, worlds: int = 16, seed: int = 0, solver: str = "mujoco", device=None,
+def lift(manipulator=None, obj=None, worlds: int = TaskOptions.worlds, seed: int = TaskOptions.seed,
+         solver: str = TaskOptions.solver, device=None,
          progress: bool = False, out=None, closing=None, overwrite: bool = False,
          grasp: GraspChoice | None = None) -> dict:
     """Close on the object, lift it 10 cm, hold 2 s; success if it is still >= 8 cm up (per world).
@@ -304,7 +264,8 @@ def lift(manipulator=None, obj=None, worlds: int = 16, seed: int = 0, solver: st
                    **about)
 
 
-def relocate(manipulator=None, obj=None, worlds: int = 16, seed: int = 0, solver: str = "mujoco", device=None,
+def relocate(manipulator=None, obj=None, worlds: int = TaskOptions.worlds, seed: int = TaskOptions.seed,
+             solver: str = TaskOptions.solver, device=None,
              progress: bool = False, out=None, overwrite: bool = False, grasp: GraspChoice | None = None) -> dict:
     """Grasp, lift and carry the object to a target; success if its centre of mass ends within 8 cm of it.
     ``grasp`` chooses the grasp (``GraspChoice``: synthesised by default)."""

@@ -12,12 +12,14 @@ from pathlib import Path
 
 import numpy as np
 
+from pchands_warp.grasp.options import GraspChoice
 from pchands_warp.grasp.reach import FIT_MARGIN, fit
 from pchands_warp.grasp.target import GraspObject
 from pchands_warp.io.files import save_all, save_text_atomically, write_png
 from pchands_warp.io.library import as_manipulator
+from pchands_warp.sim.options import TaskOptions
 from pchands_warp.sim.runner import SimulationDiverged
-from pchands_warp.tasks.carry import GraspChoice, lift
+from pchands_warp.tasks.carry import lift
 
 FORMAT = "pchands_warp.success_matrix/1"
 
@@ -39,7 +41,8 @@ def run_pair(manipulator, obj, worlds: int, seed: int, solver: str, device, gras
             "seconds": time.perf_counter() - start}
 
 
-def success_matrix(manipulators, objects, worlds: int = 8, seed: int = 0, solver: str = "mujoco", device=None,
+def success_matrix(manipulators, objects, worlds: int = TaskOptions.worlds, seed: int = TaskOptions.seed,
+                   solver: str = TaskOptions.solver, device=None,
                    grasp: GraspChoice | None = None, out=None, progress: bool = False) -> dict:
     """Run every pair (rows ``manipulators``, columns ``objects``); with ``out`` (a folder) ``matrix.json`` is
     rewritten (whole) after every pair, so a long run shows how far it got, and ``matrix.png`` at the end."""

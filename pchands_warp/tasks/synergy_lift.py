@@ -1,4 +1,4 @@
-"""The lift task with the fingers closing along a synergy model's PC1 (seed 000 §4: one synergy drives every
+"""The lift task with the fingers closing along a synergy model's PC1 (Puang et al. 2025: one synergy drives every
 manipulator)."""
 
 from __future__ import annotations
@@ -10,7 +10,7 @@ LIFT_SPAN = 3.0
 
 
 def lift_along_pc1(model: SynergyModel, names: list[str], obj: str = "tomato_soup_can", span: float = LIFT_SPAN,
-                   worlds: int = 1, seed: int = 0, device="cpu") -> dict[str, dict]:
+                   worlds: int = 1, seed: int = 0, device: str | None = None) -> dict[str, dict]:
     """The lift task with the fingers closing along PC1, from −span σ to +span σ, decoded by IK.
 
     The default span, ±3σ, covers the data's s₁ (1st to 99th percentile about −2.2σ … +2.9σ on the hands): at

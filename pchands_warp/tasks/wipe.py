@@ -1,11 +1,12 @@
 """The wipe task: fingertips pressed on the table slide back and forth (the open hand held, or given finger targets
 over every stroke); reports the fraction of wiping frames with every intended fingertip (all but the thumb) touching
-the table and the mean normal force per fingertip (seed 001 §4.3–4.4)."""
+the table and the mean normal force per fingertip (Pham et al. (cleaning tasks) §4.3–4.4)."""
 
 from __future__ import annotations
 
 import numpy as np
 
+from pchands_warp.core.errors import InputError
 from pchands_warp.core.transforms import quat_from_axis_angle, quat_multiply, quat_rotate
 from pchands_warp.grasp.scripted import GraspFrame, base_pose_for, open_configuration, palm_frame
 from pchands_warp.io.library import as_manipulator
@@ -13,6 +14,7 @@ from pchands_warp.io.stage import valid_identifier
 from pchands_warp.kinematics.fk import fk
 from pchands_warp.model.anchors import FINGERTIPS
 from pchands_warp.model.manipulator import Manipulator
+from pchands_warp.sim.options import TaskOptions
 from pchands_warp.sim.record import CONTACT_THRESHOLD
 from pchands_warp.sim.runner import Jitter, simulate
 from pchands_warp.sim.scene import Scene
@@ -79,14 +81,15 @@ def wipe_plan(manipulator, press: float = WIPE_PRESS, stroke: float = WIPE_STROK
     """
     m = as_manipulator(manipulator)
     if m.n_fingers < 4:
-        raise ValueError(f"wipe needs a hand with at least four fingers; {m.name} has {m.n_fingers}")
+        raise InputError(f"wipe needs a hand with at least four fingers; {m.name} has {m.n_fingers}")
     q, pose, above = _wipe_pose(m, press, stroke)
     times, qs = fingers if fingers is not None else ([0.0, 1.0, 2.0], np.stack([q, q, q]))
     k = _wipe_keyframes(pose, above, stroke, strokes, times, qs)
     return Scene(m, base_pos=tuple(above[:3]), base_quat=tuple(above[3:]), objects=[], q0=k.q[0]), k
 
 
-def wipe(manipulator=None, obj=None, worlds: int = 1, seed: int = 0, solver: str = "mujoco", device=None,
+def wipe(manipulator=None, obj=None, worlds: int = TaskOptions.worlds, seed: int = TaskOptions.seed,
+         solver: str = TaskOptions.solver, device=None,
          progress: bool = False, out=None, overwrite: bool = False, fingers=None) -> dict:
     """Slide the fingertips along the table; contact fraction and mean normal force per fingertip, and per world
     the contact fraction, the mean normal force and the RMS finger-joint tracking error while wiping.
@@ -95,11 +98,11 @@ def wipe(manipulator=None, obj=None, worlds: int = 1, seed: int = 0, solver: str
     (see ``wipe_plan``), one set for every world or one per world.
     """
     if obj is not None:
-        raise ValueError("wipe takes no --object: the fingertips wipe the table")
+        raise InputError("wipe takes no object: the fingertips wipe the table", parameter="obj")
     m = as_manipulator(manipulator or DEFAULT_HAND)
     per_world = fingers is not None and np.ndim(fingers[1]) == 3
     if per_world and len(fingers[1]) != worlds:
-        raise ValueError(f"wipe: {len(fingers[1])} finger trajectories for {worlds} worlds")
+        raise InputError(f"wipe: {len(fingers[1])} finger trajectories for {worlds} worlds")
     scene, k = wipe_plan(m, fingers=(fingers[0], fingers[1][0]) if per_world else fingers)
     stage = open_scene(scene)
     plans = [_wipe_keyframes(k.poses[2], k.poses[0], WIPE_STROKE, WIPE_STROKES, fingers[0], q) for q in fingers[1]] \
