@@ -6,8 +6,8 @@ The layers, top to bottom; each imports only those below it (``make test`` check
     cli                              the pchands command: flags, messages, exit codes
     profiling                        pchands profile: kernels and systems against baselines in the same run
     capture | retarget | primitives  multi-view capture; retargeting + refinement; PCA + ProMP primitives
-    tasks                            lift, relocate, wipe, the success matrix
-    grasp | registration             grasp synthesis; template registration
+    tasks                            lift, relocate, wipe, their typed results, the success matrix
+    grasp | registration             grasp synthesis, choosing a grasp in simulation; template registration
     synergy                          PCHands synergies (CVAE + PCA)
     sim                              USD scenes, Newton simulation, trajectories, records
     optim                            objectives, minimisation, posed manipulators

@@ -1,8 +1,11 @@
 """Synthesised grasps executed in simulation (MuJoCo C, one world): a gripper lifts a box, and an object the
 bundled set does not hold (a capsule made here and imported through the CLI) is lifted by a gripper and a hand;
-the grasp command writes its three files; the fit check refuses objects wider than the stroke."""
+the grasp command writes its three files; the fit check refuses objects wider than the stroke; the grasp selection
+(``grasp.selection``) with faked simulations; every task result's JSON key is in the README's table."""
 
 import json
+import re
+from pathlib import Path
 from types import SimpleNamespace
 
 import numpy as np
@@ -11,11 +14,19 @@ import trimesh
 
 import pchands_warp as pw
 from pchands_warp.cli.main import main
+from pchands_warp.grasp import selection
 from pchands_warp.grasp.options import GraspChoice
 from pchands_warp.grasp.reach import fit
+from pchands_warp.grasp.selection import BatchSummary, GraspSelection, confirmed_best, screen_in_rounds, screened_best
 from pchands_warp.grasp.target import GraspObject
 from pchands_warp.io.objects import write_object_stage
-from pchands_warp.tasks.carry import lift, relocate
+from pchands_warp.sim.options import TaskOptions
+from pchands_warp.sim.runner import Jitter
+from pchands_warp.tasks import carry
+from pchands_warp.tasks import matrix as matrix_module
+from pchands_warp.tasks.carry import _with_moves, lift, lift_outcome, relocate, relocate_outcome
+from pchands_warp.tasks.keyframes import Keyframes
+from pchands_warp.tasks.result import LiftMetrics, RelocateMetrics, TaskResult, WipeMetrics
 
 
 @pytest.fixture(scope="module")
@@ -36,19 +47,28 @@ def test_a_gripper_lifts_a_box(tmp_path):
     stage = write_object_stage(tmp_path / "box.usda", "box", box, [box], mass=0.25)
     result = lift("franka_gripper", str(stage), worlds=1, grasp=GraspChoice(candidates=16, screen=3, screen_worlds=2,
                                                                             screen_rounds=1, confirm=2, batches=1))
-    assert result["grasp"] == "synthesised (joint space)"
-    assert np.shape(result["screen_score_m"]) == (3, 2)  # 3 grasps screened in 2 jittered worlds each
-    assert np.shape(result["confirm_score_m"]) == (2, 8)  # the 2 best of them in the 8 corner worlds
-    assert result["grasp_rank"] in result["confirm_ranks"] and len(set(result["confirm_ranks"])) == 2
-    assert result["success_rate"] == 1.0, result
+    assert result.grasp == "synthesised (joint space)" and result.selection.space == "joint"
+    assert np.shape(result.selection.screen_score_m) == (3, 2)  # 3 grasps screened in 2 jittered worlds each
+    assert np.shape(result.selection.confirm_score_m) == (2, 8)  # the 2 best of them in the 8 corner worlds
+    assert result.selection.rank in result.selection.confirm_ranks and len(set(result.selection.confirm_ranks)) == 2
+    assert result.success_rate == 1.0, result
+    data = result.to_json()  # flat, as `pchands task --json` prints it; one batch: no verification worlds
+    assert list(data) == ["task", "worlds", "success_rate", "successes", "manipulator", "object", "lift_height_m",
+                          "mean_final_rise_m", "min_final_rise_m", "grasp", "grasp_rank", "grasp_energy",
+                          "grasp_seconds", "screen_score_m", "confirm_ranks", "confirm_score_m", "verify_score_m",
+                          "kept_worlds_passed", "kept_worlds", "kept_mean_score_m", "grasp_batch", "batches"]
+    assert data["verify_score_m"] == [] and data["kept_worlds"] == 2 + 8 and data["grasp_batch"] == 0  # screen, corners
+    assert list(data["batches"][0]) == ["seed", "grasp_rank", "worlds_passed", "worlds", "grasp_seconds"]
+    assert json.loads(json.dumps(data)) == data
 
 
 def test_relocate_carries_with_a_synthesised_grasp_by_default():
     result = relocate("robotiq_2f85", "tomato_soup_can", worlds=1, grasp=GraspChoice(candidates=16, screen=3,
                                                                                      screen_worlds=2, screen_rounds=1,
                                                                                      confirm=0, batches=1))
-    assert result["grasp"] == "synthesised (joint space)"
-    assert result["success_rate"] == 1.0 and result["max_distance_m"] <= 0.08, result
+    assert result.grasp == "synthesised (joint space)"
+    assert result.success_rate == 1.0 and result.metrics.max_distance_m <= 0.08, result
+    assert result.to_json()["target_offset_m"] == [0.15, 0.0, 0.1]
 
 
 @pytest.mark.parametrize("manipulator", ["robotiq_2f85", "allegro_hand_right"])
@@ -87,8 +107,6 @@ def test_the_fit_check_refuses_objects_wider_than_the_stroke(tmp_path):
 def test_success_matrix_marks_pairs_that_do_not_fit_and_runs_that_fail(tmp_path, capsys, monkeypatch):
     """`pchands task lift --matrix`: a pair wider than the stroke is marked with both widths and not run; a
     pair whose run raises is recorded with the error and the batch goes on (no simulation here)."""
-    import pchands_warp.tasks.matrix as matrix_module
-
     def failing_lift(*args, **kwargs):
         raise ValueError("no grasp found")
 
@@ -111,9 +129,6 @@ def test_success_matrix_marks_pairs_that_do_not_fit_and_runs_that_fail(tmp_path,
 
 
 def test_carry_moves_extend_a_copy_of_the_grasp_keyframes():
-    from pchands_warp.tasks.carry import _with_moves
-    from pchands_warp.tasks.keyframes import Keyframes
-
     grasp = Keyframes([], [], [])
     grasp.add(0.0, [0.0], [0.0, 0.0, 0.1, 0.0, 0.0, 0.0, 1.0])
     grasp.add(1.0, [0.5], [0.0, 0.0, 0.05, 0.0, 0.0, 0.0, 1.0])
@@ -126,9 +141,6 @@ def test_carry_moves_extend_a_copy_of_the_grasp_keyframes():
 
 def test_screening_keeps_the_grasp_that_succeeds_in_the_most_worlds():
     """Lift rises [grasps, worlds] in metres (8 cm or more succeeds); relocate's scores are minus the distance."""
-    from pchands_warp.tasks.carry import lift_outcome, relocate_outcome
-    from pchands_warp.tasks.screening import screened_best
-
     rise = np.array([[0.125, 0.0, 0.124],   # the highest single world, succeeds in 2
                      [0.081, 0.082, 0.080],  # succeeds in all 3, the lowest mean of those
                      [0.099, 0.098, 0.097],  # succeeds in all 3, the highest mean: kept
@@ -151,8 +163,6 @@ def test_screening_keeps_the_grasp_that_succeeds_in_the_most_worlds():
 
 def test_confirmation_keeps_the_best_of_the_finalists_over_all_their_worlds():
     """The 3 best screened grasps are simulated again in more worlds; the pick is the best over all of them."""
-    from pchands_warp.tasks.screening import confirmed_best
-
     screen = np.array([[0.09, 0.0], [0.1, 0.1], [0.09, 0.09], [0.085, 0.085], [0.0, 0.0]])  # [grasps, worlds]
     more = {1: [0.0, 0.0, 0.1], 2: [0.1, 0.1, 0.1], 3: [0.1, 0.1, 0.1]}  # grasp 1 fails twice in the new worlds
     asked = []
@@ -162,63 +172,72 @@ def test_confirmation_keeps_the_best_of_the_finalists_over_all_their_worlds():
         rise = np.array([more[int(i)] for i in indices])
         return rise >= 0.08, rise
 
-    index, confirmed, results = confirmed_best(screen >= 0.08, screen, run_confirm, confirm=3)
-    assert asked == [[1, 2, 3]] and confirmed == [1, 2, 3]  # screened_order's first three
-    assert index == 2  # 5 of 5 worlds, a higher mean than grasp 3's
-    np.testing.assert_array_equal(results["score"], [more[1], more[2], more[3]])
-    np.testing.assert_array_equal(results["kept_score"], [0.09, 0.09, 0.1, 0.1, 0.1])  # its 2 + 3 worlds
+    confirmed = confirmed_best(screen >= 0.08, screen, run_confirm, confirm=3)
+    assert asked == [[1, 2, 3]] and confirmed.ranks == (1, 2, 3)  # screened_order's first three
+    assert confirmed.index == 2  # 5 of 5 worlds, a higher mean than grasp 3's
+    np.testing.assert_array_equal(confirmed.score, [more[1], more[2], more[3]])
+    np.testing.assert_array_equal(confirmed.kept_score, [0.09, 0.09, 0.1, 0.1, 0.1])  # its 2 + 3 worlds
     asked.clear()
-    index, confirmed, results = confirmed_best(screen >= 0.08, screen, run_confirm, confirm=1)
-    assert (index, confirmed, asked) == (1, [], []) and results["kept_score"].tolist() == [0.1, 0.1]
-    index, confirmed, results = confirmed_best(screen[:1] >= 0.08, screen[:1], run_confirm, confirm=3)
-    assert (index, confirmed, asked) == (0, [], []) and results["kept_success"].tolist() == [True, False]
+    confirmed = confirmed_best(screen >= 0.08, screen, run_confirm, confirm=1)
+    assert (confirmed.index, confirmed.ranks, asked) == (1, (), []) and confirmed.kept_score.tolist() == [0.1, 0.1]
+    assert confirmed.score.shape == (0, 0)  # no confirmation: no scores
+    confirmed = confirmed_best(screen[:1] >= 0.08, screen[:1], run_confirm, confirm=3)
+    assert (confirmed.index, confirmed.ranks, asked) == (0, (), []) and confirmed.kept_success.tolist() == [True, False]
 
 
 def test_another_batch_is_optimised_while_the_kept_grasp_fails_a_world(monkeypatch):
     """Batches (seeds 0, 1, ...) go on while the kept grasp fails any of its worlds; the best kept grasp is run."""
-    from pchands_warp.tasks import carry
-
     kept = {0: (10, 19, 0.09), 1: (18, 19, 0.1), 2: (19, 19, 0.1), 3: (19, 19, 0.1),  # seed: passed, worlds, score
             4: (15, 19, 0.1001), 5: (15, 19, 0.1004)}
     seeds = []
 
     def synthesised(m, obj, choice, device, batch=0):
         seeds.append(choice.seed + batch)
-        return SimpleNamespace(poses=np.zeros((2, 7)), seed=choice.seed + batch, seconds=1.5)  # arrays, as a GraspSet
+        return SimpleNamespace(poses=np.zeros((2, 7)), total=np.arange(6.0), space="joint", seed=choice.seed + batch,
+                               seconds=1.5)  # arrays, as a GraspSet
 
-    def screen(m, obj, grasps, moves, outcome, choice, seed, solver, device):
+    def screen(grasps, trial, choice, seed):
         passed, worlds, score = kept[grasps.seed]
         success = np.arange(worlds) < passed
-        return 5, {"screen_score_m": [], "kept_worlds_passed": passed, "kept_worlds": worlds,
-                   "kept_mean_score_m": score}, success, np.where(success, score, 0.0)
+        return selection.BatchScreen(5, np.zeros((0, 3)), selection.Confirmation(5, success, success),
+                                     np.zeros(0), success, np.where(success, score, 0.0))
 
-    monkeypatch.setattr(carry, "_synthesised", synthesised)
-    monkeypatch.setattr(carry, "_screen", screen)
-    run = carry._synthesised_and_screened
-    grasps, index, report = run(None, "box", [], None, GraspChoice(batches=4), 0, "mujoco", "cpu")
-    assert seeds == [0, 1, 2] and grasps.seed == 2 and index == 5  # seed 2 passed all its worlds: no seed 3
-    assert report["grasp_batch"] == 2 and [b["worlds_passed"] for b in report["batches"]] == [10, 18, 19]
+    monkeypatch.setattr(selection, "synthesise_batch", synthesised)
+    monkeypatch.setattr(selection, "screen", screen)
+
+    def run(choice):
+        return selection.select_grasp(None, "box", lambda grasps: None, choice, 0, "cpu")
+
+    grasps, chosen = run(GraspChoice(batches=4))
+    assert seeds == [0, 1, 2] and grasps.seed == 2 and chosen.rank == 5  # seed 2 passed all its worlds: no seed 3
+    assert chosen.batch == 2 and [b.worlds_passed for b in chosen.batches] == [10, 18, 19]
+    assert (chosen.kept_worlds_passed, chosen.kept_worlds, chosen.kept_mean_score_m) == (19, 19, 0.1)
+    assert chosen.energy == 5.0 and chosen.to_json()["batches"][1] == {"seed": 1, "grasp_rank": 5, "worlds_passed": 18,
+                                                                      "worlds": 19, "grasp_seconds": 1.5}
     seeds.clear()
-    grasps, _, report = run(None, "box", [], None, GraspChoice(batches=2), 0, "mujoco", "cpu")
-    assert seeds == [0, 1] and grasps.seed == 1 and report["grasp_batch"] == 1  # the better of the two
+    grasps, chosen = run(GraspChoice(batches=2))
+    assert seeds == [0, 1] and grasps.seed == 1 and chosen.batch == 1  # the better of the two
     seeds.clear()
-    grasps, _, _ = run(None, "box", [], None, GraspChoice(batches=3, seed=2), 0, "mujoco", "cpu")
+    grasps, _ = run(GraspChoice(batches=3, seed=2))
     assert seeds == [2] and grasps.seed == 2  # the first batch passed all its worlds
-    grasps, _, report = run(None, "box", [], None, GraspChoice(batches=2, seed=4), 0, "mujoco", "cpu")
-    assert grasps.seed == 4 and report["grasp_batch"] == 0  # as many worlds, the same mean to the mm: the earlier
+    grasps, chosen = run(GraspChoice(batches=2, seed=4))
+    assert grasps.seed == 4 and chosen.batch == 0  # as many worlds, the same mean to the mm: the earlier
+    seeds.clear()
+    grasps, chosen = run(GraspChoice(screen=1))  # unscreened: the best ranked of one batch, fewer keys
+    assert seeds == [0] and (chosen.rank, chosen.energy, chosen.screened) == (0, 0.0, False)
+    assert chosen.to_json() == {"grasp_rank": 0, "grasp_energy": 0.0, "grasp_seconds": 1.5, "screen_score_m": [],
+                                "confirm_ranks": [], "confirm_score_m": [], "batches": []}
 
 
 def test_the_kept_grasp_is_verified_in_more_worlds_while_another_batch_may_follow(monkeypatch):
-    """With more than one batch, ``_screen`` simulates the kept grasp again in ``verify`` worlds of their own seed and
-    judges it over all its worlds; with one batch (the task tests above) it does not. The simulations are faked:
-    grasp 0 lifts the object 10 cm in both screening worlds, grasp 1 9 and 5 cm; verification: 10, 5, 10 cm."""
-    from pchands_warp.sim.runner import Jitter
-    from pchands_warp.tasks import carry
-
+    """With more than one batch, ``screen`` simulates the kept grasp again in ``verify`` worlds of their own seed and
+    judges it over all its worlds; with one batch (the task tests above) it does not. The simulations (run by the
+    lift's trials, ``carry._trials``) are faked: grasp 0 lifts the object 10 cm in both screening worlds, grasp 1 9
+    and 5 cm; verification: 10, 5, 10 cm."""
     m = pw.load_manipulator("robotiq_2f85")
     q = np.repeat(np.clip(np.zeros(m.dof), m.lower, m.upper)[None], 2, axis=0)
 
-    class Grasps(SimpleNamespace):  # what _screen reads of a GraspSet
+    class Grasps(SimpleNamespace):  # what the screen and the trials read of a GraspSet
         def __len__(self):
             return len(self.poses)
 
@@ -236,25 +255,25 @@ def test_the_kept_grasp_is_verified_in_more_worlds_while_another_batch_may_follo
 
     monkeypatch.setattr(carry, "simulate", simulate)
     up = [(1.0, [0.0, 0.0, 0.1]), (2.0, [0.0, 0.0, 0.1])]
+    trial = carry._trials(m, "tomato_soup_can", up, lift_outcome,
+                          carry.CarryRun(TaskOptions(), device="cpu"))(grasps)
     choice = GraspChoice(screen=2, screen_worlds=2, screen_rounds=1, confirm=0, batches=2, verify=3)
-    index, report, success, score = carry._screen(m, "tomato_soup_can", grasps, up, carry.lift_outcome, choice,
-                                                  0, "mujoco", "cpu")
-    assert [worlds for worlds, _ in asked] == [4, 3] and index == 0
-    np.testing.assert_array_equal(asked[0][1], Jitter().repeating(2, carry.SCREEN_SEED_OFFSET).offsets)
-    np.testing.assert_array_equal(asked[1][1], Jitter().repeating(3, carry.VERIFY_SEED_OFFSET).offsets)
-    assert report["screen_score_m"] == [[0.1, 0.1], [0.09, 0.05]] and report["verify_score_m"] == [0.1, 0.05, 0.1]
-    assert (report["kept_worlds"], report["kept_worlds_passed"]) == (5, 4)
-    assert success.tolist() == [True, True, True, False, True] and score == pytest.approx([0.1, 0.1, 0.1, 0.05, 0.1])
+    screened = selection.screen(grasps, trial, choice, 0)
+    assert [worlds for worlds, _ in asked] == [4, 3] and screened.index == 0
+    np.testing.assert_array_equal(asked[0][1], Jitter().repeating(2, selection.SCREEN_SEED_OFFSET).offsets)
+    np.testing.assert_array_equal(asked[1][1], Jitter().repeating(3, selection.VERIFY_SEED_OFFSET).offsets)
+    np.testing.assert_allclose(screened.screen_score, [[0.1, 0.1], [0.09, 0.05]])
+    assert screened.verify_score == pytest.approx([0.1, 0.05, 0.1])
+    assert screened.kept_success.tolist() == [True, True, True, False, True]
+    assert screened.kept_score == pytest.approx([0.1, 0.1, 0.1, 0.05, 0.1])
     asked.clear()
-    _, report, success, _ = carry._screen(m, "tomato_soup_can", grasps, up, carry.lift_outcome,
-                                          GraspChoice(screen=2, screen_worlds=2, screen_rounds=1, confirm=0, batches=1,
-                                                      verify=3), 0, "mujoco", "cpu")
-    assert [worlds for worlds, _ in asked] == [4] and report["verify_score_m"] == [] and len(success) == 2
+    screened = selection.screen(grasps, trial, GraspChoice(screen=2, screen_worlds=2, screen_rounds=1, confirm=0,
+                                                           batches=1, verify=3), 0)
+    assert [worlds for worlds, _ in asked] == [4] and len(screened.verify_score) == 0
+    assert len(screened.kept_success) == 2
 
 
 def test_screening_goes_on_in_rounds_until_a_grasp_passes_in_every_world():
-    from pchands_warp.tasks.screening import screen_in_rounds
-
     passes = np.array([[1, 0], [0, 0], [0, 1], [1, 1], [1, 1], [0, 0], [1, 1]], bool)  # [grasps in rank order, worlds]
     rounds = []
 
@@ -287,3 +306,31 @@ def test_a_screen_without_worlds_is_refused_before_any_work():
         lift(worlds=1, grasp=GraspChoice(confirm=10 ** 9, screen=2, screen_rounds=10 ** 9, candidates=10 ** 9))
     with pytest.raises(ValueError, match=r"screen_worlds: grasp screen \(screen x screen_worlds\) 6000000000: "):
         lift(worlds=1, grasp=GraspChoice(screen_worlds=10 ** 9))
+
+
+def test_every_task_result_key_is_in_the_readme_table_in_order():
+    """README, "Task results, key by key", lists each key of ``TaskResult.to_json()`` once, in the order the keys
+    come: every branch's keys (scripted, unscreened, screened; lift, relocate, wipe) appear there in that order."""
+    readme = (Path(__file__).resolve().parents[1] / "README.md").read_text()
+    section = readme.split("**Task results, key by key.**", 1)[1].split("\n\n|", 1)[1].split("\n\n", 1)[0]
+    table = [re.findall(r"`(\w+)`", row.split("|")[1]) for row in ("|" + section).splitlines()[2:]]
+    keys = [k for row in table for k in row]
+    screened = GraspSelection("joint", 2, -1.5, 30.0, ((0.1, 0.09),), (2, 0), ((0.1,) * 8, (0.0,) * 8), (0.1,), 11,
+                              11, 0.1, 0, (BatchSummary(0, 2, 11, 11, 30.0),))
+    results = [TaskResult("lift", "robotiq_2f85", 2, 1.0, 2, LiftMetrics(0.1, 0.09, 0.085), "mug", "scripted"),
+               TaskResult("lift", "robotiq_2f85", 2, 1.0, 2, LiftMetrics(0.1, 0.09, 0.085), "mug",
+                          "synthesised (joint space)", GraspSelection("joint", 0, -1.0, 3.0)),
+               TaskResult("relocate", "allegro_hand_right", 1, 1.0, 1,
+                          RelocateMetrics((0.15, 0.0, 0.1), 0.08, 0.03, 0.03), "mug", screened.description, screened),
+               TaskResult("wipe", "shadow_hand_right", 1, 1.0, 1,
+                          WipeMetrics(("a", "b"), 1.0, (4.0, 5.0), (1.0,), (4.5,), (0.01,)))]
+    seen = set()
+    for result in results:
+        data = result.to_json()
+        assert [k for k in keys if k in data] == list(data), result.task  # each key in the table, in its order
+        assert json.loads(json.dumps(data)) == data
+        seen |= set(data)
+    assert seen == set(keys) and len(keys) == len(set(keys))  # and the table lists no other key, each once
+    assert results[3].to_json()["mean_normal_force_n"] == {"a": 4.0, "b": 5.0}
+    assert results[2].to_json()["batches"] == [{"seed": 0, "grasp_rank": 2, "worlds_passed": 11, "worlds": 11,
+                                                "grasp_seconds": 30.0}]

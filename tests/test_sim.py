@@ -7,10 +7,12 @@ import pytest
 from pxr import Usd, UsdGeom
 
 from pchands_warp.cli.main import main
+from pchands_warp.grasp.options import GraspChoice
 from pchands_warp.sim.runner import Jitter, SimulationDiverged, build_model, simulate
 from pchands_warp.sim.scene import PlacedObject, Scene
 from pchands_warp.sim.stage import open_scene
 from pchands_warp.sim.trajectory import hold, validate
+from pchands_warp.tasks import relocate
 
 STILL = Jitter(0.0, 0.0)
 
@@ -148,6 +150,9 @@ def test_sim_command_writes_the_result(drop_scene, tmp_path, capsys):
 def test_task_command_runs_wipe_and_prints_one_json_object(capsys):
     assert main(["task", "wipe", "--worlds", "1", "--json"]) == 0
     result = json.loads(capsys.readouterr().out)
+    assert list(result) == ["task", "worlds", "success_rate", "successes", "manipulator", "fingertips",
+                            "contact_fraction", "mean_normal_force_n", "contact_fraction_per_world",
+                            "mean_normal_force_per_world_n", "tracking_rms_rad_per_world"]  # TaskResult.to_json()
     assert result["task"] == "wipe" and result["worlds"] == 1 and result["success_rate"] == 1.0
     assert result["contact_fraction"] >= 0.9 and len(result["mean_normal_force_n"]) == 4
     assert all(f > 0.5 for f in result["mean_normal_force_n"].values())
@@ -155,12 +160,12 @@ def test_task_command_runs_wipe_and_prints_one_json_object(capsys):
 
 def test_relocate_carries_the_bottle_to_its_target():
     """The scripted side grasp (relocate's synthesised default is tried in test_grasp_tasks.py)."""
-    from pchands_warp.grasp.options import GraspChoice
-    from pchands_warp.tasks import relocate
-
     result = relocate(worlds=1, grasp=GraspChoice("scripted"))
-    assert result["grasp"] == "scripted"
-    assert result["success_rate"] == 1.0 and result["max_distance_m"] <= 0.08
+    assert result.grasp == "scripted" and result.selection is None
+    assert result.success_rate == 1.0 and result.metrics.max_distance_m <= 0.08
+    assert list(result.to_json()) == ["task", "worlds", "success_rate", "successes", "manipulator", "object",
+                                      "target_offset_m", "success_radius_m", "mean_distance_m", "max_distance_m",
+                                      "grasp"]  # scripted: no selection keys
 
 
 def test_a_non_mujoco_solver_records_poses_and_nan_forces():

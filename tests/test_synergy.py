@@ -8,11 +8,14 @@ import torch
 
 from pchands_warp import load_manipulator
 from pchands_warp.core.transforms import quat_to_matrix
+from pchands_warp.kinematics.fk import fk
 from pchands_warp.kinematics.ik import solve_anchors
 from pchands_warp.model.anchors import FINGERTIPS as TIPS
 from pchands_warp.model.anchors import aperture
 from pchands_warp.synergy.model import SynergyModel, weighted_rigid_fit
-from pchands_warp.synergy.report import metrics, spearman, sweep_figure, sweep_stage
+from pchands_warp.synergy.net import CVAE, Coherence
+from pchands_warp.synergy.report import _rebound, metrics, spearman, sweep_figure, sweep_stage
+from pchands_warp.tasks.synergy_lift import lift_along_pc1
 
 NAMES = ["robotiq_2f85", "google_gripper", "kinova_3f_right", "armar_hand_right", "allegro_hand_right",
          "human_hand_right"]
@@ -41,8 +44,6 @@ def test_weighted_rigid_fit_recovers_a_transform():
 def test_ik_recovers_reachable_anchors_within_limits():
     m = load_manipulator("allegro_hand_right")
     q = m.sample(8, seed=3)
-    from pchands_warp.kinematics.fk import fk
-
     targets = np.asarray(fk(m, q, device="cpu").anchors, dtype=np.float64)
     result = solve_anchors(m, targets, iterations=60)
     assert np.all(result.q >= m.lower) and np.all(result.q <= m.upper)
@@ -52,8 +53,6 @@ def test_ik_recovers_reachable_anchors_within_limits():
 
 
 def test_coherence_term_matches_a_numpy_reference():
-    from pchands_warp.synergy.net import CVAE, Coherence
-
     torch.manual_seed(0)
     net = CVAE(3)
     rng = np.random.default_rng(0)
@@ -97,8 +96,6 @@ def test_without_the_coherence_term_pc1_means_different_motions(model):
 
 
 def test_sweep_rebound_reference():
-    from pchands_warp.synergy.report import _rebound
-
     assert _rebound(np.array([5.0, 4.0, 3.0, 3.0])) == 0.0
     assert _rebound(np.array([5.0, 2.0, 4.0, 1.0, 1.5])) == pytest.approx(2.0)
     assert _rebound(np.array([1.0])) == 0.0
@@ -176,10 +173,8 @@ def test_sweep_pictures(model, tmp_path):
 
 
 def test_lift_closing_along_pc1(model):
-    from pchands_warp.tasks.synergy_lift import lift_along_pc1
-
     result = lift_along_pc1(model, ["robotiq_2f85"])["robotiq_2f85"]
-    assert result["success_rate"] == 1.0 and result["min_final_rise_m"] >= 0.08
+    assert result.success_rate == 1.0 and result.metrics.min_final_rise_m >= 0.08
 
 
 def test_spearman_reference():

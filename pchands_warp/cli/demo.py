@@ -82,7 +82,8 @@ def sweep_picture(out_dir, device: str | None = None) -> Path:
 
 
 def lift_report(out_dir, seed: int = 0, overwrite: bool = False) -> dict[str, Path]:
-    """The lift task in one CPU world: ``lift.usda`` (playback), ``lift.npz``, ``lift.json`` and ``lift_height.png``."""
+    """The lift task in one CPU world: ``lift.usda`` (playback), ``lift.npz``, ``lift.json`` and ``lift_height.png``
+    (their paths), and the ``TaskResult`` under "result"."""
     import json
 
     from matplotlib.figure import Figure
@@ -92,7 +93,7 @@ def lift_report(out_dir, seed: int = 0, overwrite: bool = False) -> dict[str, Pa
 
     out_dir = Path(out_dir)
     result = lift(worlds=1, seed=seed, device="cpu", progress=True, out=out_dir / "lift", overwrite=overwrite)
-    save_text_atomically(out_dir / "lift.json", json.dumps(result, indent=2) + "\n")
+    save_text_atomically(out_dir / "lift.json", json.dumps(result.to_json(), indent=2) + "\n")
     with np.load(out_dir / "lift.npz") as traces:
         t, z, q = traces["time"], traces["object_com"][:, 0, 0, 2], traces["joint_q"][:, 0, 0]
     fig = Figure(figsize=(6, 3.2))
@@ -100,7 +101,7 @@ def lift_report(out_dir, seed: int = 0, overwrite: bool = False) -> dict[str, Pa
     ax.plot(t, 100 * (z - z[0]), label="can centre of mass rise (cm)")
     ax.plot(t, 10 * q, label="gripper joint (rad x 10)")
     ax.axhline(100 * 0.08, ls="--", c="grey", lw=0.8, label="success: 8 cm")
-    ax.set(title=f"Lift: {result['manipulator']} and {result['object']} (1 world)", xlabel="time (s)",
+    ax.set(title=f"Lift: {result.manipulator} and {result.object} (1 world)", xlabel="time (s)",
            ylabel="rise (cm) / joint (rad x 10)")
     ax.legend(fontsize=8)
     fig.tight_layout()
@@ -121,8 +122,8 @@ def cmd_demo(args) -> int:
     if not args.no_sim:
         lift = lift_report(out, overwrite=args.overwrite)
         r = lift["result"]
-        print(f"lift ({r['manipulator']}, {r['object']}, 1 world on the CPU): success {r['success_rate']:.0%}, "
-              f"can rose {100 * r['mean_final_rise_m']:.1f} cm -> {lift['stage']} (playback), {lift['plot']}, "
+        print(f"lift ({r.manipulator}, {r.object}, 1 world on the CPU): success {r.success_rate:.0%}, "
+              f"can rose {100 * r.metrics.mean_final_rise_m:.1f} cm -> {lift['stage']} (playback), {lift['plot']}, "
               f"{lift['json']}")
     return 0
 

@@ -106,7 +106,7 @@ def cmd_task(args) -> int:
     extra = {"grasp": _grasp_choice(args)} if args.name in ("lift", "relocate") else {}
     result = run_task(args.name, manipulator=args.manipulator, obj=args.object, worlds=task.worlds, seed=task.seed,
                       solver=task.solver, device=args.device, progress=not args.json, out=args.out,
-                      overwrite=args.overwrite, **extra)
+                      overwrite=args.overwrite, **extra).to_json()
     print(json.dumps(result) if args.json else "\n".join(f"{k}: {v}" for k, v in result.items()))
     return 0
 

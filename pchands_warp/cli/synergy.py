@@ -42,9 +42,10 @@ def cmd_report(args) -> int:
 
         lifts = lift_along_pc1(model, args.lift, obj=args.object, worlds=args.lift_worlds, device=args.device)
         for name, r in lifts.items():
-            print(f"lift along PC1, {name}, {args.object}, {r['worlds']} world(s): success {r['success_rate']:.0%}, "
-                  f"rise {100 * r['mean_final_rise_m']:.1f} cm (min {100 * r['min_final_rise_m']:.1f})")
-        save_text_atomically(out / "synergy_lift.json", json.dumps(lifts, indent=2) + "\n")
+            print(f"lift along PC1, {name}, {args.object}, {r.worlds} world(s): success {r.success_rate:.0%}, "
+                  f"rise {100 * r.metrics.mean_final_rise_m:.1f} cm (min {100 * r.metrics.min_final_rise_m:.1f})")
+        save_text_atomically(out / "synergy_lift.json",
+                             json.dumps({name: r.to_json() for name, r in lifts.items()}, indent=2) + "\n")
     return 0
 
 

@@ -65,12 +65,13 @@ def replay(model: PrimitiveModel, task: str, hand: str = WipeReplayOptions.hand,
            via_std: float = WipeReplayOptions.via_std, time_scale: float = WipeReplayOptions.time_scale,
            samples: int = WipeReplayOptions.samples, seed: int = WipeReplayOptions.seed, gain: float = GAIN, out=None,
            overwrite: bool = False, device=None, progress: bool = False) -> dict:
-    """Run the wipe task on ``hand`` with the primitive of ``task`` (see the module docstring); the wipe summary
-    with the cycle duration. ``out``: also write the simulation record (``out.npz``, ``out.usda``)."""
+    """Run the wipe task on ``hand`` with the primitive of ``task`` (see the module docstring); the wipe result's
+    JSON (``TaskResult.to_json``) with the cycle duration. ``out``: also write the simulation record (``out.npz``,
+    ``out.usda``)."""
     times, q = finger_cycle(model, task, hand, via, via_std, time_scale, samples, seed, gain)
     result = wipe(hand, worlds=len(q), seed=seed, device=device, progress=progress, out=Path(out) if out else None,
                   overwrite=overwrite, fingers=(times, q if len(q) > 1 else q[0]))
-    return {**result, "primitive": task, "cycle_s": float(times[-1]), "gain": gain, "time_scale": time_scale,
+    return {**result.to_json(), "primitive": task, "cycle_s": float(times[-1]), "gain": gain, "time_scale": time_scale,
             "via": [list(v) for v in via], "samples": samples}
 
 

@@ -1,6 +1,8 @@
 """Manipulation tasks on Newton, each a scripted trajectory on a composed scene and a metric over many worlds.
 
-Every task returns a JSON-ready dict with at least ``success_rate`` and ``worlds``.
+Every task returns a ``TaskResult`` (``tasks.result``: the worlds, the successes and their rate, the task's metrics,
+the grasp and how it was chosen); its ``to_json()`` is what ``pchands task --json`` prints, listed key by key in the
+README (Scenes and simulation, "Task results, key by key").
 """
 
 from __future__ import annotations
@@ -9,6 +11,7 @@ from pchands_warp.core.errors import InputError
 from pchands_warp.sim.scene import Scene
 from pchands_warp.tasks.carry import DEFAULTS as CARRY_DEFAULTS
 from pchands_warp.tasks.carry import grasp_scene, lift, relocate
+from pchands_warp.tasks.result import TaskResult
 from pchands_warp.tasks.wipe import DEFAULT_HAND, wipe, wipe_plan
 
 TASKS = ("lift", "relocate", "wipe")
@@ -27,7 +30,7 @@ def example_scene_name(task: str) -> str:
     return f"{task}_{manipulator}_{obj or 'table'}"
 
 
-def run_task(name: str, **kwargs) -> dict:
+def run_task(name: str, **kwargs) -> TaskResult:
     if name not in RUNNERS:
         raise InputError(f"unknown task '{name}' (expected one of {', '.join(TASKS)})")
     return RUNNERS[name](**kwargs)

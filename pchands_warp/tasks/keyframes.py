@@ -1,4 +1,4 @@
-"""Scripted task trajectories: piecewise-linear keyframes, and the JSON summary every task returns."""
+"""Scripted task trajectories: piecewise-linear keyframes (what a task returns: ``tasks.result``)."""
 
 from __future__ import annotations
 
@@ -32,9 +32,5 @@ def shifted(pose: np.ndarray, offset) -> np.ndarray:
     out[:3] += offset
     return out
 
-
-def summary(name: str, worlds: int, success: np.ndarray, **metrics) -> dict:
-    return {"task": name, "worlds": int(worlds), "success_rate": float(np.mean(success)),
-            "successes": int(np.sum(success)), **metrics}
 
 

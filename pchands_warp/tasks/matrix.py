@@ -25,7 +25,9 @@ FORMAT = "pchands_warp.success_matrix/1"
 
 
 def run_pair(manipulator, obj, worlds: int, seed: int, solver: str, device, grasp: GraspChoice) -> dict:
-    """One cell: fit check, then the lift task (its summary, the wall time), or the reason it was not run."""
+    """One cell: fit check, then the lift task (its result's JSON less the manipulator and object, which the cell
+    starts with; the wall time), or the reason it was not run, or the error of a run that failed (README, Scenes
+    and simulation, "Task results, key by key")."""
     m = as_manipulator(manipulator)
     check = fit(m, GraspObject(obj))
     cell = {"manipulator": m.name, "object": str(obj), "fits": check.fits, "opening_m": check.opening,
@@ -37,7 +39,7 @@ def run_pair(manipulator, obj, worlds: int, seed: int, solver: str, device, gras
         result = lift(m, obj, worlds=worlds, seed=seed, solver=solver, device=device, grasp=grasp)
     except (SimulationDiverged, ValueError) as err:
         return {**cell, "error": f"{type(err).__name__}: {err}", "seconds": time.perf_counter() - start}
-    return {**cell, **{k: v for k, v in result.items() if k not in ("manipulator", "object")},
+    return {**cell, **{k: v for k, v in result.to_json().items() if k not in ("manipulator", "object")},
             "seconds": time.perf_counter() - start}
 
 

@@ -5,16 +5,18 @@ from __future__ import annotations
 
 from pchands_warp.synergy.model import SynergyModel
 from pchands_warp.tasks.carry import lift
+from pchands_warp.tasks.result import TaskResult
 
 LIFT_SPAN = 3.0
 
 
 def lift_along_pc1(model: SynergyModel, names: list[str], obj: str = "tomato_soup_can", span: float = LIFT_SPAN,
-                   worlds: int = 1, seed: int = 0, device: str | None = None) -> dict[str, dict]:
+                   worlds: int = 1, seed: int = 0, device: str | None = None) -> dict[str, TaskResult]:
     """The lift task with the fingers closing along PC1, from −span σ to +span σ, decoded by IK.
 
     The default span, ±3σ, covers the data's s₁ (1st to 99th percentile about −2.2σ … +2.9σ on the hands): at
     ±1.5σ a hand's decoded open pose is still half flexed and its fingers strike the object on the approach.
+    Returns each manipulator's lift result, by name.
     """
     ends = model.pc1_sweep(2, span)
     results = {}

@@ -19,7 +19,8 @@ from pchands_warp.sim.record import CONTACT_THRESHOLD
 from pchands_warp.sim.runner import Jitter, simulate
 from pchands_warp.sim.scene import Scene
 from pchands_warp.sim.stage import open_scene
-from pchands_warp.tasks.keyframes import Keyframes, shifted, summary
+from pchands_warp.tasks.keyframes import Keyframes, shifted
+from pchands_warp.tasks.result import TaskResult, WipeMetrics
 
 DEFAULT_HAND = "shadow_hand_right"
 WIPE_PRESS, WIPE_STROKE, WIPE_STROKES = 0.01, 0.08, 2  # m into the table, m out and back, cycles
@@ -90,7 +91,7 @@ def wipe_plan(manipulator, press: float = WIPE_PRESS, stroke: float = WIPE_STROK
 
 def wipe(manipulator=None, obj=None, worlds: int = TaskOptions.worlds, seed: int = TaskOptions.seed,
          solver: str = TaskOptions.solver, device=None,
-         progress: bool = False, out=None, overwrite: bool = False, fingers=None) -> dict:
+         progress: bool = False, out=None, overwrite: bool = False, fingers=None) -> TaskResult:
     """Slide the fingertips along the table; contact fraction and mean normal force per fingertip, and per world
     the contact fraction, the mean normal force and the RMS finger-joint tracking error while wiping.
 
@@ -121,9 +122,9 @@ def wipe(manipulator=None, obj=None, worlds: int = TaskOptions.worlds, seed: int
     fraction = (normal > CONTACT_THRESHOLD).all(axis=-1).mean(axis=0)  # [W]
     targets = np.stack([[t.at(time)[0] for t in trajectories] for time in arrays["time"][wiping]])  # [F, W or 1, dof]
     tracking = np.sqrt(((arrays["joint_q"][wiping] - targets) ** 2).mean(axis=(0, 2)))  # [W]
-    return summary("wipe", worlds, fraction >= 0.9, manipulator=m.name, fingertips=names,
-                   contact_fraction=float(fraction.mean()),
-                   mean_normal_force_n={n: float(normal[..., i].mean()) for i, n in enumerate(names)},
-                   contact_fraction_per_world=fraction.tolist(),
-                   mean_normal_force_per_world_n=normal.mean(axis=(0, 2)).tolist(),
-                   tracking_rms_rad_per_world=tracking.tolist())
+    metrics = WipeMetrics(fingertips=tuple(names), contact_fraction=float(fraction.mean()),
+                          mean_normal_force_n=tuple(float(normal[..., i].mean()) for i in range(len(names))),
+                          contact_fraction_per_world=tuple(fraction.tolist()),
+                          mean_normal_force_per_world_n=tuple(normal.mean(axis=(0, 2)).tolist()),
+                          tracking_rms_rad_per_world=tuple(tracking.tolist()))
+    return TaskResult.judged("wipe", worlds, fraction >= 0.9, manipulator=m.name, metrics=metrics)
