@@ -68,6 +68,17 @@ def ray_weights(
 
 
 @wp.kernel(enable_backward=False)
+def dense_offsets(
+    samples: int,
+    # Data out:
+    offsets: wp.array(dtype=int),
+):
+    """offsets[r] = r * samples (launched over R + 1): the packed offsets of a dense [R, S] layout."""
+    r = wp.tid()
+    offsets[r] = r * samples
+
+
+@wp.kernel(enable_backward=False)
 def sample_rays(
     offsets: wp.array(dtype=int),
     # Data out:

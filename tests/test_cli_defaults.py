@@ -47,7 +47,7 @@ def test_the_parser_has_owned_options_on_the_commands_that_restated_defaults():
     owned = {path for path, action in ALL if hasattr(action, "owner")}
     for command in ("sim", "task", "grasp", "capture synth", "capture reconstruct", "profile capture", "profile sim",
                     "profile grasp", "profile fk", "profile render", "profile retarget", "retarget", "fk",
-                    "synergy fit", "primitives wipe"):
+                    "synergy fit", "primitives wipe", "register"):
         assert command in owned, command
 
 
@@ -86,6 +86,13 @@ def test_parsed_defaults_make_the_dataclass_defaults():
     assert from_args(SynthesisOptions, grasp) == SynthesisOptions()
     renamed = parser.parse_args(["task", "lift", "--grasp", "scripted", "--verify-worlds", "2"])
     assert from_args(GraspChoice, renamed, GRASP_OPTIONS) == GraspChoice("scripted", verify=2)
+    from pchands_warp.grasp.options import GraspOutputOptions
+    from pchands_warp.registration.options import BatchOptions, RegisterOptions
+
+    assert from_args(GraspOutputOptions, grasp) == GraspOutputOptions()
+    register = parser.parse_args(["register", "scan.npy", "--out", "r"])
+    assert from_args(RegisterOptions, register) == RegisterOptions()
+    assert from_args(BatchOptions, register) == BatchOptions()
 
 
 def test_a_repeated_option_replaces_its_default():
@@ -158,11 +165,20 @@ def test_the_other_library_functions_default_to_their_fields_too():
     agree(profile_sim, SimProfile, ["worlds", "steps"])
     agree(profile_grasp, GraspProfile, ["manipulator", "object", "candidates", "steps"], {"object": "obj"})
     agree(profile_retarget, RetargetProfile)
+    from pchands_warp.grasp.options import GraspOutputOptions
+    from pchands_warp.grasp.report import grasp_stage
+    from pchands_warp.registration.batch import register_frames
+    from pchands_warp.registration.options import BatchOptions, RegisterOptions
+
+    agree(grasp_stage, GraspOutputOptions, renamed={"show": "count"})
+    agree(register_frames, BatchOptions, ["retries", "gpus_per_task"])
+    agree(register_frames, RegisterOptions, ["steps_scale"])
 
 
 def test_options_are_checked_when_made_and_name_the_field():
     from pchands_warp.capture.options import FitConfig
     from pchands_warp.grasp.options import GraspChoice
+    from pchands_warp.registration.options import BatchOptions, RegisterOptions
     from pchands_warp.sim.options import SimOptions, TaskOptions
 
     for make, parameter in ((lambda: GraspChoice(screen_worlds=0), "screen_worlds"),
@@ -172,7 +188,64 @@ def test_options_are_checked_when_made_and_name_the_field():
                             (lambda: SimOptions(solver="bullet"), "solver"),
                             (lambda: SimOptions(dt=0.0), "dt"),
                             (lambda: FitConfig(rays=0), "rays"),
+                            (lambda: RegisterOptions(steps_scale=0.0), "steps_scale"),
+                            (lambda: BatchOptions(retries=-1), "retries"),
                             (lambda: FitConfig(tv_weight=-1.0), "tv_weight")):
         with pytest.raises(InputError) as err:
             make()
         assert err.value.parameter == parameter
+
+
+def test_the_profile_synergy_primitives_and_demo_options_have_owners_the_library_shares():
+    from pchands_warp.cli.demo import DemoOptions, fk_report
+    from pchands_warp.primitives.model import PrimitiveModel
+    from pchands_warp.primitives.options import PrimitiveFitOptions
+    from pchands_warp.profiling import physics
+    from pchands_warp.profiling.capture import profile_capture
+    from pchands_warp.profiling.fk import profile_fk
+    from pchands_warp.profiling.options import (
+        CaptureProfile,
+        FKProfile,
+        PhysicsProfile,
+        PrimitivesProfile,
+        RegisterProfile,
+        RenderProfile,
+        SynergyProfile,
+    )
+    from pchands_warp.profiling.primitives import profile_primitives
+    from pchands_warp.profiling.registration import profile_registration
+    from pchands_warp.profiling.render import profile_render
+    from pchands_warp.profiling.synergy import profile_synergy
+    from pchands_warp.synergy.options import SynergyReportOptions, SynergySweepOptions
+    from pchands_warp.synergy.report import sweep_figure, sweep_stage, write_report
+    from pchands_warp.tasks.synergy_lift import lift_along_pc1
+
+    owned = {path: {a.dest for a in options(parser) if hasattr(a, "owner")}
+             for path, parser in commands(build_parser())}
+    for command, dests in {("primitives", "fit"): {"joints", "variance", "n_basis", "samples"},
+                           ("synergy", "report"): {"samples", "object", "lift_worlds"}, ("synergy", "sweep"): {"pc"},
+                           ("profile", "register"): {"template", "points", "frames", "steps_scale", "threads"},
+                           ("profile", "synergy"): {"samples"}, ("demo",): {"samples"}}.items():
+        assert dests <= owned[command], command
+    unowned = [command for command, action in ALL
+               if "--repeats" in action.option_strings and not hasattr(action, "owner")]
+    assert not unowned
+
+    def default(function, name):
+        return inspect.signature(function).parameters[name].default
+
+    for function, cls in ((profile_fk, FKProfile), (profile_render, RenderProfile),
+                          (physics.profile_elastic, PhysicsProfile), (physics.profile_collision, PhysicsProfile),
+                          (profile_primitives, PrimitivesProfile), (profile_capture, CaptureProfile)):
+        assert default(function, "repeats") == cls.repeats, function
+    for name in ("template", "points", "frames", "steps_scale"):
+        assert default(profile_registration, name) == getattr(RegisterProfile, name)
+    assert default(profile_synergy, "samples") == SynergyProfile.samples
+    assert default(profile_primitives, "n_basis") == PrimitiveFitOptions.n_basis
+    for name in ("variance", "n_basis", "samples"):
+        assert default(PrimitiveModel.fit, name) == getattr(PrimitiveFitOptions, name)
+    assert default(write_report, "samples") == SynergyReportOptions.samples
+    assert (default(lift_along_pc1, "obj"), default(lift_along_pc1, "worlds")) == (SynergyReportOptions.object,
+                                                                                    SynergyReportOptions.lift_worlds)
+    assert default(sweep_figure, "pc") == default(sweep_stage, "pc") == SynergySweepOptions.pc
+    assert default(fk_report, "samples") == DemoOptions.samples

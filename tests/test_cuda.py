@@ -208,11 +208,11 @@ def test_grasp_energies_and_gradients_cpu_and_cuda_agree():
         problem = GraspProblem(m, GraspObject("tomato_soup_can", dev))
         params = problem.initial(8, seed=0)
         with torch.no_grad():
-            params["position"] *= 0.9  # closer in, so contact, penetration and closure are all active
+            params.position.mul_(0.9)  # closer in, so contact, penetration and closure are all active
         total, terms = problem.objective().evaluate(params)
         total.sum().backward()
         results.append(({k: v.detach().cpu().numpy() for k, v in terms.items()},
-                        {k: v.grad.cpu().numpy() for k, v in params.items()}))
+                        {k: v.grad.cpu().numpy() for k, v in params.tensors().items()}))
     (cpu_terms, cpu_grads), (gpu_terms, gpu_grads) = results
     for name in cpu_terms:
         np.testing.assert_allclose(gpu_terms[name], cpu_terms[name], rtol=1e-3, atol=1e-7)

@@ -10,7 +10,7 @@ from numdiff import central_difference
 
 import pchands_warp as pw
 from pchands_warp.grasp import energy
-from pchands_warp.grasp.problem import GraspProblem, JointSpace, contact_set, fibonacci_hemisphere
+from pchands_warp.grasp.problem import GraspParameters, GraspProblem, JointSpace, contact_set, fibonacci_hemisphere
 from pchands_warp.grasp.target import GraspObject
 from pchands_warp.io.objects import write_object_stage
 from pchands_warp.model.anchors import FINGERTIPS, THUMB_TIP
@@ -64,7 +64,7 @@ def sphere(tmp_path_factory):
     return GraspObject(object_stage(tmp_path_factory.mktemp("sphere"), mesh, "sphere"), table_height=-1.0)
 
 
-def pads_around(problem: GraspProblem, half_gap: float) -> dict:
+def pads_around(problem: GraspProblem, half_gap: float) -> GraspParameters:
     """Leaves with the gripper's pad centres at the sphere's centre, closing along world y, the palm below."""
     centre = problem.target.centre
     pose = np.array([[centre[0], centre[1], centre[2] - 0.05, 0.0, 0.0, 0.0, 1.0]])
@@ -216,25 +216,26 @@ def test_sphere_between_the_pads_known_answers(gripper, sphere):
 
 def test_composed_gradient_matches_finite_differences(gripper, sphere):
     problem = GraspProblem(gripper, sphere)
-    params = {k: v.detach().double().clone() for k, v in pads_around(problem, SPHERE_RADIUS - 1.5e-3).items()}
-    params["position"][0, 0] += 0.04  # 2 mm off-centre and tilted, so every term but the limits is active
-    params["rotation"][0] = torch.tensor([1.0, 0.0, 0.05, 0.0, 1.0, 0.03], dtype=torch.float64)
-    for v in params.values():
+    pads = pads_around(problem, SPHERE_RADIUS - 1.5e-3)
+    params = GraspParameters(**{k: v.detach().double().clone() for k, v in pads.tensors().items()})
+    params.position[0, 0] += 0.04  # 2 mm off-centre and tilted, so every term but the limits is active
+    params.rotation[0] = torch.tensor([1.0, 0.0, 0.05, 0.0, 1.0, 0.03], dtype=torch.float64)
+    for v in params.tensors().values():
         v.requires_grad_(True)
     objective = problem.objective()
     total, terms = objective.evaluate(params)
     assert terms["penetration"].item() > 0 and terms["closure"].item() > 0
     total.sum().backward()
-    for name in ("position", "rotation", "q_unit"):
-        value = params[name].detach().numpy().copy()
+    for name in ("position", "rotation", "coordinates"):
+        value = getattr(params, name).detach().numpy().copy()
 
         def f(value=value, name=name):
-            probe = {k: v.detach() for k, v in params.items()}
-            probe[name] = torch.tensor(value)
+            probe = GraspParameters(**{**{k: v.detach() for k, v in params.tensors().items()},
+                                       name: torch.tensor(value)})
             return float(objective.evaluate(probe)[0].sum())
 
         fd = central_difference(f, value, 2e-5)
-        np.testing.assert_allclose(params[name].grad.numpy(), fd, rtol=3e-2, atol=3e-3 * np.abs(fd).max())
+        np.testing.assert_allclose(getattr(params, name).grad.numpy(), fd, rtol=3e-2, atol=3e-3 * np.abs(fd).max())
 
 
 def test_candidates_start_around_the_object_with_the_palm_facing_it(gripper, sphere):
@@ -278,7 +279,7 @@ def test_synergy_space_decodes_like_the_model_and_its_ik_step_is_differentiable(
     with torch.no_grad():
         np.testing.assert_allclose(space.anchors(torch.tensor(s, dtype=torch.float32)).numpy(), root, atol=1e-5)
     leaf = space.leaf(np.clip(hand.sample(4, seed=0), hand.lower, hand.upper))
-    params = {"s": leaf}
+    params = GraspParameters(None, None, leaf)  # the space reads the coordinates only
     for _ in range(30):  # one IK iteration per refresh converges to the IK solution of the decoded anchors
         space.refresh(params)
     with torch.no_grad():
@@ -292,9 +293,9 @@ def test_synergy_space_decodes_like_the_model_and_its_ik_step_is_differentiable(
     s64 = leaf.detach().double().numpy().copy()
     probe = torch.tensor(s64, requires_grad=True)
     weights = torch.tensor(rng.normal(size=(4, hand.dof)))
-    (space.configuration({"s": probe.float()}).double() * weights).sum().backward()
-    fd = central_difference(lambda: float((space.configuration({"s": torch.tensor(s64, dtype=torch.float32)})
-                                           .double() * weights).sum()), s64, 1e-3)
+    (space.configuration(GraspParameters(None, None, probe.float())).double() * weights).sum().backward()
+    fd = central_difference(lambda: float((space.configuration(
+        GraspParameters(None, None, torch.tensor(s64, dtype=torch.float32))).double() * weights).sum()), s64, 1e-3)
     np.testing.assert_allclose(probe.grad.numpy(), fd, rtol=5e-2, atol=5e-2 * np.abs(fd).max())
 
 

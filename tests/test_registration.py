@@ -4,6 +4,7 @@ terms' gradients, synthetic ground-truth fits of the human template (partial and
 outputs and the CLI."""
 
 import json
+from dataclasses import replace
 
 import numpy as np
 import pytest
@@ -17,6 +18,7 @@ from pchands_warp.io.library import bundled_manipulators
 from pchands_warp.physics.collision import CollisionMesh
 from pchands_warp.physics.nearest import NearestPoints
 from pchands_warp.registration import build
+from pchands_warp.registration.parameters import PoseParameters
 from pchands_warp.registration.register import DEFAULT_STAGES, Problem, Stage, Weights, register, with_stages
 from pchands_warp.registration.search import START_CLOSURES, dof_chains, restart_chains, start_configurations
 from pchands_warp.registration.stage import load_template, read_template, write_template
@@ -239,23 +241,24 @@ def test_robust_data_terms_gradients_match_finite_differences(human):
     problem.begin(Stage("t", 1, 0.0, True, 0.002, 0.01))
     rest = {"position": np.asarray(scan.position) / 0.01 + 0.05, "rotation": pw.optim.rotation_to_6d(scan.rotation),
             "q": scan.q, "offsets": np.zeros((human.n_nodes, 3))}
-    params = {k: torch.tensor(np.asarray(v)[None], dtype=torch.float64, requires_grad=True) for k, v in rest.items()}
+    params = PoseParameters(**{k: torch.tensor(np.asarray(v)[None], dtype=torch.float64, requires_grad=True)
+                               for k, v in rest.items()})
     problem.fixed_offsets = None
     for term in (problem.target_to_surface, problem.surface_to_target):
-        for p in params.values():
+        for p in params.tensors().values():
             p.grad = None
         problem._memo = (None, None)
         term(params, 0.002).sum().backward()
-        value = params["position"].detach().numpy()[0].copy()
+        value = params.position.detach().numpy()[0].copy()
 
         def f(value=value, term=term):
-            probe = {k: v.detach() for k, v in params.items()}
-            probe["position"] = torch.tensor(value[None])
+            probe = replace(params, **{**{k: v.detach() for k, v in params.tensors().items()},
+                                       "position": torch.tensor(value[None])})
             problem._memo = (None, None)
             return float(term(probe, 0.002))
 
         fd = central_difference(f, value, 1e-5)  # 0.1 um: no surface vertex changes its nearest target point
-        np.testing.assert_allclose(params["position"].grad.numpy()[0], fd, rtol=5e-2, atol=5e-2 * np.abs(fd).max())
+        np.testing.assert_allclose(params.position.grad.numpy()[0], fd, rtol=5e-2, atol=5e-2 * np.abs(fd).max())
 
 
 # -- registration against synthetic ground truth -------------------------------------------------------------
@@ -314,22 +317,23 @@ def test_a_batch_of_candidates_gives_each_the_energies_it_has_alone():
     q = np.clip(human.rest_q + rng.uniform(0.0, 0.5, (3, human.manipulator.dof)), human.manipulator.lower,
                 human.manipulator.upper)
     rotation = np.stack([quat_to_matrix(x / np.linalg.norm(x)) for x in rng.normal(size=(3, 4)) * [0.1, 0.1, 0.1, 1]])
-    batch = {"position": torch.tensor(rng.normal(size=(3, 3)) * 0.5, dtype=torch.float32, requires_grad=True),
-             "rotation": torch.tensor(rotation_to_6d(rotation), dtype=torch.float32, requires_grad=True),
-             "q": torch.tensor(q, dtype=torch.float32, requires_grad=True)}
+    batch = PoseParameters(
+        position=torch.tensor(rng.normal(size=(3, 3)) * 0.5, dtype=torch.float32, requires_grad=True),
+        rotation=torch.tensor(rotation_to_6d(rotation), dtype=torch.float32, requires_grad=True),
+        q=torch.tensor(q, dtype=torch.float32, requires_grad=True))
     total, energies = objective.evaluate(batch)
     assert total.shape == (3,) and set(energies) >= {"target_to_surface", "surface_to_target", "landmarks",
                                                      "self_penetration", "limits", "pose_prior"}
     total.sum().backward()
     for b in range(3):
-        alone = {k: v.detach()[b:b + 1].clone().requires_grad_(True) for k, v in batch.items()}
+        alone = batch.candidate(b)
         total_b, energies_b = objective.evaluate(alone)
         for name, value in energies.items():
             np.testing.assert_allclose(value.detach()[b].item(), energies_b[name].detach().item(), rtol=1e-4,
                                        atol=1e-7, err_msg=name)
         total_b.sum().backward()
-        for k in batch:
-            np.testing.assert_allclose(batch[k].grad[b].numpy(), alone[k].grad[0].numpy(), rtol=1e-3, atol=1e-5,
+        for k, v in batch.tensors().items():
+            np.testing.assert_allclose(v.grad[b].numpy(), getattr(alone, k).grad[0].numpy(), rtol=1e-3, atol=1e-5,
                                        err_msg=k)
 
 
@@ -342,18 +346,23 @@ def test_restart_chains_keeps_each_finger_restart_that_lowers_the_energy():
     picks = [1, 3, 0, 2]
     for chain, k in zip(chains, picks):
         goal[chain] = qs[k][chain] + 0.01
-    params = {"q": torch.tensor(qs[0][None] + 0.3, requires_grad=True),
-              "position": torch.zeros((1, 3), requires_grad=True)}
+    params = PoseParameters(q=torch.tensor(qs[0][None] + 0.3, requires_grad=True),
+                            position=torch.zeros((1, 3), requires_grad=True),
+                            rotation=torch.zeros((1, 6), requires_grad=True))
     fitted = []
 
-    def energy(p):
-        return ((p["q"].detach().numpy() - goal) ** 2).sum(-1)
+    def fit(batch):
+        fitted.append(batch)
+        return batch
 
-    out = restart_chains(allegro, params, fitted.append, energy)
-    assert len(fitted) == len(chains) and all(len(batch["q"]) == len(qs) for batch in fitted)  # one batch a finger
+    def energy(p):
+        return ((p.q.detach().numpy() - goal) ** 2).sum(-1)
+
+    out = restart_chains(allegro, params, fit, energy)
+    assert len(fitted) == len(chains) and all(len(batch.q) == len(qs) for batch in fitted)  # one batch a finger
     expected = np.concatenate([qs[k][chain] for chain, k in zip(chains, picks)])
-    np.testing.assert_allclose(out["q"].detach()[0].numpy()[np.concatenate(chains)], expected, atol=1e-6)
-    assert out["q"].requires_grad and out["q"].is_leaf and params["q"].detach()[0, 0] == qs[0][0] + 0.3
+    np.testing.assert_allclose(out.q.detach()[0].numpy()[np.concatenate(chains)], expected, atol=1e-6)
+    assert out.q.requires_grad and out.q.is_leaf and params.q.detach()[0, 0] == qs[0][0] + 0.3
 
 
 @pytest.mark.parametrize("name, seed, steps", [("allegro_hand_right", 2, 0.5), ("shadow_hand_right", 0, 0.3)])
@@ -402,7 +411,7 @@ def test_sequence_warm_starts_each_frame(tmp_path):
     report = register_frames(frames, "allegro_hand_right", tmp_path / "out", sequence=True, steps_scale=0.05,
                              device="cpu")
     assert sorted(report.registered) == ["f0", "f1"] and not report.failed
-    assert report.registered["f1"]["seconds"] < report.registered["f0"]["seconds"]  # no pre-alignment, short stages
+    assert report.registered["f1"].seconds < report.registered["f0"].seconds  # no pre-alignment, short stages
 
 
 def test_ray_batch_completes_with_a_failed_frame_reported_and_no_partial_files(tmp_path):

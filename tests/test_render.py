@@ -68,6 +68,16 @@ def test_dense_matches_reference():
     np.testing.assert_allclose(t, rt.reshape(6, 9), atol=1e-6)
 
 
+def test_dense_layout_offsets_are_written_on_the_device():
+    for rays, samples in [(0, 7), (1, 1), (6, 9), (1000, 64)]:
+        layout = render.RayLayout.dense(rays, samples, "cpu")
+        np.testing.assert_array_equal(layout.offsets.numpy(), np.arange(rays + 1) * samples)
+        assert (layout.count, layout.n, layout.dense_shape) == (rays, rays * samples, (rays, samples))
+        np.testing.assert_array_equal(layout.sample_ray.numpy(), np.repeat(np.arange(rays), samples))
+    with pytest.raises(ValueError, match=r"2\^31"):
+        render.RayLayout.dense(2 ** 16, 2 ** 15, "cpu")
+
+
 def test_packed_matches_reference_and_dense():
     offsets, sigma, delta = packed_rays(LENGTHS)
     w, t = render.volume_weights(sigma, delta, offsets)

@@ -187,3 +187,29 @@ def test_scene_commands(tmp_path, capsys):
     assert main(["scene", "show", str(out)]) == 0
     text = capsys.readouterr().out
     assert "object /World/Objects/mug: 0.118 kg at (0.100, 0.000, 0.000) m" in text and text.strip().endswith("valid")
+
+
+def test_limits_are_set_once_per_process_and_refusals_say_how_to_raise_them(monkeypatch):
+    from pchands_warp.core import limits
+
+    monkeypatch.setattr(limits, "_limits", limits.Limits())  # restored after the test
+    monkeypatch.setenv(limits.ENV_SIM_SECONDS, "1")  # the library does not read the environment by itself
+    limits.check_sim_time(500.0, "trajectory")
+    with pytest.raises(ValueError, match=r"exceeds the 600 s limit; .*set_limits\(Limits\(max_sim_seconds"):
+        limits.check_sim_time(1e6, "trajectory")
+    previous = limits.set_limits(limits.Limits(memory_bytes=2 ** 30, max_sim_seconds=2e6))
+    assert previous == limits.Limits() and limits.current_limits().max_sim_seconds == 2e6
+    limits.check_sim_time(1e6, "trajectory")
+    with pytest.raises(ValueError, match=r"has 1.0 GiB free; .*set_limits\(Limits\(memory_bytes"):
+        limits.check_worlds(10 ** 6, 10, "cpu", "worlds")
+    env = limits.Limits.from_environment({limits.ENV_MEMORY: "2", limits.ENV_SIM_SECONDS: "5"})
+    assert (env.memory_bytes, env.max_sim_seconds) == (2 * 2 ** 30, 5.0)
+    assert limits.Limits.from_environment({}) == limits.Limits(from_environment_variables=True)
+    limits.set_limits(env)
+    with pytest.raises(ValueError, match=f"set {limits.ENV_SIM_SECONDS}$"):
+        limits.check_sim_time(6.0, "trajectory")
+    with pytest.raises(ValueError, match=f"set {limits.ENV_MEMORY} to the GiB"):
+        limits.check_worlds(10 ** 6, 10, "cpu", "worlds")
+    for bad in ("soon", "-1", "inf"):
+        with pytest.raises(ValueError, match=f"{limits.ENV_SIM_SECONDS}: expected a positive number"):
+            limits.Limits.from_environment({limits.ENV_SIM_SECONDS: bad})

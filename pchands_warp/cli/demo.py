@@ -3,16 +3,28 @@
 from __future__ import annotations
 
 import time
+from dataclasses import dataclass, field
 from pathlib import Path
 
 import numpy as np
 
+from pchands_warp.core.options import check_fields
 from pchands_warp.io.library import bundled_manipulators, load_manipulator
 from pchands_warp.kinematics.fk import fk_many
 from pchands_warp.model.anchors import aperture
 
 
-def fk_report(out_dir, samples: int = 1000, seed: int = 0, device: str | None = None) -> dict[str, Path]:
+@dataclass(frozen=True)
+class DemoOptions:
+    """The demo's settings, owned here once (``fk_report``, ``pchands demo``)."""
+
+    samples: int = field(default=1000, metadata={"help": "configurations per manipulator", "min": 1})
+
+    def __post_init__(self):
+        check_fields(self)
+
+
+def fk_report(out_dir, samples: int = DemoOptions.samples, seed: int = 0, device: str | None = None) -> dict[str, Path]:
     """Write ``fk_table.md`` (per-manipulator shape, timing and anchor extent) and ``anchors.png``."""
     from pchands_warp.io.files import save_text_atomically
 
@@ -129,11 +141,11 @@ def cmd_demo(args) -> int:
 
 
 def add_commands(sub) -> None:
-    from pchands_warp.cli.common import add_device, add_overwrite, positive_int
+    from pchands_warp.cli.common import add_device, add_fields, add_overwrite
 
     p = sub.add_parser("demo", help="the main job on the bundled data: FK + anchors report, and a lift simulation")
     p.add_argument("--out", type=Path, default=Path("out/demo"))
-    p.add_argument("--samples", type=positive_int, default=1000)
+    add_fields(p, DemoOptions)
     add_device(p)
     p.add_argument("--no-sim", action="store_true", help="skip the lift simulation")
     add_overwrite(p)

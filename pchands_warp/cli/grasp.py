@@ -4,7 +4,7 @@ from __future__ import annotations
 
 from pathlib import Path
 
-from pchands_warp.cli.common import add_device, add_fields, add_overwrite, from_args, positive_int
+from pchands_warp.cli.common import add_device, add_fields, add_overwrite, from_args
 
 
 def grasp_table(grasps, count: int = 5) -> str:
@@ -32,21 +32,21 @@ def space_for(args, manipulator, device: str, synergies: int):
 
 def cmd_grasp(args) -> int:
     from pchands_warp.core.device import resolve_device
-    from pchands_warp.grasp.options import SynthesisOptions
+    from pchands_warp.grasp.options import GraspOutputOptions, SynthesisOptions
     from pchands_warp.grasp.report import grasp_figure, grasp_stage
     from pchands_warp.grasp.synthesis import synthesize
     from pchands_warp.io.files import check_output_dir, save_all, write_png, write_stage
     from pchands_warp.io.library import as_manipulator
     from pchands_warp.io.objects import object_stage_path
 
-    options = from_args(SynthesisOptions, args)
+    options, output = from_args(SynthesisOptions, args), from_args(GraspOutputOptions, args)
     m = as_manipulator(args.manipulator)
     obj_path = object_stage_path(args.object)
     out = check_output_dir(args.out, inputs=[args.synergy, obj_path, m.source], overwrite=args.overwrite)
     device = resolve_device(args.device)
     grasps = synthesize(m, args.object, candidates=options.candidates, steps=options.steps, seed=options.seed,
                         device=device, space=space_for(args, m, device, options.synergies), progress=True)
-    stage = grasp_stage(m, args.object, grasps, args.show)
+    stage = grasp_stage(m, args.object, grasps, output.show)
     fig = grasp_figure(grasps, m)
     written = save_all({out / "grasps.npz": grasps.save, out / "grasps.usda": lambda tmp: write_stage(stage, tmp),
                         out / "grasps.png": lambda tmp: write_png(fig, tmp)})
@@ -57,7 +57,7 @@ def cmd_grasp(args) -> int:
 
 
 def add_commands(sub) -> None:
-    from pchands_warp.grasp.options import SynthesisOptions
+    from pchands_warp.grasp.options import GraspOutputOptions, SynthesisOptions
 
     p = sub.add_parser("grasp", help="optimise grasps of a manipulator on an object; writes grasps.npz/.usda/.png")
     p.add_argument("manipulator", help="bundled name, or a manipulator stage / URDF / MJCF file")
@@ -66,7 +66,7 @@ def add_commands(sub) -> None:
     add_fields(p, SynthesisOptions, ["candidates", "steps"])
     p.add_argument("--synergy", type=Path, help="a synergy model (.pt): optimise its latent s instead of q")
     add_fields(p, SynthesisOptions, ["synergies"])
-    p.add_argument("--show", type=positive_int, default=4, help="best grasps in the USD stage (default 4)")
+    add_fields(p, GraspOutputOptions, ["show"])
     add_fields(p, SynthesisOptions, ["seed"])
     add_device(p)
     add_overwrite(p)

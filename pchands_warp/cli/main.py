@@ -58,14 +58,18 @@ def _native_stderr_silenced(silence: bool):
 def configure(verbose: bool) -> None:
     """Process-wide settings, made here and nowhere in the library: Warp's kernel cache and log level (a
     GPU-optional tool is quiet about a GPU it does not need; ``--verbose`` shows Warp's messages), each CUDA
-    memory pool's release threshold (``keep_device_memory``), a non-interactive plotting backend, CoACD's and
-    trimesh's log levels (trimesh warns whenever even surface sampling returns fewer points than asked, which
-    the samplers here expect)."""
+    memory pool's release threshold (``keep_device_memory``), the resource limits (``$PCHANDS_MEMORY_LIMIT_GB``,
+    ``$PCHANDS_MAX_SIM_SECONDS``: ``core.limits.Limits.from_environment``), a non-interactive plotting backend,
+    CoACD's and trimesh's log levels (trimesh warns whenever even surface sampling returns fewer points than
+    asked, which the samplers here expect)."""
     import logging
 
     import warp as wp
 
     from pchands_warp.core.device import init_warp, keep_device_memory, kernel_cache_dir
+    from pchands_warp.core.limits import Limits, set_limits
+
+    set_limits(Limits.from_environment())
 
     wp.config.kernel_cache_dir = str(kernel_cache_dir())
     wp.config.quiet = not verbose
@@ -125,8 +129,8 @@ def user_message(err: BaseException, flags: dict[str, str]) -> str:
 def main(argv: list[str] | None = None) -> int:
     parser = build_parser()
     args = parser.parse_args(argv)
-    configure(args.verbose)
     try:
+        configure(args.verbose)
         return args.run(args)
     except USER_ERRORS as err:
         if args.verbose:

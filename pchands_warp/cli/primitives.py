@@ -51,14 +51,16 @@ def cmd_fit(args) -> int:
     from pchands_warp.io.files import check_output
     from pchands_warp.primitives.data import FLEXION_JOINTS
     from pchands_warp.primitives.model import PrimitiveModel
+    from pchands_warp.primitives.options import PrimitiveFitOptions
 
+    options = from_args(PrimitiveFitOptions, args)
     data_path = _data_path(args.data)
     check_output(args.out, ".pt", inputs=_inputs_of(data_path), overwrite=args.overwrite)
     data = _load_data(args.data)
-    joints = list(FLEXION_JOINTS) if args.joints == "flexion" else None
-    model = PrimitiveModel.fit(data, joints=joints, library=args.library, variance=args.variance,
-                               n_components=args.components, n_basis=args.bases, width=args.width, ridge=args.ridge,
-                               samples=args.phases)
+    joints = list(FLEXION_JOINTS) if options.joints == "flexion" else None
+    model = PrimitiveModel.fit(data, joints=joints, library=args.library, variance=options.variance,
+                               n_components=args.components, n_basis=options.n_basis, width=args.width,
+                               ridge=args.ridge, samples=options.samples)
     model.meta["data_source"] = BUNDLED if data_path is None else str(data_path.resolve())
     model.save(args.out, overwrite=args.overwrite)
     ratio = model.pca.explained_variance_ratio[:model.pca.n_components].sum()
@@ -129,7 +131,7 @@ def cmd_wipe(args) -> int:
 
 
 def add_commands(sub) -> None:
-    from pchands_warp.primitives.options import WipeReplayOptions
+    from pchands_warp.primitives.options import PrimitiveFitOptions, WipeReplayOptions
 
     prim = sub.add_parser("primitives", help="cleaning motions as PCA + ProMP synergy primitives (Pham et al., "
                           "cleaning tasks)")
@@ -137,13 +139,12 @@ def add_commands(sub) -> None:
     p = prim_sub.add_parser("fit", help="PCA on the library tasks, one ProMP per task on the PC scores -> model.pt")
     p.add_argument("data", help="a .npz / .csv of demonstrations, a folder of them, or 'bundled' (the synthetic set)")
     p.add_argument("--out", type=Path, required=True)
-    p.add_argument("--joints", choices=["all", "flexion"], default="all", help="flexion: the 15-DOF subset")
-    p.add_argument("--variance", type=float, default=0.9, help="keep the PCs reaching this share of the variance")
+    add_fields(p, PrimitiveFitOptions, ["joints", "variance"])
     p.add_argument("--components", type=positive_int, help="keep this many PCs instead")
-    p.add_argument("--bases", type=positive_int, default=20, help="Gaussian bases per PC")
+    add_fields(p, PrimitiveFitOptions, ["n_basis"], {"n_basis": "--bases"})
     p.add_argument("--width", type=float, help="basis standard deviation (phase units; default the 0.7-overlap width)")
     p.add_argument("--ridge", type=float, help="ridge of the per-demonstration weights (default 1e-6)")
-    p.add_argument("--phases", type=positive_int, default=100, help="samples per time-normalised segment")
+    add_fields(p, PrimitiveFitOptions, ["samples"], {"samples": "--phases"})
     p.add_argument("--library", nargs="+", help="the expert tasks (default: Pham et al.'s five training tasks)")
     add_overwrite(p)
     p.set_defaults(run=cmd_fit)

@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import dataclasses
 from collections.abc import Iterator
 
 from pchands_warp.cli.capture import add_fit_options
@@ -127,12 +128,13 @@ def cmd_profile_compile(args) -> int:
     return 0
 
 
-def _family(sub, name: str, help: str, run, repeats: int | None = 20, baselines: bool = True):
+def _family(sub, name: str, help: str, run, options=None, baselines: bool = True):
+    """A family's parser; ``options``: its profile options class, whose ``repeats`` field (where it has one)
+    makes ``--repeats``."""
     p = sub.add_parser(name, help=help)
     add_device(p, repeat=True)
-    if repeats is not None:
-        p.add_argument("--repeats", type=positive_int, default=repeats, help=f"timed calls per row, best kept "
-                       f"(default {repeats})")
+    if options is not None and "repeats" in {f.name for f in dataclasses.fields(options)}:
+        add_fields(p, options, ["repeats"])
     if baselines:
         p.add_argument("--no-baselines", action="store_true", help="time our kernels only")
     p.set_defaults(run=cmd_profile, profile=run)
@@ -140,37 +142,52 @@ def _family(sub, name: str, help: str, run, repeats: int | None = 20, baselines:
 
 
 def add_commands(sub) -> None:
-    from pchands_warp.profiling.options import FKProfile, GraspProfile, RenderProfile, RetargetProfile, SimProfile
+    from pchands_warp.profiling.options import (
+        CaptureProfile,
+        FKProfile,
+        GraspProfile,
+        PhysicsProfile,
+        PrimitivesProfile,
+        RegisterProfile,
+        RenderProfile,
+        RetargetProfile,
+        SimProfile,
+        SynergyProfile,
+    )
 
     profile = sub.add_parser("profile", help="kernel throughput against baselines run in the same process")
     families = profile.add_subparsers(dest="family", required=True)
-    p = _family(families, "fk", "FK of one manipulator per batch size, against numpy and pytorch_kinematics", _fk)
+    p = _family(families, "fk", "FK of one manipulator per batch size, against numpy and pytorch_kinematics", _fk,
+                FKProfile)
     p.add_argument("--manipulator", default="shadow_hand_right")
-    add_fields(p, FKProfile)
-    p = _family(families, "render", "volume weights on packed rays, against numpy, torch and nerfacc", _render, 10)
-    add_fields(p, RenderProfile)
-    p = _family(families, "elastic", "Neo-Hookean energy + gradient on a tet lattice, against numpy", _elastic, 10)
+    add_fields(p, FKProfile, ["batches"])
+    p = _family(families, "render", "volume weights on packed rays, against numpy, torch and nerfacc", _render,
+                RenderProfile)
+    add_fields(p, RenderProfile, ["rays"])
+    p = _family(families, "elastic", "Neo-Hookean energy + gradient on a tet lattice, against numpy", _elastic,
+                PhysicsProfile)
     p.add_argument("--sizes", type=positive_int, nargs="+", help="tet counts (the lattice rounds up to 6 n^3)")
-    p = _family(families, "collision", "signed distance to a 50k-triangle mesh, against trimesh", _collision, 10)
+    p = _family(families, "collision", "signed distance to a 50k-triangle mesh, against trimesh", _collision,
+                PhysicsProfile)
     p.add_argument("--sizes", type=positive_int, nargs="+", help="query point counts")
-    p = _family(families, "sim", "env-steps/s of simulate against a bare Newton loop", _sim, None, False)
+    p = _family(families, "sim", "env-steps/s of simulate against a bare Newton loop", _sim, SimProfile, False)
     add_fields(p, SimProfile, flags={"solvers": "--solver"})
     p = _family(families, "primitives", "PCA + ProMP library fits and composition, against movement_primitives",
-                _primitives, 5, False)
+                _primitives, PrimitivesProfile, False)
     p.add_argument("--data", help="demonstrations (default: the bundled synthetic set)")
-    p = _family(families, "grasp", "grasp candidates optimised per second, against one at a time", _grasp, None,
-                False)
+    p = _family(families, "grasp", "grasp candidates optimised per second, against one at a time", _grasp,
+                GraspProfile, False)
     add_fields(p, GraspProfile)
 
 
     p = _family(families, "retarget", "retargeting and refinement of a demonstration, against dex-retargeting",
-                _retarget, None)
+                _retarget, RetargetProfile)
     add_fields(p, RetargetProfile, flags={"manipulators": "--manipulator"})
-    p = _family(families, "synergy", "anchor data set and encode/decode throughput", _synergy, None, False)
+    p = _family(families, "synergy", "anchor data set and encode/decode throughput", _synergy, SynergyProfile, False)
     p.add_argument("--model", help="a model file for the encode/decode rows")
-    p.add_argument("--samples", type=positive_int, default=10_000, help="configurations per manipulator")
+    add_fields(p, SynergyProfile)
     p = _family(families, "capture", "reconstruct a rig: seconds per frame, samples/s, step halves against torch",
-                _capture, 5)
+                _capture, CaptureProfile)
     p.add_argument("--rig", help="a rig folder (default: the bundled human-hand capture)")
     add_fit_options(p)
 
@@ -182,10 +199,7 @@ def add_commands(sub) -> None:
     add_module_options(p)
     p.set_defaults(run=cmd_profile_compile)
     p = _family(families, "register", "seconds per registered frame (full, pose only, sequence) on synthetic scans",
-                _register, None, False)
-    p.add_argument("--template", default="human_hand_right")
-    p.add_argument("--points", type=positive_int, default=20_000, help="surface samples per scan before the view cut")
-    p.add_argument("--frames", type=positive_int, default=3, help="frames per row")
+                _register, RegisterProfile, False)
+    add_fields(p, RegisterProfile, ["template", "points", "frames"])
     p.add_argument("--full", action="store_true", help="full scans (default: partial, one side)")
-    p.add_argument("--steps-scale", type=float, default=1.0, help="scale every stage's Adam steps")
-    p.add_argument("--threads", type=positive_int, default=1, help="torch threads (default 1)")
+    add_fields(p, RegisterProfile, ["steps_scale", "threads"])

@@ -5,7 +5,7 @@ from __future__ import annotations
 import json
 from pathlib import Path
 
-from pchands_warp.cli.common import add_device, add_fields, add_overwrite, from_args, positive_int
+from pchands_warp.cli.common import add_device, add_fields, add_overwrite, from_args
 from pchands_warp.core.errors import InputError
 
 
@@ -66,7 +66,7 @@ def cmd_sweep(args) -> int:
 
 
 def add_commands(sub) -> None:
-    from pchands_warp.synergy.options import SynergyFitOptions
+    from pchands_warp.synergy.options import SynergyFitOptions, SynergyReportOptions, SynergySweepOptions
 
     synergy = sub.add_parser("synergy", help="PCHands postural synergies: fit, report, sweep")
     syn_sub = synergy.add_subparsers(dest="synergy_command", required=True)
@@ -80,16 +80,15 @@ def add_commands(sub) -> None:
     p = syn_sub.add_parser("report", help="PC1 vs aperture, reconstruction, recovery, transfer; tables and pictures")
     p.add_argument("model", type=Path)
     p.add_argument("--out", type=Path, default=Path("out/synergy"))
-    p.add_argument("--samples", type=positive_int, default=1000)
+    add_fields(p, SynergyReportOptions, ["samples"])
     p.add_argument("--lift", nargs="+", metavar="MANIPULATOR", help="also run the lift task closing along PC1")
-    p.add_argument("--object", default="tomato_soup_can", help="--lift: the object")
-    p.add_argument("--lift-worlds", type=positive_int, default=1, help="--lift: worlds (seeded jitter of the object)")
+    add_fields(p, SynergyReportOptions, ["object", "lift_worlds"])
     add_device(p)
     add_overwrite(p)
     p.set_defaults(run=cmd_report)
     p = syn_sub.add_parser("sweep", help="a PNG grid and a time-sampled USD stage of manipulators along one PC")
     p.add_argument("model", type=Path)
-    p.add_argument("--pc", type=positive_int, default=1)
+    add_fields(p, SynergySweepOptions)
     p.add_argument("--manipulators", nargs="+")
     p.add_argument("--out", type=Path, default=Path("out/synergy"))
     add_overwrite(p)

@@ -34,6 +34,16 @@ class SynthesisOptions:
 
 
 @dataclass(frozen=True)
+class GraspOutputOptions:
+    """What ``pchands grasp`` writes beside the grasps: the ``show`` best in the USD stage (``grasp_stage``)."""
+
+    show: int = field(default=4, metadata={"help": "best grasps in the USD stage", "min": 1})
+
+    def __post_init__(self):
+        check_fields(self)
+
+
+@dataclass(frozen=True)
 class GraspChoice:
     """How a carry task grasps: ``method`` "synthesised" (optimised by ``grasp.synthesis``, the default) or
     "scripted" (``grasp_scene``'s per-style plan); ``candidates`` optimised, of which the ``screen`` best ranked are

@@ -1,12 +1,12 @@
 """The grasp optimisation problem: a batch of candidate grasps of one manipulator on one object, its energy terms
 composed with ``optim.Objective``, and where candidates start.
 
-Parameters (torch leaves, batched over candidates): ``position [B, 3]`` (the root body's world position in units
-of ``POSITION_UNIT``), ``rotation [B, 6]`` (continuous 6-D rotation, ``optim.rotation_from_6d``) and the hand's
-configuration in a *space*: joint angles normalised to their limits (``JointSpace``) or a synergy model's latent
-(``grasp.synergy_space.SynergySpace``). One evaluation places the contact anchors and the link-surface points
-with one FK launch, queries the object's parts once per part, and the self-collision kernel once; the terms share
-it (``GraspProblem.state``).
+Parameters (``GraspParameters``, torch leaves batched over candidates): ``position [B, 3]`` (the root body's world
+position in units of ``POSITION_UNIT``), ``rotation [B, 6]`` (continuous 6-D rotation, ``optim.rotation_from_6d``)
+and the hand's ``coordinates`` in a configuration *space*: joint angles normalised to their limits (``JointSpace``)
+or a synergy model's latent (``grasp.synergy_space.SynergySpace``). One evaluation places the contact anchors and
+the link-surface points with one FK launch, queries the object's parts once per part, and the self-collision kernel
+once; the terms share it (``GraspProblem.state``).
 """
 
 from __future__ import annotations
@@ -28,7 +28,15 @@ from pchands_warp.model.anchors import FINGER_BASES, FINGERTIPS, INDEX_TIP, PALM
 from pchands_warp.model.geometry import surface_samples
 from pchands_warp.model.manipulator import Manipulator
 from pchands_warp.model.sampling import farthest_point_indices
-from pchands_warp.optim import Objective, PosedManipulator, below_plane, limit_hinge, rotation_from_6d, rotation_to_6d
+from pchands_warp.optim import (
+    Objective,
+    PosedManipulator,
+    below_plane,
+    limit_hinge,
+    rotation_from_6d,
+    rotation_to_6d,
+    tensors,
+)
 from pchands_warp.optim.pose import quat_from_rotation
 from pchands_warp.physics.collision import FAR
 from pchands_warp.physics.self_collision import SelfCollision
@@ -90,11 +98,26 @@ def contact_set(m: Manipulator) -> Contacts:
     return Contacts(anchors, np.where(tips, 1.0, PHALANX_WEIGHT), force)
 
 
+@dataclass(frozen=True)
+class GraspParameters:
+    """Leaves ``[B, ...]`` of ``B`` candidate grasps: the root body's ``position [B, 3]`` (``POSITION_UNIT``),
+    ``rotation [B, 6]`` (6-D) and the hand's ``coordinates`` in the problem's space (``JointSpace``: ``q_unit
+    [B, dof]``; ``SynergySpace``: the synergies ``s [B, k]``). ``optim.minimize`` takes it as is."""
+
+    position: torch.Tensor
+    rotation: torch.Tensor
+    coordinates: torch.Tensor
+
+    def tensors(self) -> dict[str, torch.Tensor]:
+        """The leaves by field name."""
+        return tensors(self)
+
+
 class JointSpace:
-    """Joint angles as parameters ``q_unit [B, dof]``: q = lower + (upper - lower) q_unit."""
+    """Joint angles as parameters ``q_unit [B, dof]`` (``GraspParameters.coordinates``): q = lower + (upper - lower)
+    q_unit."""
 
     name = "joint"
-    key = "q_unit"
 
     def __init__(self, m: Manipulator, device: str | None = None):
         device = resolve_device(device)
@@ -107,8 +130,8 @@ class JointSpace:
         unit = (np.asarray(q, np.float64) - self.manipulator.lower) / np.where(span > 0, span, 1.0)
         return torch.tensor(unit, dtype=torch.float32, device=self.lower.device).requires_grad_(True)
 
-    def configuration(self, params: dict) -> torch.Tensor:
-        return self.lower + self.span * params[self.key]
+    def configuration(self, params: GraspParameters) -> torch.Tensor:
+        return self.lower + self.span * params.coordinates
 
 
 @dataclass
@@ -164,15 +187,15 @@ class GraspProblem:
         self._memo, self._approach = (None, None), None
 
     # --- evaluation ---------------------------------------------------------------------------------------
-    def pose_params(self, params: dict) -> dict:
+    def pose_params(self, params: GraspParameters) -> dict:
         """The ``PosedManipulator`` parameters (world position, 6-D rotation, q) of the optimisation leaves."""
-        return {"position": POSITION_UNIT * params["position"], "rotation": params["rotation"],
+        return {"position": POSITION_UNIT * params.position, "rotation": params.rotation,
                 "q": self.space.configuration(params)}
 
-    def state(self, params: dict, fresh: bool = False) -> State:
+    def state(self, params: GraspParameters, fresh: bool = False) -> State:
         """The shared evaluation of ``params``: computed by the objective's first term (``fresh``), reused by the
         others while the leaves are unchanged."""
-        key = (torch.is_grad_enabled(), tuple((id(v), v._version) for v in params.values()))
+        key = (torch.is_grad_enabled(), tuple((id(v), v._version) for v in params.tensors().values()))
         if self._memo[0] == key and not fresh:
             return self._memo[1]
         posed = self.pose_params(params)
@@ -186,7 +209,7 @@ class GraspProblem:
         self._memo = (key, state)
         return state
 
-    def energies(self, params: dict) -> dict[str, torch.Tensor]:
+    def energies(self, params: GraspParameters) -> dict[str, torch.Tensor]:
         """Every term ``[B]`` (unweighted)."""
         return {name: fn(params) for name, (_, fn) in self.objective().terms.items()}
 
@@ -234,20 +257,19 @@ class GraspProblem:
         other._memo = (None, None)
         return other
 
-    def leaves_at(self, poses: np.ndarray, q: np.ndarray) -> dict[str, torch.Tensor]:
+    def leaves_at(self, poses: np.ndarray, q: np.ndarray) -> GraspParameters:
         """Joint-space parameters (no gradients) at root poses ``[N, 7]`` and configurations ``[N, dof]``."""
         from pchands_warp.core.transforms import quat_to_matrix
 
         leaf = lambda x: torch.tensor(x, dtype=torch.float32, device=self.device)  # noqa: E731
-        return {"position": leaf(poses[:, :3] / POSITION_UNIT),
-                "rotation": leaf(rotation_to_6d(quat_to_matrix(poses[:, 3:]))),
-                "q_unit": JointSpace(self.manipulator, self.device).leaf(q).detach()}
+        return GraspParameters(leaf(poses[:, :3] / POSITION_UNIT), leaf(rotation_to_6d(quat_to_matrix(poses[:, 3:]))),
+                               JointSpace(self.manipulator, self.device).leaf(q).detach())
 
-    def poses(self, params: dict) -> np.ndarray:
+    def poses(self, params: GraspParameters) -> np.ndarray:
         """Root-body world poses ``[B, 7]`` (position, quaternion x, y, z, w)."""
         with torch.no_grad():
-            rotation = quat_from_rotation(rotation_from_6d(params["rotation"]))
-            return torch.cat([POSITION_UNIT * params["position"], rotation], dim=-1).cpu().double().numpy()
+            rotation = quat_from_rotation(rotation_from_6d(params.rotation))
+            return torch.cat([POSITION_UNIT * params.position, rotation], dim=-1).cpu().double().numpy()
 
     # --- where candidates start -----------------------------------------------------------------------------
     def approach_frame(self) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
@@ -276,7 +298,7 @@ class GraspProblem:
         centre = a[list(PALM) + list(FINGER_BASES)].mean(axis=0)
         return palm.normal, palm.finger, centre, q_open, q_closed
 
-    def initial(self, n: int, seed: int = 0, min_elevation: float = 0.0) -> dict[str, torch.Tensor]:
+    def initial(self, n: int, seed: int = 0, min_elevation: float = 0.0) -> GraspParameters:
         """``n`` candidates from a Fibonacci set of approach directions over the upper hemisphere (the hand on
         the side of each direction, elevation >= ``min_elevation`` rad), the hand's approach axis pointing at the
         object's centre, a random roll about it, the fingers open or slightly closed (random per candidate)."""
@@ -299,9 +321,7 @@ class GraspProblem:
         q = np.clip(q + rng.normal(0.0, 0.03, q.shape) * (self.manipulator.upper - self.manipulator.lower),
                     self.manipulator.lower, self.manipulator.upper)
         leaf = lambda x: torch.tensor(x, dtype=torch.float32, device=self.device).requires_grad_(True)  # noqa: E731
-        params = {"position": leaf(positions / POSITION_UNIT), "rotation": leaf(rotation_to_6d(rotations))}
-        params[self.space.key] = self.space.leaf(q)
-        return params
+        return GraspParameters(leaf(positions / POSITION_UNIT), leaf(rotation_to_6d(rotations)), self.space.leaf(q))
 
 
 def fibonacci_hemisphere(n: int, min_elevation: float = 0.0) -> np.ndarray:

@@ -10,6 +10,7 @@ from pathlib import Path
 import numpy as np
 from pxr import Sdf, UsdGeom
 
+from pchands_warp.grasp.options import GraspOutputOptions
 from pchands_warp.io.objects import object_stage_path
 from pchands_warp.io.stage import add_posed_manipulator, copy_default_prim, new_stage, set_pose
 from pchands_warp.io.usd import USD_SUFFIXES, manipulator_stage
@@ -19,7 +20,7 @@ from pchands_warp.model.manipulator import Manipulator
 SPACING = 0.35  # m between the copies in the stage
 
 
-def grasp_stage(m: Manipulator, obj, grasps, count: int = 4):
+def grasp_stage(m: Manipulator, obj, grasps, count: int = GraspOutputOptions.show):
     """An in-memory stage: ``/Grasps/grasp_<rank>`` holds the object and the hand at that grasp, the copies
     ``SPACING`` apart along x."""
     stage = new_stage(physics=False)

@@ -16,6 +16,7 @@ converges along with the optimisation, one iteration per step.
 from __future__ import annotations
 
 import copy
+from typing import TYPE_CHECKING
 
 import numpy as np
 import torch
@@ -29,14 +30,17 @@ from pchands_warp.kinematics.ik import solve_anchors
 from pchands_warp.model.anchors import ANCHOR_WEIGHTS
 from pchands_warp.model.manipulator import Manipulator
 
+if TYPE_CHECKING:
+    from pchands_warp.grasp.problem import GraspParameters
+
 DAMPING = 0.01  # lambda of the damped least squares (as kinematics.ik)
 
 
 class SynergySpace:
-    """The first ``k`` synergies of ``model`` for manipulator ``m`` as parameters ``s [B, k]``."""
+    """The first ``k`` synergies of ``model`` for manipulator ``m`` as parameters ``s [B, k]``
+    (``GraspParameters.coordinates``)."""
 
     name = "synergy"
-    key = "s"
 
     def __init__(self, model, manipulator, k: int = SynthesisOptions.synergies, device: str | None = None):
         device = resolve_device(device)
@@ -84,9 +88,9 @@ class SynergySpace:
         t = lambda a: torch.tensor(a, dtype=torch.float32, device=self.device)  # noqa: E731
         self._linear = (t(x.reshape(b, 66)), t(gain), t(self._q_c))
 
-    def configuration(self, params: dict) -> torch.Tensor:
+    def configuration(self, params: GraspParameters) -> torch.Tensor:
         """q(s) ``[B, dof]``: the IK step of the module docstring (differentiable w.r.t. s)."""
-        s = params[self.key]
+        s = params.coordinates
         if self._linear is None or self._linear[0].shape[0] != len(s):
             with torch.no_grad():
                 targets = self.anchors(s).cpu().double().numpy()
@@ -95,7 +99,7 @@ class SynergySpace:
         error = self.anchors(s).reshape(len(s), 66) - x_c
         return q_c + torch.einsum("bdk,bk->bd", gain, error)
 
-    def refresh(self, params: dict) -> None:
+    def refresh(self, params: GraspParameters) -> None:
         """Re-linearise at the new IK iterate (after an optimiser step)."""
         with torch.no_grad():
             q = self.configuration(params).cpu().double().numpy()

@@ -33,7 +33,7 @@ import torch
 from pchands_warp.core.errors import FileFormatError, InputError
 from pchands_warp.core.limits import check_grasp_candidates
 from pchands_warp.grasp.options import SynthesisOptions
-from pchands_warp.grasp.problem import TERMS, GraspProblem, JointSpace, Weights
+from pchands_warp.grasp.problem import TERMS, GraspParameters, GraspProblem, JointSpace, Weights
 from pchands_warp.grasp.scripted import grasps_as_hand
 from pchands_warp.grasp.target import GraspObject
 from pchands_warp.io.files import save_npz_atomically
@@ -165,7 +165,7 @@ def synthesize(manipulator, obj, candidates: int = SynthesisOptions.candidates, 
     return rank(problem, result.params, result.history, time.perf_counter() - start)
 
 
-def rank(problem: GraspProblem, params: dict, history: dict, seconds: float) -> GraspSet:
+def rank(problem: GraspProblem, params: GraspParameters, history: dict, seconds: float) -> GraspSet:
     """Exact energies, execution plans and the ranking of optimised ``params`` (see the module docstring)."""
     m = problem.manipulator
     with torch.no_grad():
@@ -187,9 +187,9 @@ def rank(problem: GraspProblem, params: dict, history: dict, seconds: float) -> 
                     m.joint_names)
 
 
-def _rotation_matrices(params: dict) -> np.ndarray:
+def _rotation_matrices(params: GraspParameters) -> np.ndarray:
     with torch.no_grad():
-        return rotation_from_6d(params["rotation"]).cpu().double().numpy()
+        return rotation_from_6d(params.rotation).cpu().double().numpy()
 
 
 def _energies_at(exact: GraspProblem, poses: np.ndarray, q: np.ndarray) -> dict[str, np.ndarray]:

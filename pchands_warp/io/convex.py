@@ -11,6 +11,7 @@ from pathlib import Path
 import numpy as np
 
 from pchands_warp.core.errors import FileFormatError, InputError
+from pchands_warp.io.files import save_npz_atomically
 from pchands_warp.model.manipulator import CollisionShape, Manipulator
 
 HULL_EXCESS_LIMIT = 1.5  # a hull more than 1.5x the volume of a closed mesh is too coarse: use CoACD parts
@@ -57,8 +58,6 @@ def convex_parts(vertices, faces, cache_dir: Path | None = None, threshold: floa
     parts = [(np.asarray(h.vertices), np.asarray(h.faces))
              for h in (trimesh.Trimesh(v, f).convex_hull for v, f in _coacd(mesh, threshold, max_parts))]
     if cache is not None:
-        from pchands_warp.io.files import save_npz_atomically
-
         save_npz_atomically(cache, count=len(parts), **{f"v{k}": v for k, (v, _) in enumerate(parts)},
                             **{f"f{k}": f for k, (_, f) in enumerate(parts)})
     return parts

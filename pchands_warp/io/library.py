@@ -6,6 +6,9 @@ from importlib import resources
 from pathlib import Path
 
 from pchands_warp.core.errors import InputError
+from pchands_warp.io.mjcf import load_mjcf
+from pchands_warp.io.urdf import load_urdf
+from pchands_warp.io.usd import read_manipulator
 from pchands_warp.model.manipulator import Manipulator
 
 LOADERS = {".urdf": "urdf", ".xml": "mjcf", ".mjcf": "mjcf", ".usd": "usd", ".usda": "usd", ".usdc": "usd"}
@@ -58,15 +61,9 @@ def load_manipulator(path_or_name, root: str | None = None, allow_outside: bool 
     if kind is None:
         raise InputError(f"{path}: unknown manipulator format '{path.suffix}' (expected one of {sorted(LOADERS)})")
     if kind == "urdf":
-        from pchands_warp.io.urdf import load_urdf
-
         return load_urdf(path, root=root, allow_outside=allow_outside)
     if kind == "mjcf":
-        from pchands_warp.io.mjcf import load_mjcf
-
         return load_mjcf(path, root=root, allow_outside=allow_outside)
-    from pchands_warp.io.usd import read_manipulator
-
     return read_manipulator(path, root=root)
 
 

@@ -10,6 +10,7 @@ import numpy as np
 from pchands_warp.core.errors import ManipulatorFileError
 from pchands_warp.core.transforms import quat_from_axis_angle, quat_from_rpy, quat_to_matrix, transform_multiply
 from pchands_warp.io.model_files import inside_model_folder, read_xml
+from pchands_warp.kernels.fk import JOINT_FIXED, JOINT_PRISMATIC
 from pchands_warp.model.manipulator import CollisionShape, Link, Manipulator, Motion, build_manipulator
 
 SUPPORTED_JOINTS = ("revolute", "continuous", "prismatic", "fixed")
@@ -246,8 +247,6 @@ def to_urdf(m: Manipulator) -> str:
     passes through a pivot off its frame origin becomes the joint at the pivot plus a fixed link back from it;
     a leader's own offset (MJCF ref) is folded into its origin. FK of the URDF equals FK of ``m`` on every body.
     """
-    from pchands_warp.kernels.fk import JOINT_FIXED, JOINT_PRISMATIC
-
     robot = ET.Element("robot", name=m.name)
     links = _urdf_link_names(m)
     ET.SubElement(robot, "link", name=links[0])

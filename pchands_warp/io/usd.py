@@ -27,6 +27,7 @@ from pchands_warp.io.convex import with_convex_collision
 from pchands_warp.io.files import check_output, save_stage_atomically
 from pchands_warp.io.stage import gf_quatd, gf_quatf, new_stage, np_quat, set_custom, valid_identifier, write_mass
 from pchands_warp.kernels.fk import JOINT_FIXED, JOINT_PRISMATIC
+from pchands_warp.kinematics.fk import fk
 from pchands_warp.model.manipulator import CollisionShape, Link, Manipulator, Motion, build_manipulator
 
 FORMAT = "pchands_warp.manipulator/1"
@@ -39,8 +40,6 @@ DEGREES = 180.0 / np.pi
 
 def _rest_poses(m: Manipulator) -> tuple[np.ndarray, np.ndarray]:
     """Body poses at q = 0 clipped to the limits (the pose the stage is authored at)."""
-    from pchands_warp.kinematics.fk import fk
-
     result = fk(m, m.clipped_zero[None], device="cpu")
     return result.body_pos[0].astype(np.float64), result.body_quat[0].astype(np.float64)
 

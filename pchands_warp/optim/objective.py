@@ -1,14 +1,15 @@
 """Weighted sums of differentiable terms over torch parameters, minimised by ``torch.optim``.
 
-A *term* maps the parameter dict to per-candidate energies ``[B]`` (or one scalar); an ``Objective`` sums them
-with weights, ``minimize`` runs Adam or L-BFGS on the sum over candidates (the candidates are independent
-problems) and logs every term. On CUDA one Adam iteration can be captured as a CUDA graph and replayed
-(``cuda_graph=True``): the kernel-backed terms launch on torch's stream and allocate only through graph-safe
-allocators, so forward, backward and step replay without Python.
+A *term* maps the parameters (a dict of named tensors, or a dataclass of them: ``tensors``) to per-candidate
+energies ``[B]`` (or one scalar); an ``Objective`` sums them with weights, ``minimize`` runs Adam or L-BFGS on the
+sum over candidates (the candidates are independent problems) and logs every term. On CUDA one Adam iteration can
+be captured as a CUDA graph and replayed (``cuda_graph=True``): the kernel-backed terms launch on torch's stream and
+allocate only through graph-safe allocators, so forward, backward and step replay without Python.
 """
 
 from __future__ import annotations
 
+import dataclasses
 import time
 from collections.abc import Callable
 from dataclasses import dataclass, field
@@ -18,7 +19,7 @@ import torch
 from pchands_warp.core.autodiff import torch_allocations
 from pchands_warp.core.errors import InputError
 
-TermFn = Callable[[dict], torch.Tensor]
+TermFn = Callable[[object], torch.Tensor]
 METHODS = ("adam", "lbfgs")
 
 
@@ -33,7 +34,7 @@ class Objective:
             if not (isinstance(entry, tuple) and len(entry) == 2 and callable(entry[1])):
                 raise InputError(f"term '{name}': expected (weight, fn(params) -> energies), got {entry!r}")
 
-    def evaluate(self, params: dict) -> tuple[torch.Tensor, dict[str, torch.Tensor]]:
+    def evaluate(self, params) -> tuple[torch.Tensor, dict[str, torch.Tensor]]:
         """(total [B] = sum_k w_k E_k, {name: E_k [B]}) at ``params``; zero-weight terms are still evaluated
         (they are logged) but do not enter the total."""
         energies = {name: fn(params) for name, (_, fn) in self.terms.items()}
@@ -41,9 +42,24 @@ class Objective:
         return total, energies
 
 
+def tensors(params) -> dict[str, torch.Tensor]:
+    """The named tensors of ``params``: a mapping of them, or a dataclass instance of them (its fields, in order,
+    those that are None left out)."""
+    if dataclasses.is_dataclass(params) and not isinstance(params, type):
+        return {f.name: getattr(params, f.name) for f in dataclasses.fields(params)
+                if getattr(params, f.name) is not None}
+    return dict(params)
+
+
+def _detached(params):
+    """``params`` of the same kind (dict or dataclass) with every tensor detached and copied."""
+    values = {k: v.detach().clone() for k, v in tensors(params).items()}
+    return dataclasses.replace(params, **values) if dataclasses.is_dataclass(params) else values
+
+
 @dataclass
 class Result:
-    params: dict[str, torch.Tensor]  # final values (detached)
+    params: object  # final values (detached), of the kind given: dict[str, torch.Tensor] or a dataclass of tensors
     total: torch.Tensor  # [B] final weighted sum
     energies: dict[str, torch.Tensor]  # final per-term energies [B] (unweighted)
     history: dict[str, list[float]] = field(default_factory=dict)  # per logged step: "step", "total", each term
@@ -57,17 +73,18 @@ def _log(history: dict, step: int, total: torch.Tensor, energies: dict) -> None:
         history.setdefault(name, []).append(float(value.detach().double().mean()))
 
 
-def _check_params(params: dict) -> None:
-    for name, p in params.items():
+def _check_params(params) -> None:
+    for name, p in tensors(params).items():
         if not isinstance(p, torch.Tensor) or not p.is_leaf or not p.requires_grad:
             raise InputError(f"params['{name}']: expected a leaf torch tensor with requires_grad=True")
 
 
-def minimize(objective: Objective, params: dict[str, torch.Tensor], method: str = "adam", steps: int = 200,
+def minimize(objective: Objective, params, method: str = "adam", steps: int = 200,
              lr: float = 1e-2, log_every: int = 10, lr_schedule: Callable[[int], float] | None = None,
              cuda_graph: bool = False, callback: Callable[[int, dict], None] | None = None,
              progress: bool = False) -> Result:
-    """Minimise ``objective`` over ``params`` (leaf tensors, updated in place) for ``steps`` iterations.
+    """Minimise ``objective`` over ``params`` (leaf tensors, updated in place: a dict of them or a dataclass of them,
+``tensors``; the terms receive ``params`` as given) for ``steps`` iterations.
 
     ``lr_schedule(step) -> factor`` scales Adam's learning rate; ``callback(step, params)`` runs after each
     step (e.g. projections; not with ``cuda_graph``). Terms are logged every ``log_every`` steps (a device sync).
@@ -82,7 +99,7 @@ def minimize(objective: Objective, params: dict[str, torch.Tensor], method: str 
     if cuda_graph and (method != "adam" or callback is not None):
         raise InputError("only Adam without a callback can be captured (the step must replay as is)",
                          parameter="cuda_graph")
-    values = list(params.values())
+    values = list(tensors(params).values())
     history: dict[str, list[float]] = {}
     start = time.perf_counter()
     bar = tqdm(total=steps, desc=f"optimise ({method})", unit="step", disable=None if progress else True)
@@ -126,7 +143,7 @@ def minimize(objective: Objective, params: dict[str, torch.Tensor], method: str 
     bar.close()
     with torch.no_grad():
         total, energies = objective.evaluate(params)
-    return Result({k: v.detach().clone() for k, v in params.items()}, total.detach(),
+    return Result(_detached(params), total.detach(),
                   {k: v.detach() for k, v in energies.items()}, history, time.perf_counter() - start)
 
 

@@ -23,11 +23,12 @@ from pchands_warp.core.errors import FileFormatError, InputError
 from pchands_warp.io.files import atomic_path, check_output
 from pchands_warp.primitives.basis import Basis
 from pchands_warp.primitives.data import LIBRARY, CleaningData
+from pchands_warp.primitives.options import PrimitiveFitOptions
 from pchands_warp.primitives.pca import PCA
 from pchands_warp.primitives.promp import ProMP
 
 FORMAT = "pchands_warp.primitives/1"
-DEFAULT_SAMPLES = 100  # phases per time-normalised segment
+DEFAULT_SAMPLES = PrimitiveFitOptions.samples  # phases per time-normalised segment
 
 
 def pad_by_task(Y, labels: list[str], tasks: list[str]):
@@ -64,9 +65,9 @@ class PrimitiveModel:
     meta: dict = field(default_factory=dict)  # data source and digest, fit settings
 
     @classmethod
-    def fit(cls, data: CleaningData, joints=None, library=None, variance: float = 0.9, n_components: int | None = None,
-            n_basis: int = 20, width: float | None = None, ridge: float | None = None,
-            samples: int = DEFAULT_SAMPLES) -> PrimitiveModel:
+    def fit(cls, data: CleaningData, joints=None, library=None, variance: float = PrimitiveFitOptions.variance,
+            n_components: int | None = None, n_basis: int = PrimitiveFitOptions.n_basis, width: float | None = None,
+            ridge: float | None = None, samples: int = DEFAULT_SAMPLES) -> PrimitiveModel:
         """Fit on ``data`` (restricted to ``joints`` if given); ``library`` defaults to the paper's five training
         tasks where present, else every task. See the module docstring."""
         digest = data.digest()  # of the data as given, before any joint selection

@@ -1,5 +1,5 @@
-"""The wipe replay's settings, each owned here once (``primitives.execute.replay`` / ``finger_cycle``,
-``pchands primitives wipe``).
+"""The primitive fit's and the wipe replay's settings, each owned here once (``PrimitiveModel.fit``,
+``pchands primitives fit``; ``primitives.execute.replay`` / ``finger_cycle``, ``pchands primitives wipe``).
 
 Import-light (dataclasses only): the command line reads these defaults and help texts for ``--help``.
 """
@@ -11,6 +11,21 @@ from dataclasses import dataclass, field
 from pchands_warp.core.options import check_fields
 
 WIPE_HANDS = ("shadow_hand_right", "human_hand_right")
+JOINT_SETS = ("all", "flexion")
+
+
+@dataclass(frozen=True)
+class PrimitiveFitOptions:
+    """How ``PrimitiveModel.fit`` fits: on the ``joints`` ("flexion": the 15-DOF subset), the PCs reaching
+    ``variance`` of it, ``n_basis`` Gaussian bases per PC, each segment time-normalised to ``samples`` phases."""
+
+    joints: str = field(default="all", metadata={"help": "flexion: the 15-DOF subset", "choices": JOINT_SETS})
+    variance: float = field(default=0.9, metadata={"help": "keep the PCs reaching this share of the variance"})
+    n_basis: int = field(default=20, metadata={"help": "Gaussian bases per PC", "min": 1})
+    samples: int = field(default=100, metadata={"help": "samples per time-normalised segment", "min": 1})
+
+    def __post_init__(self):
+        check_fields(self)
 
 
 @dataclass(frozen=True)

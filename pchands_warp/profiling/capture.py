@@ -8,6 +8,7 @@ import time
 from collections.abc import Iterable, Iterator
 
 from pchands_warp.core.timing import best_of
+from pchands_warp.profiling.options import CaptureProfile
 
 
 def default_rig():
@@ -51,7 +52,7 @@ def torch_composite(sigma, delta, values, ray, offsets, rays: int):
 
 
 def profile_capture(rig=None, config=None, views: int | None = None, device: str | None = None,
-                    repeats: int = 10, baselines: bool = True, progress: bool = True,
+                    repeats: int = CaptureProfile.repeats, baselines: bool = True, progress: bool = True,
                     clean_plates: bool = True) -> Iterator[dict]:
     """Reconstruct ``rig`` once (seconds per frame, samples/s; ``clean_plates`` as in ``reconstruct``) and time
     one training step of its final stage against the torch baselines; yields each row, its baseline included, as

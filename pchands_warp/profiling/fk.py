@@ -76,7 +76,8 @@ def _pytorch_kinematics(m: Manipulator, device: str):
     return make
 
 
-def profile_fk(m: Manipulator, batches=FKProfile.batches, device: str | None = None, repeats: int = 20, seed: int = 0,
+def profile_fk(m: Manipulator, batches=FKProfile.batches, device: str | None = None, repeats: int = FKProfile.repeats,
+               seed: int = 0,
                baselines: bool = True) -> Iterator[dict]:
     """Time one FK call (bodies, 22 anchors, 9 keypoints, outputs allocated) per batch size; yields one row per
     batch, its baselines timed right after it, as soon as it is measured.

@@ -13,6 +13,7 @@ from pchands_warp.core.timing import best_of
 from pchands_warp.physics.collision import SIGN_NAMES, CollisionMesh, mesh_topology, sign_method
 from pchands_warp.physics.elastic import TetModel, lame_parameters
 from pchands_warp.profiling.bandwidth import PEAK_NOTE, bandwidth, copy_bandwidth
+from pchands_warp.profiling.options import PhysicsProfile
 
 DEFAULT_TETS = (10_000, 100_000, 1_000_000)
 DEFAULT_POINTS = (1_000, 100_000, 1_000_000, 10_000_000)
@@ -67,7 +68,7 @@ def project_blocks_on_host(h: np.ndarray) -> np.ndarray:
     return (vectors * np.maximum(values, 0.0)[..., None, :]) @ np.swapaxes(vectors, -1, -2)
 
 
-def profile_elastic(sizes=DEFAULT_TETS, device: str | None = None, repeats: int = 10,
+def profile_elastic(sizes=DEFAULT_TETS, device: str | None = None, repeats: int = PhysicsProfile.repeats,
                     baselines: bool = True) -> Iterator[dict]:
     """Neo-Hookean energy + gradient (``TetModel.energy``) on a tet lattice per tet count, against numpy on the same
     input; and the per-tet Hessian blocks, projected on the device, against projecting them with numpy's eigh.
@@ -134,7 +135,7 @@ def _open3d_sdf(mesh):
     return lambda points: scene.compute_signed_distance(o3d.core.Tensor(points)).numpy()
 
 
-def profile_collision(sizes=None, device: str | None = None, repeats: int = 10,
+def profile_collision(sizes=None, device: str | None = None, repeats: int = PhysicsProfile.repeats,
                       baselines: bool = True) -> Iterator[dict]:
     """Signed distance (``CollisionMesh.signed_distance``, the mesh built once) against a 50,000-triangle torus per
     point count (default: up to 10^7 on CUDA, 10^5 on the CPU), against trimesh and Open3D (when installed, the

@@ -22,7 +22,9 @@ from pchands_warp.core.timing import best_of
 from pchands_warp.primitives.compose import best_single, blend, product_of_experts
 from pchands_warp.primitives.data import LIBRARY, load_cleaning_data
 from pchands_warp.primitives.model import DEFAULT_SAMPLES, fit_synergy_promps, pad_by_task
+from pchands_warp.primitives.options import PrimitiveFitOptions
 from pchands_warp.primitives.promp import ProMP
+from pchands_warp.profiling.options import PrimitivesProfile
 
 
 def _fit(Y: torch.Tensor, labels: list[str], tasks: list[str], library: list[str], n_basis: int):
@@ -60,7 +62,8 @@ def _reference(Y: np.ndarray, labels: list[str], tasks: list[str], n_basis: int,
         ref.mean_trajectory(t.copy())
 
 
-def profile_primitives(data=None, repeats: int = 5, n_basis: int = 20, device: str | None = None) -> Iterator[dict]:
+def profile_primitives(data=None, repeats: int = PrimitivesProfile.repeats, n_basis: int = PrimitiveFitOptions.n_basis,
+                       device: str | None = None) -> Iterator[dict]:
     """Rows: loading and time normalisation, our pipeline and fits, and the movement_primitives baselines; yields
     each row as soon as it and the baseline it is compared with are measured (all of ours is timed first, then
     each baseline)."""

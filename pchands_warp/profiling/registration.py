@@ -10,6 +10,7 @@ from collections.abc import Iterable, Iterator
 import numpy as np
 
 from pchands_warp.core.device import init_warp, resolve_device
+from pchands_warp.profiling.options import RegisterProfile
 from pchands_warp.registration.register import DEFAULT_STAGES, SEQUENCE_STAGES, register, with_stages
 from pchands_warp.registration.stage import load_template
 from pchands_warp.registration.synthetic import synthetic_scan
@@ -27,8 +28,9 @@ def _errors(reg, scan) -> dict:
     return out
 
 
-def profile_registration(template: str = "human_hand_right", device: str | None = None, points: int = 20_000,
-                         frames: int = 3, partial: bool = True, steps_scale: float = 1.0,
+def profile_registration(template: str = RegisterProfile.template, device: str | None = None,
+                         points: int = RegisterProfile.points, frames: int = RegisterProfile.frames,
+                         partial: bool = True, steps_scale: float = RegisterProfile.steps_scale,
                          seed: int = 0) -> Iterator[dict]:
     """Yields, each as soon as it is measured, the rows "pose only" (the baseline: the first stage of a full
     registration alone), "frame" (a full registration per frame, the mean over ``frames`` synthetic scans) and

@@ -81,7 +81,7 @@ def _nerfacc_baseline(sigma: np.ndarray, delta: np.ndarray, device: str):
     return fwd, fwd_bwd
 
 
-def profile_render(shapes=RenderProfile.rays, device: str | None = None, repeats: int = 10,
+def profile_render(shapes=RenderProfile.rays, device: str | None = None, repeats: int = RenderProfile.repeats,
                    baselines: bool = True) -> Iterator[dict]:
     """Time ``render.volume_weights`` on packed rays of each (rays, samples) shape; yields one row per shape, its
     baselines included, as soon as it is measured."""

@@ -10,10 +10,12 @@ from collections.abc import Iterable, Iterator
 
 from pchands_warp.io.library import bundled_manipulators, load_manipulator
 from pchands_warp.kinematics.fk import fk, fk_many
+from pchands_warp.profiling.options import SynergyProfile
 from pchands_warp.synergy.data import raw_anchors, sample_configurations
 
 
-def profile_synergy(samples: int = 10_000, model=None, batch: int = 1000, seed: int = 0) -> Iterator[dict]:
+def profile_synergy(samples: int = SynergyProfile.samples, model=None, batch: int = 1000,
+                    seed: int = 0) -> Iterator[dict]:
     """Yields rows as soon as each is measured: data-set sampling, one-launch FK vs per-manipulator launches, and
     (with a model) encode and decode."""
     ms = [load_manipulator(n) for n in (model.names if model else bundled_manipulators())]

@@ -10,7 +10,6 @@ replaced by its result when a later run succeeds) instead of stopping the batch.
 
 from __future__ import annotations
 
-import functools
 import json
 import time
 import traceback
@@ -18,25 +17,31 @@ from dataclasses import dataclass, field
 from pathlib import Path
 
 from pchands_warp.core.errors import InputError
-from pchands_warp.registration.outputs import OUTPUT_NAMES, save_registration, summary
+from pchands_warp.registration.options import BatchOptions, RegisterOptions
+from pchands_warp.registration.outputs import OUTPUT_NAMES, RegistrationSummary, save_registration, summary
 from pchands_warp.registration.register import DEFAULT_STAGES, SEQUENCE_STAGES, register, with_stages
 from pchands_warp.registration.targets import frame_landmarks, frame_paths
+from pchands_warp.registration.template import Template
 
 RAY_LOCAL_CPUS_DEFAULT = None  # a local Ray takes every core unless told
 
 
-@dataclass
+@dataclass(frozen=True)
 class BatchReport:
     """Frames registered (name -> summary), skipped (already done), failed (name -> error), and seconds."""
 
-    registered: dict = field(default_factory=dict)
-    skipped: list = field(default_factory=list)
-    failed: dict = field(default_factory=dict)
+    registered: dict[str, RegistrationSummary] = field(default_factory=dict)
+    skipped: tuple[str, ...] = ()
+    failed: dict[str, str] = field(default_factory=dict)
     seconds: float = 0.0
 
-    def as_dict(self) -> dict:
-        return {"frames": len(self.registered) + len(self.skipped) + len(self.failed), "registered": self.registered,
-                "skipped": self.skipped, "failed": self.failed, "seconds": self.seconds}
+    @property
+    def frames(self) -> int:
+        return len(self.registered) + len(self.skipped) + len(self.failed)
+
+    def to_json(self) -> dict:
+        return {"frames": self.frames, "registered": {name: s.to_json() for name, s in self.registered.items()},
+                "skipped": list(self.skipped), "failed": dict(self.failed), "seconds": self.seconds}
 
 
 def frame_dir(out: Path, frame: Path) -> Path:
@@ -59,35 +64,35 @@ def record_failure(out: Path, frame: Path, error: str) -> None:
     save_text_atomically(failure_path(out, frame), json.dumps({"frame": str(frame), "error": error}, indent=2))
 
 
-@functools.lru_cache(maxsize=4)
-def _template(ref: str):
-    from pchands_warp.registration.stage import load_template
-
-    return load_template(ref)
-
-
-def register_frame(frame: str, template_ref: str, out: str, steps_scale: float = 1.0, device: str | None = None,
-                   init=None, stages=DEFAULT_STAGES, overwrite: bool = False):
-    """Register one frame file and write its folder; returns ``(summary, registration)``."""
+def register_frame(frame: str, template: Template, out: str, steps_scale: float = RegisterOptions.steps_scale,
+                   device: str | None = None, init=None, stages=DEFAULT_STAGES, overwrite: bool = False):
+    """Register one frame file to ``template`` (loaded once by the caller for all its frames) and write its
+    folder; returns ``(summary, registration)``."""
     frame_path, out = Path(frame), Path(out)
-    reg = register(_template(template_ref), frame_path, frame_landmarks(frame_path),
-                   stages=with_stages(stages, steps_scale), init=init, device=device)
+    reg = register(template, frame_path, frame_landmarks(frame_path), stages=with_stages(stages, steps_scale),
+                   init=init, device=device)
     paths = save_registration(reg, frame_dir(out, frame_path), overwrite=overwrite, inputs=[frame_path])
     failure_path(out, frame_path).unlink(missing_ok=True)
     return summary(reg, paths), reg
 
 
-def _ray_task(frame: str, template_ref: str, out: str, steps_scale: float, device: str | None) -> dict:
-    """One frame in a Ray worker (its summary; the registration itself stays in the worker)."""
-    return register_frame(frame, template_ref, out, steps_scale, device, overwrite=True)[0]
+def _ray_task(frame: str, template_ref: str, out: str, steps_scale: float, device: str | None) -> RegistrationSummary:
+    """One frame in a Ray worker: the template loaded in the task from its reference, the frame registered (its
+    summary; the registration itself stays in the worker)."""
+    from pchands_warp.registration.stage import load_template
+
+    return register_frame(frame, load_template(template_ref), out, steps_scale, device, overwrite=True)[0]
 
 
 def register_frames(source, template_ref: str, out, *, sequence: bool = False, ray_address: str | None = None,
-                    use_ray: bool = False, retries: int = 2, steps_scale: float = 1.0, device: str | None = None,
-                    num_cpus: int | None = None, gpus_per_task: float = 0.0) -> BatchReport:
-    """Register every frame of ``source`` (a folder or a sequence file) into ``out`` (module docstring)."""
+                    use_ray: bool = False, retries: int = BatchOptions.retries,
+                    steps_scale: float = RegisterOptions.steps_scale, device: str | None = None,
+                    num_cpus: int | None = None, gpus_per_task: float = BatchOptions.gpus_per_task) -> BatchReport:
+    """Register every frame of ``source`` (a folder or a sequence file) into ``out`` (module docstring). In this
+    process the template ``template_ref`` is loaded once for all the frames; each Ray task loads it itself."""
     from pchands_warp.core.limits import check_steps_scale
     from pchands_warp.io.files import check_output_dir
+    from pchands_warp.registration.stage import load_template
 
     start = time.perf_counter()
     if retries < 0:
@@ -96,37 +101,39 @@ def register_frames(source, template_ref: str, out, *, sequence: bool = False, r
     frames = frame_paths(source)
     out = check_output_dir(out, frames, overwrite=True)
     out.mkdir(parents=True, exist_ok=True)
-    report = BatchReport()
-    todo = []
-    for frame in frames:
-        (report.skipped.append(frame.stem) if is_done(out, frame) else todo.append(frame))
+    registered, failed = {}, {}
+    done = [is_done(out, frame) for frame in frames]
+    skipped = tuple(frame.stem for frame, d in zip(frames, done) if d)
+    todo = [frame for frame, d in zip(frames, done) if not d]
     if use_ray:
         if sequence:
             raise InputError("frames of a sequence run in order, one warm-starting the next; it does not combine "
                              "with Ray tasks (use_ray)", parameter="sequence")
-        _run_ray(todo, template_ref, out, report, ray_address, retries, steps_scale, device, num_cpus, gpus_per_task)
-    else:
+        _run_ray(todo, template_ref, out, registered, failed, ray_address, retries, steps_scale, device, num_cpus,
+                 gpus_per_task)
+    elif todo:
+        template = load_template(template_ref)
         previous = None
         for frame in todo:
             for attempt in range(retries + 1):
                 try:
                     stages = SEQUENCE_STAGES if sequence and previous is not None else DEFAULT_STAGES
-                    result, reg = register_frame(str(frame), template_ref, str(out), steps_scale, device,
+                    result, reg = register_frame(str(frame), template, str(out), steps_scale, device,
                                                  init=previous if sequence else None, stages=stages, overwrite=True)
-                    report.registered[frame.stem] = result
+                    registered[frame.stem] = result
                     previous = reg
                     break
                 except Exception as err:  # a frame's failure of any kind is recorded, the batch goes on
                     if attempt == retries:
                         message = f"{type(err).__name__}: {err}"
                         record_failure(out, frame, message + "\n" + traceback.format_exc())
-                        report.failed[frame.stem] = message
+                        failed[frame.stem] = message
                         previous = None
-    report.seconds = time.perf_counter() - start
-    return report
+    return BatchReport(registered, skipped, failed, time.perf_counter() - start)
 
 
-def _run_ray(frames, template_ref, out, report, address, retries, steps_scale, device, num_cpus, gpus_per_task):
+def _run_ray(frames, template_ref, out, registered, failed, address, retries, steps_scale, device, num_cpus,
+             gpus_per_task):
     import ray
 
     started_here = not ray.is_initialized()
@@ -141,12 +148,12 @@ def _run_ray(frames, template_ref, out, report, address, retries, steps_scale, d
             done, _ = ray.wait(list(pending), num_returns=1)
             frame = pending.pop(done[0])
             try:
-                report.registered[frame.stem] = ray.get(done[0])
+                registered[frame.stem] = ray.get(done[0])
             except Exception as err:  # RayTaskError wraps the worker's exception; record it, go on
                 cause = getattr(err, "cause", None) or err
                 message = f"{type(cause).__name__}: {cause}".splitlines()[0]
                 record_failure(out, frame, str(err))
-                report.failed[frame.stem] = message
+                failed[frame.stem] = message
     finally:
         if started_here:
             ray.shutdown()

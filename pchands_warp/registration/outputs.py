@@ -5,6 +5,7 @@ surface), ``registered.usda`` (template at rest, target, and the result colour-c
 from __future__ import annotations
 
 import json
+from dataclasses import dataclass
 from pathlib import Path
 
 import numpy as np
@@ -97,10 +98,27 @@ def params_arrays(reg: Registration) -> dict:
             "template": np.array(reg.template.name)}
 
 
-def summary(reg: Registration, outputs=()) -> dict:
-    """The JSON summary of one registration."""
-    return {"template": reg.template.name, "target": reg.target.source, "joint_angles": reg.joint_angles,
-            "surface_error_mm": reg.surface_error_mm, "seconds": reg.seconds, "outputs": [str(p) for p in outputs]}
+@dataclass(frozen=True)
+class RegistrationSummary:
+    """One registration in brief: the template's name, the target's source, the joint angles by name, the mean
+    surface error (mm), the seconds it took and the files written."""
+
+    template: str
+    target: str | None
+    joint_angles: dict[str, float]
+    surface_error_mm: float
+    seconds: float
+    outputs: tuple[str, ...] = ()
+
+    def to_json(self) -> dict:
+        return {"template": self.template, "target": self.target, "joint_angles": dict(self.joint_angles),
+                "surface_error_mm": self.surface_error_mm, "seconds": self.seconds, "outputs": list(self.outputs)}
+
+
+def summary(reg: Registration, outputs=()) -> RegistrationSummary:
+    """The summary of one registration (``to_json()``: what ``pchands register --json`` prints)."""
+    return RegistrationSummary(reg.template.name, reg.target.source, reg.joint_angles, reg.surface_error_mm,
+                               reg.seconds, tuple(str(p) for p in outputs))
 
 
 def save_registration(reg: Registration, out_dir, overwrite: bool = False, inputs=()) -> list[Path]:
@@ -125,4 +143,5 @@ def save_registration(reg: Registration, out_dir, overwrite: bool = False, input
 
 
 def summary_json(data: dict) -> str:
+    """``data`` (a result's ``to_json()``) as indented JSON."""
     return json.dumps(data, indent=2, sort_keys=False)

@@ -39,6 +39,7 @@ from pchands_warp.physics.elastic import TetModel
 from pchands_warp.physics.nearest import NearestPoints
 from pchands_warp.physics.self_collision import SelfCollision
 from pchands_warp.physics.surface import SurfaceModel
+from pchands_warp.registration.parameters import PoseParameters
 from pchands_warp.registration.search import initial_poses, restart_chains
 from pchands_warp.registration.targets import Target, as_target
 from pchands_warp.registration.template import Template
@@ -188,8 +189,8 @@ class Problem:
             self.edge2 = float((rest.edges_unique_length ** 2).mean())
             self.nodes = t(template.nodes)
             self.neo_hookean_rest = 0.0
-            self.neo_hookean_rest = float(self.neo_hookean({"offsets": torch.zeros((1, template.n_nodes, 3),
-                                                                                   device=device)}))
+            rest = torch.zeros((1, template.n_nodes, 3), device=device)
+            self.neo_hookean_rest = float(self.neo_hookean(PoseParameters(None, None, None, rest)))
         if previous is not None:  # on the device once: a term makes no host copy (CUDA-graph capturable)
             self.previous_tensors = (t(previous.q), t(previous.position),
                                      None if previous.offsets is None else t(previous.offsets))
@@ -209,16 +210,16 @@ class Problem:
         self.grid = NearestPoints(self.points, stage.radius, device=self.device)
 
     # -- the posed template, computed once per parameter state --------------------------------------------------
-    def pose(self, p: dict):
-        key = tuple((v.data_ptr(), v._version) for v in p.values())
+    def pose(self, p: PoseParameters):
+        key = tuple((v.data_ptr(), v._version) for v in p.tensors().values())
         if self._memo[0] != key:
-            rotation = rotation_from_6d(p["rotation"])
-            offsets = p["offsets"] * CM if "offsets" in p else self.fixed_offsets
-            nodes = self.template.nodes_posed(p["q"], offsets, p["position"] * CM, rotation)
+            rotation = rotation_from_6d(p.rotation)
+            offsets = p.offsets * CM if p.offsets is not None else self.fixed_offsets
+            nodes = self.template.nodes_posed(p.q, offsets, p.position * CM, rotation)
             self._memo = (key, nodes)
         return self._memo[1]
 
-    def surface(self, p: dict) -> torch.Tensor:
+    def surface(self, p: PoseParameters) -> torch.Tensor:
         """The posed template surface of every candidate ``[B, V, 3]``."""
         return self.pose(p)[:, : self.template.n_surface]
 
@@ -230,13 +231,13 @@ class Problem:
         return self.meshes[b]
 
     # -- data terms ----------------------------------------------------------------------------------------------
-    def target_to_surface(self, p: dict, sigma: float) -> torch.Tensor:
+    def target_to_surface(self, p: PoseParameters, sigma: float) -> torch.Tensor:
         surfaces = self.surface(p)
         d = torch.stack([self.mesh(b).signed_distance(self.points, vertices=v.contiguous())
                          for b, v in enumerate(surfaces)])
         return geman_mcclure(d * d, sigma).mean(1)
 
-    def surface_to_target(self, p: dict, sigma: float) -> torch.Tensor:
+    def surface_to_target(self, p: PoseParameters, sigma: float) -> torch.Tensor:
         v = self.surface(p)
         index, _ = self.grid.query(v.detach().reshape(-1, 3).contiguous())  # all candidates in one query
         index = index.long().reshape(v.shape[:2])
@@ -252,52 +253,52 @@ class Problem:
             r2 = ((v - nearest) ** 2).sum(-1)
         return (geman_mcclure(r2, sigma) * matched).sum(1) / v.shape[1]
 
-    def landmark_term(self, p: dict) -> torch.Tensor:
-        a = self.template.anchors(p["q"], p["position"] * CM, rotation_from_6d(p["rotation"]))
+    def landmark_term(self, p: PoseParameters) -> torch.Tensor:
+        a = self.template.anchors(p.q, p.position * CM, rotation_from_6d(p.rotation))
         return (((a[:, self.landmark_index] - self.landmarks) / CM) ** 2).sum(-1).mean(-1)
 
     # -- pose regularisers ---------------------------------------------------------------------------------------
-    def pose_prior(self, p: dict) -> torch.Tensor:
-        return (((p["q"] - self.prior_mean) / self.prior_span) ** 2).sum(1)
+    def pose_prior(self, p: PoseParameters) -> torch.Tensor:
+        return (((p.q - self.prior_mean) / self.prior_span) ** 2).sum(1)
 
-    def self_penetration(self, p: dict) -> torch.Tensor:
-        return self.self_collision.penetration(p["q"])[0]
+    def self_penetration(self, p: PoseParameters) -> torch.Tensor:
+        return self.self_collision.penetration(p.q)[0]
 
     # -- offset regularisers (canonical frame) ------------------------------------------------------------------
-    def deformed(self, p: dict) -> torch.Tensor:
-        return (self.nodes + p["offsets"][0] * CM).contiguous()
+    def deformed(self, p: PoseParameters) -> torch.Tensor:
+        return (self.nodes + p.offsets[0] * CM).contiguous()
 
-    def arap_volume(self, p: dict) -> torch.Tensor:
+    def arap_volume(self, p: PoseParameters) -> torch.Tensor:
         return (self.tet_model.energy(self.deformed(p), "arap")[0].sum() / self.rest_volume).reshape(1)
 
-    def neo_hookean(self, p: dict) -> torch.Tensor:
+    def neo_hookean(self, p: PoseParameters) -> torch.Tensor:
         energy = self.tet_model.energy(self.deformed(p), "neo_hookean", 1.0, NEO_HOOKEAN_LAMBDA)[0]
         return (energy.sum() / self.rest_volume - self.neo_hookean_rest).reshape(1)  # zero at rest
 
-    def arap_surface(self, p: dict) -> torch.Tensor:
+    def arap_surface(self, p: PoseParameters) -> torch.Tensor:
         x = self.deformed(p)[: self.template.n_surface].contiguous()
         return (self.arap_model.energy(x, "arap")[0].sum() / self.rest_area).reshape(1)
 
-    def laplacian(self, p: dict) -> torch.Tensor:
+    def laplacian(self, p: PoseParameters) -> torch.Tensor:
         x = self.deformed(p)[: self.template.n_surface].contiguous()
         return (self.laplace_model.energy(x, "laplacian")[0].sum() / (self.edge2 * len(x))).reshape(1)
 
-    def offset_norm(self, p: dict) -> torch.Tensor:
-        return ((p["offsets"] * CM / MM) ** 2).sum(-1).mean().reshape(1)
+    def offset_norm(self, p: PoseParameters) -> torch.Tensor:
+        return ((p.offsets * CM / MM) ** 2).sum(-1).mean().reshape(1)
 
-    def temporal(self, p: dict) -> torch.Tensor:
+    def temporal(self, p: PoseParameters) -> torch.Tensor:
         prev_q, prev_position, prev_offsets = self.previous_tensors
-        term = ((p["q"][0] - prev_q) ** 2).sum()
-        term = term + ((p["position"][0] * CM - prev_position) / CM).pow(2).sum()
-        if "offsets" in p and prev_offsets is not None:
-            term = term + ((p["offsets"][0] * CM - prev_offsets) / MM).pow(2).sum(-1).mean()
+        term = ((p.q[0] - prev_q) ** 2).sum()
+        term = term + ((p.position[0] * CM - prev_position) / CM).pow(2).sum()
+        if p.offsets is not None and prev_offsets is not None:
+            term = term + ((p.offsets[0] * CM - prev_offsets) / MM).pow(2).sum(-1).mean()
         return term.reshape(1)
 
     def objective(self, stage: Stage) -> Objective:
         w, deformable = self.weights, self.template.deformable and stage.offsets
         terms = {"target_to_surface": (w.target_to_surface, lambda p: self.target_to_surface(p, stage.sigma)),
                  "surface_to_target": (w.surface_to_target, lambda p: self.surface_to_target(p, stage.sigma)),
-                 "limits": (w.limits, lambda p: limit_hinge(p["q"], self.lower, self.upper)),
+                 "limits": (w.limits, lambda p: limit_hinge(p.q, self.lower, self.upper)),
                  "pose_prior": (w.pose_prior, self.pose_prior)}
         if self.landmark_index is not None:
             terms["landmarks"] = (w.landmarks, self.landmark_term)
@@ -345,30 +346,30 @@ def register(template: Template, target, landmarks=None, *, stages=DEFAULT_STAGE
     def leaf(x):
         return torch.tensor(np.asarray(x, dtype=np.float32), device=device).requires_grad_(True)
 
-    def pose_params(poses) -> dict:
+    def pose_params(poses) -> PoseParameters:
         """Leaves ``[B, ...]`` of candidate poses ``[(position, rotation, q), ...]``."""
-        return {"position": leaf([np.asarray(position) / CM for position, _, _ in poses]),
-                "rotation": leaf([rotation_to_6d(rotation) for _, rotation, _ in poses]),
-                "q": leaf([q for _, _, q in poses])}
+        return PoseParameters(position=leaf([np.asarray(position) / CM for position, _, _ in poses]),
+                              rotation=leaf([rotation_to_6d(rotation) for _, rotation, _ in poses]),
+                              q=leaf([q for _, _, q in poses]))
 
-    def run(stage: Stage, params: dict):
+    def run(stage: Stage, params: PoseParameters):
+        """``stage`` from ``params`` (its leaves updated in place): (the parameters it ran on, with the offsets'
+        leaves where it moves them, ``optim.Result``)."""
         deform = stage.offsets and template.deformable
         problem.fixed_offsets = None if not template.deformable else torch.as_tensor(
             offset_values[None], dtype=torch.float32, device=device)
-        if deform:
-            params["offsets"] = leaf((offset_values / CM)[None])
-        else:
-            params.pop("offsets", None)
+        params = params.with_offsets(leaf((offset_values / CM)[None]) if deform else None)
         problem.begin(stage)
-        return minimize(problem.objective(stage), params, steps=stage.steps, lr=stage.lr,
-                        log_every=max(1, stage.steps // 50), lr_schedule=_cosine(stage.steps), progress=progress)
+        return params, minimize(problem.objective(stage), params, steps=stage.steps, lr=stage.lr,
+                                log_every=max(1, stage.steps // 50), lr_schedule=_cosine(stage.steps),
+                                progress=progress)
 
     history = []
     params = pose_params(starts)
     if len(starts) > 1:  # the first stage from every start at once, the best kept
-        result = run(stages[0], params)
+        params, result = run(stages[0], params)
         best = int(torch.argmin(result.total))
-        params = {name: value.detach()[best:best + 1].clone().requires_grad_(True) for name, value in params.items()}
+        params = params.candidate(best)
         history.append({"stage": asdict(replace(stages[0], name=f"{stages[0].name} (all starts, mean)")),
                         "history": result.history, "hypotheses": len(starts), "best": best})
     if init is None:
@@ -376,20 +377,20 @@ def register(template: Template, target, landmarks=None, *, stages=DEFAULT_STAGE
         problem.begin(restart)
         objective = problem.objective(restart)
 
-        def energy(p: dict) -> np.ndarray:
+        def energy(p: PoseParameters) -> np.ndarray:
             with torch.no_grad():
                 return objective.evaluate(p)[0].detach().double().cpu().numpy()
 
-        params = restart_chains(template, params, lambda p: run(restart, p), energy)
+        params = restart_chains(template, params, lambda p: run(restart, p)[0], energy)
     for stage in stages:  # the best start's pose stage runs again: Adam restarted from its end
-        result = run(stage, params)
+        params, result = run(stage, params)
         history.append({"stage": asdict(stage), "history": result.history})
         if stage.offsets and template.deformable:
-            offset_values = result.params["offsets"][0].cpu().double().numpy() * CM
+            offset_values = result.params.offsets[0].cpu().double().numpy() * CM
     with torch.no_grad():
-        rotation = rotation_from_6d(params["rotation"])[0].cpu().double().numpy()
-        position = params["position"][0].cpu().double().numpy() * CM
-        q = params["q"][0].cpu().double().numpy()
+        rotation = rotation_from_6d(params.rotation)[0].cpu().double().numpy()
+        position = params.position[0].cpu().double().numpy() * CM
+        q = params.q[0].cpu().double().numpy()
     offsets = offset_values if template.deformable else None
     vertices, faces = template.surface(q, offsets, position, rotation)
     distance = np.abs(CollisionMesh(vertices, faces, device=device, name=template.name).signed_distance(

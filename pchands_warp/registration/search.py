@@ -9,6 +9,7 @@ import numpy as np
 import torch
 
 from pchands_warp.registration.align import rigid_alignment
+from pchands_warp.registration.parameters import PoseParameters
 from pchands_warp.registration.targets import Target
 from pchands_warp.registration.template import Template
 
@@ -54,23 +55,23 @@ def initial_poses(template: Template, target: Target) -> list[tuple[np.ndarray, 
     return [start[1:] for start in sorted(found, key=lambda start: start[0])]
 
 
-def restart_chains(template: Template, params: dict, fit: Callable[[dict], object],
-                   energy: Callable[[dict], np.ndarray]) -> dict:
+def restart_chains(template: Template, params: PoseParameters, fit: Callable[[PoseParameters], PoseParameters],
+                   energy: Callable[[PoseParameters], np.ndarray]) -> PoseParameters:
     """Each finger (``dof_chains``) in turn restarted from all of ``start_configurations`` at once, with the
-    other joints and the base pose unchanged: one batch of candidates, refitted together by ``fit(batch)`` (in
-    place); the candidate of lowest ``energy`` (one value per candidate) is kept where it ends lower than the
-    current fit. A finger can settle onto its neighbour's points, a basin the whole-hand starts do not leave.
-    ``params`` holds leaf tensors ``[1, ...]``: ``q [1, dof]``, base position and rotation."""
+    other joints and the base pose unchanged: one batch of candidates, refitted together by ``fit(batch)`` (its
+    leaves in place; it returns the parameters it fitted); the candidate of lowest ``energy`` (one value per
+    candidate) is kept where it ends lower than the current fit. A finger can settle onto its neighbour's points, a
+    basin the whole-hand starts do not leave. ``params`` holds leaf tensors ``[1, ...]``: ``q [1, dof]``, base
+    position and rotation (``PoseParameters``)."""
     current, starts = float(energy(params)[0]), start_configurations(template)
     for chain in dof_chains(template.manipulator):
-        batch = {name: value.detach().repeat(len(starts), *[1] * (value.dim() - 1)).requires_grad_(True)
-                 for name, value in params.items()}
+        batch = params.repeated(len(starts))
         with torch.no_grad():
-            batch["q"][:, chain] = torch.as_tensor(starts[:, chain], dtype=batch["q"].dtype, device=batch["q"].device)
-        fit(batch)
+            batch.q[:, chain] = torch.as_tensor(starts[:, chain], dtype=batch.q.dtype, device=batch.q.device)
+        batch = fit(batch)
         values = energy(batch)
         best = int(np.argmin(values))
         if values[best] < current:
-            params = {name: value.detach()[best:best + 1].clone().requires_grad_(True) for name, value in batch.items()}
+            params = batch.candidate(best)
             current = float(values[best])
     return params

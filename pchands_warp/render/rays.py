@@ -1,4 +1,4 @@
-"""Ray layouts: which samples belong to which ray, on a device, built once and reused across calls.
+"""Ray layouts: which samples belong to which ray, on a device (a caller may build one and reuse it across calls).
 
 Dense ``[R, S]`` (every ray has S samples) or packed ``[N]`` with ``offsets [R + 1]`` (ray r owns samples
 ``offsets[r]:offsets[r + 1]``, in depth order). Per-sample channels add a last axis: ``[R, S, C]`` or ``[N, C]``.
@@ -6,14 +6,13 @@ Dense ``[R, S]`` (every ray has S samples) or packed ``[N]`` with ``offsets [R +
 
 from __future__ import annotations
 
-import functools
-
 import numpy as np
 import warp as wp
 
 from pchands_warp.core.arrays import check_indices, kind_of, shape_of
 from pchands_warp.core.device import launch_ranges, run_ranges
 from pchands_warp.core.errors import InputError
+from pchands_warp.kernels import transmittance as kernels
 
 
 class RayLayout:
@@ -29,8 +28,6 @@ class RayLayout:
     def sample_ray(self) -> wp.array:
         """The ray of every sample ``[N]`` (built on the device once, for the per-sample kernels)."""
         if self._sample_ray is None:
-            from pchands_warp.kernels import transmittance as kernels
-
             self._sample_ray = wp.empty(self.n, dtype=wp.int32, device=self.device)
             if self.count:
                 wp.launch(kernels.sample_rays, dim=self.count, inputs=[self.offsets], outputs=[self._sample_ray],
@@ -74,7 +71,14 @@ class RayLayout:
 
     @classmethod
     def dense(cls, rays: int, samples: int, device: str) -> RayLayout:
-        return _dense_layout(rays, samples, device)
+        """``rays`` rays of ``samples`` samples each: offsets ``r * samples``, written on ``device`` by one launch
+        (no host array, no upload; cheap enough per call that nothing caches them)."""
+        if rays * samples >= np.iinfo(np.int32).max:
+            raise InputError(f"sigma: {rays} x {samples} samples exceed the 2^31 a layout can index")
+        offsets = wp.empty(rays + 1, dtype=wp.int32, device=device)
+        wp.launch(kernels.dense_offsets, dim=rays + 1, inputs=[samples], outputs=[offsets], device=device,
+                  record_tape=False)
+        return cls(offsets, rays, rays * samples, (rays, samples))
 
     @property
     def shape(self) -> tuple[int, ...]:
@@ -115,15 +119,6 @@ class RayLayout:
                       device=self.device, record_tape=False)
 
         run_ranges(launch_ranges(self.device, self.count, split), launch)
-
-
-@functools.lru_cache(maxsize=64)
-def _dense_layout(rays: int, samples: int, device: str) -> RayLayout:
-    offsets = np.arange(rays + 1, dtype=np.int64) * samples
-    if offsets[-1] >= np.iinfo(np.int32).max:
-        raise InputError(f"sigma: {rays} x {samples} samples exceed the 2^31 a layout can index")
-    return RayLayout(wp.array(offsets.astype(np.int32), dtype=wp.int32, device=device), rays, int(offsets[-1]),
-                     (rays, samples))
 
 
 def layout_of(name: str, x, offsets, device: str) -> RayLayout:

@@ -22,9 +22,10 @@ from pathlib import Path
 import numpy as np
 from pxr import Usd, UsdGeom
 
-from pchands_warp.core.transforms import transform_inverse, transform_multiply
+from pchands_warp.core.transforms import quat_rotate, transform_inverse, transform_multiply
 from pchands_warp.io.files import check_output, save_all, write_npz, write_stage
-from pchands_warp.io.stage import gf_pose_matrix, set_time_range
+from pchands_warp.io.stage import gf_pose_matrix, set_time_range, valid_identifier
+from pchands_warp.kinematics.fk import fk
 
 CONTACT_THRESHOLD = 1e-3  # N
 RESULT_SUFFIXES = (".npz", ".usda", ".usd")
@@ -118,16 +119,11 @@ def result_paths(out, usd: bool = True, overwrite: bool = False, inputs=()) -> l
 
 def _points(poses: np.ndarray, local: np.ndarray) -> np.ndarray:
     """World positions ``[..., O, 3]`` of body-frame points ``local [O, 3]`` under poses ``[..., O, 7]``."""
-    from pchands_warp.core.transforms import quat_rotate
-
     return poses[..., :3] + quat_rotate(poses[..., 3:], np.broadcast_to(local, poses[..., :3].shape))
 
 
 def _welded_links(sim) -> dict[str, tuple[int, np.ndarray, np.ndarray]]:
     """Prim path of each manipulator body merged away by the import -> (simulated parent body, pose relative to it)."""
-    from pchands_warp.io.stage import valid_identifier
-    from pchands_warp.kinematics.fk import fk
-
     m = sim.scene.manipulator
     prefix = sim.scene.manipulator_path + "/"
     result = fk(m, np.clip(np.zeros(m.dof), m.lower, m.upper)[None], device="cpu")

@@ -19,6 +19,7 @@ import warp as wp
 from pchands_warp.core.device import init_warp, resolve_device
 from pchands_warp.core.errors import FileFormatError, InputError
 from pchands_warp.core.limits import check_records, check_sim_time, check_worlds
+from pchands_warp.core.transforms import quat_from_axis_angle, quat_multiply
 from pchands_warp.io.stage import valid_identifier
 from pchands_warp.sim.history import DeviceHistory
 from pchands_warp.sim.options import DEFAULT_SOLVER, SimOptions, check_solver
@@ -148,8 +149,6 @@ def build_model(scene, worlds: int = 1, seed: int = 0, jitter: Jitter | None = N
 def _jitter_objects(sim: SimModel, template, seed: int, jitter: Jitter) -> np.ndarray:
     """Move each object's free joint by a seeded uniform offset per world; returns the poses ``[W, n_obj, 7]``."""
     import newton
-
-    from pchands_warp.core.transforms import quat_from_axis_angle, quat_multiply
 
     rng = np.random.default_rng(seed)
     q = sim.model.joint_q.numpy()

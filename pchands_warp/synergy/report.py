@@ -13,6 +13,7 @@ from pchands_warp.io.stage import add_posed_manipulator, new_stage, set_time_ran
 from pchands_warp.kinematics.fk import fk
 from pchands_warp.model.anchors import FINGERTIPS, aperture
 from pchands_warp.synergy.model import SynergyModel
+from pchands_warp.synergy.options import SynergyReportOptions, SynergySweepOptions
 
 SWEEP_REBOUND = 0.05  # a sweep is monotonic if it never reopens by more than 5 % of its aperture range
 
@@ -31,8 +32,8 @@ def _rebound(openings: np.ndarray) -> float:
     return float(max(0.0, np.max(openings - np.minimum.accumulate(openings))))
 
 
-def metrics(model: SynergyModel, samples: int = 1000, seed: int = 1, sweep_points: int = 9, span: float = 1.5,
-            ik_samples: int = 100) -> dict:
+def metrics(model: SynergyModel, samples: int = SynergyReportOptions.samples, seed: int = 1, sweep_points: int = 9,
+            span: float = 1.5, ik_samples: int = 100) -> dict:
     """Per manipulator: corr(PC1, aperture), sweep monotonicity, reconstruction (k = 2, 10) and fingertip recovery
     errors in mm, and the rank agreement of its sweep apertures with the other manipulators' (transfer)."""
     sweep = model.pc1_sweep(sweep_points, span)
@@ -80,7 +81,7 @@ def format_metrics(result: dict) -> str:
 
 
 def sweep_figure(model: SynergyModel, path, names: list[str] | None = None, points: int = 7, span: float = 1.5,
-                 pc: int = 1, device: str | None = None) -> Path:
+                 pc: int = SynergySweepOptions.pc, device: str | None = None) -> Path:
     """A PNG grid: one row per manipulator (one camera each), one column per point of the sweep along ``pc``;
     the hands decoded there, shaded and coloured by finger, their grip aperture (Puang et al. 2025) in mm below."""
     from matplotlib.figure import Figure
@@ -112,7 +113,7 @@ def sweep_figure(model: SynergyModel, path, names: list[str] | None = None, poin
 
 
 def sweep_stage(model: SynergyModel, path, names: list[str] | None = None, points: int = 25, span: float = 1.5,
-                pc: int = 1, spacing: float = 0.3) -> Path:
+                pc: int = SynergySweepOptions.pc, spacing: float = 0.3) -> Path:
     """A time-sampled USD stage: each manipulator (a copy of its stage, side by side) posed by the decoded joint
     angles along the sweep, one time code per sweep point."""
     from pxr import Sdf, UsdGeom
@@ -132,7 +133,7 @@ def sweep_stage(model: SynergyModel, path, names: list[str] | None = None, point
     return save_stage_atomically(stage, path)
 
 
-def write_report(model: SynergyModel, out_dir, samples: int = 1000) -> dict[str, Path]:
+def write_report(model: SynergyModel, out_dir, samples: int = SynergyReportOptions.samples) -> dict[str, Path]:
     """``synergy_metrics.json`` + ``synergy_metrics.md``, ``explained_variance.png``, ``pc1_sweep.png``,
     ``pc1_sweep.usda``."""
     from matplotlib.figure import Figure

@@ -4,14 +4,16 @@ manipulator)."""
 from __future__ import annotations
 
 from pchands_warp.synergy.model import SynergyModel
+from pchands_warp.synergy.options import SynergyReportOptions
 from pchands_warp.tasks.carry import lift
 from pchands_warp.tasks.result import TaskResult
 
 LIFT_SPAN = 3.0
 
 
-def lift_along_pc1(model: SynergyModel, names: list[str], obj: str = "tomato_soup_can", span: float = LIFT_SPAN,
-                   worlds: int = 1, seed: int = 0, device: str | None = None) -> dict[str, TaskResult]:
+def lift_along_pc1(model: SynergyModel, names: list[str], obj: str = SynergyReportOptions.object,
+                   span: float = LIFT_SPAN, worlds: int = SynergyReportOptions.lift_worlds, seed: int = 0,
+                   device: str | None = None) -> dict[str, TaskResult]:
     """The lift task with the fingers closing along PC1, from −span σ to +span σ, decoded by IK.
 
     The default span, ±3σ, covers the data's s₁ (1st to 99th percentile about −2.2σ … +2.9σ on the hands): at
