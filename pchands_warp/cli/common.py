@@ -35,24 +35,25 @@ def floats(text: str, n: int, what: str) -> tuple[float, ...]:
     return values
 
 
-def positive_int(text: str) -> int:
-    try:
-        value = int(text)
-    except ValueError:
-        raise argparse.ArgumentTypeError(f"expected a positive integer, got '{text}'") from None
-    if value < 1:
-        raise argparse.ArgumentTypeError(f"expected a positive integer, got {value}")
-    return value
+def int_at_least(least: int):
+    """An argparse type: an integer of at least ``least``."""
+    what = "a positive integer" if least == 1 else f"an integer >= {least}"
+
+    def parse(text: str) -> int:
+        try:
+            value = int(text)
+        except ValueError:
+            raise argparse.ArgumentTypeError(f"expected {what}, got '{text}'") from None
+        if value < least:
+            raise argparse.ArgumentTypeError(f"expected {what}, got {value}")
+        return value
+
+    parse.__name__ = f"int_at_least_{least}"
+    return parse
 
 
-def non_negative_int(text: str) -> int:
-    try:
-        value = int(text)
-    except ValueError:
-        raise argparse.ArgumentTypeError(f"expected an integer >= 0, got '{text}'") from None
-    if value < 0:
-        raise argparse.ArgumentTypeError(f"expected an integer >= 0, got {value}")
-    return value
+positive_int = int_at_least(1)
+non_negative_int = int_at_least(0)
 
 
 def shape(text: str) -> tuple[int, int]:
@@ -81,24 +82,6 @@ class _AppendOverDefault(argparse.Action):
         setattr(namespace, self.dest, [*items, values])
 
 
-def _at_least(least: int):
-    if least == 1:
-        return positive_int
-    if least == 0:
-        return non_negative_int
-
-    def parse(text: str) -> int:
-        try:
-            value = int(text)
-        except ValueError:
-            raise argparse.ArgumentTypeError(f"expected an integer >= {least}, got '{text}'") from None
-        if value < least:
-            raise argparse.ArgumentTypeError(f"expected an integer >= {least}, got {value}")
-        return value
-
-    return parse
-
-
 def _field_type(cls, f: dataclasses.Field):
     """The field's annotation as a type (the options modules use string annotations; names imported only for type
     checking are never evaluated: such fields are not options)."""
@@ -109,7 +92,7 @@ def _field_type(cls, f: dataclasses.Field):
 
 def _item_parser(tp, metadata, what: str):
     if tp is int:
-        return _at_least(metadata["min"]) if "min" in metadata else int
+        return int_at_least(metadata["min"]) if "min" in metadata else int
     if tp in (float, str):
         return tp
     if typing.get_origin(tp) is tuple and typing.get_args(tp) == (int, int):
